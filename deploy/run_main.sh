@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Sets up and builds luxrl (deploy/setup.sh, same options), then runs the main
+# job. For now: check the engine against the recorded conformance traces
+# (lux_trace_check) and benchmark it (bench_engine).
+#
+# The shared data folder defaults to <repo>/../shared; override it with the
+# environment variable LUXRL_SHARED_DIR.
+#
+# Usage: deploy/run_main.sh [--build-dir DIR] [--sanitize] [--no-install] [--help]
+set -euo pipefail
+
+REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+BUILD_DIR=""
+SANITIZE=0
+args=("$@")
+for ((i = 0; i < ${#args[@]}; i++)); do
+  case "${args[i]}" in
+    --build-dir) BUILD_DIR="${args[i + 1]:-}" ;;
+    --build-dir=*) BUILD_DIR="${args[i]#*=}" ;;
+    --sanitize) SANITIZE=1 ;;
+    -h|--help)
+      bash "${REPO_DIR}/deploy/setup.sh" --help
+      echo "Then runs lux_trace_check and bench_engine on the conformance traces."
+      exit 0 ;;
+  esac
+done
+
+bash "${REPO_DIR}/deploy/setup.sh" "$@"
+
+if [[ -z "${BUILD_DIR}" ]]; then
+  if [[ "${SANITIZE}" -eq 1 ]]; then
+    BUILD_DIR="${REPO_DIR}/build-asan"
+  else
+    BUILD_DIR="${REPO_DIR}/build"
+  fi
+fi
+case "${BUILD_DIR}" in
+  /*) ;;
+  *) BUILD_DIR="$(pwd)/${BUILD_DIR}" ;;
+esac
+
+SHARED_DIR="${LUXRL_SHARED_DIR:-${REPO_DIR}/../shared}"
+TRACE_DIR="${SHARED_DIR}/conformance/lux/traces"
+
+if [[ ! -d "${SHARED_DIR}" ]]; then
+  echo "[run_main] shared folder ${SHARED_DIR} not found (set LUXRL_SHARED_DIR);" \
+       "skipping the trace check and the benchmark"
+  exit 0
+fi
+
+shopt -s nullglob
+traces=("${TRACE_DIR}"/*.jsonl.gz)
+shopt -u nullglob
+if [[ ${#traces[@]} -eq 0 ]]; then
+  echo "[run_main] no traces (*.jsonl.gz) in ${TRACE_DIR};" \
+       "skipping the trace check and the benchmark"
+  exit 0
+fi
+
+echo "[run_main] checking ${#traces[@]} traces from ${TRACE_DIR}"
+"${BUILD_DIR}/common/lux/lux_trace_check" "${traces[@]}"
+
+echo "[run_main] benchmarking the engine on ${TRACE_DIR}"
+"${BUILD_DIR}/common/lux/bench_engine" "${TRACE_DIR}"
