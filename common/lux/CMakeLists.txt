@@ -24,3 +24,46 @@ luxrl_cc_binary(
   SRCS lux_trace_check.cc
   DEPS lux_conformance
 )
+
+# Random boards, random (valid and malformed) actions and random games, for property tests and
+# benchmarks.
+luxrl_cc_library(
+  NAME lux_testing
+  SRCS testing/random_game.cc
+  HDRS testing/random_game.h
+  DEPS lux_json
+)
+
+luxrl_cc_test(
+  NAME lux_rules_test
+  SRCS game_rules_test.cc
+  DEPS lux_json luxrl_status_matchers
+)
+
+luxrl_cc_test(
+  NAME lux_json_test
+  SRCS config_test.cc action_json_test.cc obs_json_test.cc
+  DEPS lux_conformance luxrl_status_matchers
+)
+
+luxrl_cc_test(
+  NAME lux_property_test
+  SRCS game_property_test.cc
+  DEPS lux_testing luxrl_status_matchers
+  LABELS property
+  TIMEOUT 600
+)
+
+luxrl_cc_test(
+  NAME lux_conformance_test
+  SRCS conformance_test.cc
+  DEPS lux_conformance luxrl_status_matchers
+  LABELS conformance
+  TIMEOUT 900
+)
+
+luxrl_cc_binary(
+  NAME bench_engine
+  SRCS bench_engine.cc
+  DEPS lux_conformance
+)

@@ -95,6 +95,7 @@ TraceCheckResult CheckTrace(const Trace& trace) {
                        : absl::StrCat("t=", step.t, " (placement)");
     absl::StatusOr<Json> expected_full =
         ApplyChangeObservation(previous_full, step.delta_obs, trace.config.map_size);
+    // (previous_full is still needed below for the delta comparison, so it is copied here.)
     if (!expected_full.ok()) {
       result.mismatch = absl::StrCat(where, ": bad recorded delta: ",
                                      expected_full.status().message());
@@ -112,12 +113,12 @@ TraceCheckResult CheckTrace(const Trace& trace) {
                                      game->state().env_steps);
       return result;
     }
-    const Json full = FullObservation(game->state());
+    Json full = FullObservation(game->state());
     if (auto d = FirstJsonDifference(*expected_full, full)) {
       result.mismatch = absl::StrCat(where, ": ", *d);
       return result;
     }
-    const Json delta = ChangeObservation(game->state(), previous_full);
+    const Json delta = ChangeObservationFromFull(std::move(full), previous_full);
     if (auto d = FirstJsonDifference(step.delta_obs, delta)) {
       result.mismatch = absl::StrCat(where, ": delta observation: ", *d);
       return result;

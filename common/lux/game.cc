@@ -164,6 +164,27 @@ void Game::RebuildIndexes() {
   tile_light_in_.assign(n, 0);
   seen_stamp_.assign(n, 0);
   stamp_ = 0;
+  lichen_tiles_.clear();
+  in_lichen_tiles_.assign(n, 0);
+  for (int t = 0; t < n; ++t) {
+    if (b.lichen[t] != 0 || b.lichen_strains[t] != -1) TrackLichenTile(t);
+  }
+  neighbors_.resize(n);
+  for (int x = 0; x < b.size; ++x) {
+    for (int y = 0; y < b.size; ++y) {
+      for (int d = 1; d < kNumDirections; ++d) {
+        const int nx = x + kDeltaX[d];
+        const int ny = y + kDeltaY[d];
+        neighbors_[b.Index(x, y)][d - 1] = b.OnMap(nx, ny) ? b.Index(nx, ny) : -1;
+      }
+    }
+  }
+}
+
+void Game::TrackLichenTile(int tile) {
+  if (in_lichen_tiles_[tile]) return;
+  in_lichen_tiles_[tile] = 1;
+  lichen_tiles_.push_back(tile);
 }
 
 Phase Game::phase() const {
@@ -771,7 +792,6 @@ void Game::RunRecharges() {
 
 void Game::ComputeWaterInfo(Factory& factory) {
   const Board& b = state_.board;
-  const int size = b.size;
   const int strain = factory.id;
   const int min_spread = state_.config.min_lichen_to_spread;
   factory.grow_lichen_positions.clear();
@@ -793,27 +813,27 @@ void Game::ComputeWaterInfo(Factory& factory) {
     seen_stamp_[t] = stamp_;
     bfs_queue_.push_back(t);
   }
+  const int32_t* rubble = b.rubble.data();
+  const int32_t* occupancy = b.factory_occupancy.data();
+  const int32_t* ice = b.ice.data();
+  const int32_t* ore = b.ore.data();
+  const int32_t* strains = b.lichen_strains.data();
   for (size_t head = 0; head < bfs_queue_.size(); ++head) {
     const int t = bfs_queue_[head];
-    if (b.rubble[t] > 0 || b.factory_occupancy[t] != -1 || b.ice[t] || b.ore[t]) continue;
-    const int x = t / size;
-    const int y = t % size;
-    const int lichen = b.lichen[t];
-    const int own = b.lichen_strains[t];
+    if (rubble[t] > 0 || occupancy[t] != -1 || ice[t] || ore[t]) continue;
+    const bool spreads = b.lichen[t] >= min_spread;
+    const int own = strains[t];
     bool can_grow = true;
-    for (int d = 1; d < kNumDirections; ++d) {
-      const int nx = x + kDeltaX[d];
-      const int ny = y + kDeltaY[d];
-      if (!b.OnMap(nx, ny)) continue;
-      const int nt = b.Index(nx, ny);
-      const int adj_strain = b.lichen_strains[nt];
-      const int adj_factory = b.factory_occupancy[nt];
+    for (const int32_t nt : neighbors_[t]) {
+      if (nt < 0) continue;
+      const int adj_strain = strains[nt];
+      const int adj_factory = occupancy[nt];
       if ((adj_strain != -1 && adj_strain != strain) ||
           (adj_factory != -1 && adj_factory != strain)) {
         can_grow = false;
       }
       if (seen_stamp_[nt] == stamp_) continue;
-      if ((adj_strain == -1 && lichen >= min_spread) || (adj_strain == strain && own == strain)) {
+      if ((adj_strain == -1 && spreads) || (adj_strain == strain && own == strain)) {
         seen_stamp_[nt] = stamp_;
         bfs_queue_.push_back(nt);
       }
@@ -841,6 +861,7 @@ void Game::RunWatering() {
     for (int32_t t : f.grow_lichen_positions) {
       b.lichen[t] += 2;
       b.lichen_strains[t] = f.id;
+      TrackLichenTile(t);
     }
     stats.generation.lichen += 2 * static_cast<int64_t>(f.grow_lichen_positions.size());
   }
@@ -953,13 +974,18 @@ void Game::RunPickups() {
 void Game::DecayLichen() {
   Board& b = state_.board;
   const int max_lichen = state_.config.max_lichen_per_tile;
-  const int n = b.NumCells();
-  int32_t* lichen = b.lichen.data();
-  int32_t* strains = b.lichen_strains.data();
-  for (int t = 0; t < n; ++t) {
-    const int v = std::clamp(lichen[t] - 1, 0, max_lichen);
-    lichen[t] = v;
-    if (v == 0) strains[t] = -1;
+  for (size_t i = 0; i < lichen_tiles_.size();) {
+    const int t = lichen_tiles_[i];
+    const int v = std::clamp(b.lichen[t] - 1, 0, max_lichen);
+    b.lichen[t] = v;
+    if (v != 0) {
+      ++i;
+      continue;
+    }
+    b.lichen_strains[t] = -1;
+    in_lichen_tiles_[t] = 0;
+    lichen_tiles_[i] = lichen_tiles_.back();
+    lichen_tiles_.pop_back();
   }
 }
 
@@ -1097,8 +1123,7 @@ StepResult Game::FinishStep(std::array<bool, 2> failed) {
   StepResult result;
   const bool main_phase = state_.real_env_steps() >= 0;
   std::array<int64_t, 2> lichen = {0, 0};
-  const int n = b.NumCells();
-  for (int t = 0; t < n; ++t) {
+  for (const int32_t t : lichen_tiles_) {
     const int32_t s = b.lichen_strains[t];
     if (s < 0 || s >= static_cast<int32_t>(strain_owner_.size())) continue;
     const int owner = strain_owner_[s];

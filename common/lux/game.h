@@ -95,6 +95,7 @@ class Game {
   void RunTransfers();
   void RunPickups();
   void DecayLichen();
+  void TrackLichenTile(int tile);
   void RefineAndConsume();
   void ChargeRobots();
   void ChargeFactories();
@@ -121,6 +122,11 @@ class Game {
   std::vector<int32_t> unit_at_;   // by tile: unit id or -1
   std::vector<int8_t> strain_owner_;  // by strain id: team or -1
   std::vector<uint8_t> dead_;      // by global id: unit destroyed this step
+  // Every tile with lichen > 0 or a strain (all others hold lichen 0 and strain -1), so the
+  // decay and the lichen scores visit only those tiles.
+  std::vector<int32_t> lichen_tiles_;
+  std::vector<uint8_t> in_lichen_tiles_;  // by tile
+  std::vector<std::array<int32_t, 4>> neighbors_;  // by tile: up, right, down, left; -1 off-map
   bool any_dead_ = false;
 
   // Per-step scratch, reused so that a step allocates nothing in steady state.

@@ -58,21 +58,19 @@ Json BoolGrid(const Board& b, const std::vector<uint8_t>& v) {
   return out;
 }
 
-// Sparse {"x,y": value} of the cells of `v` that differ from the previous full grid.
-Json SparseDiff(const Board& b, const std::vector<int32_t>& v, const Json& previous) {
+// Sparse {"x,y": value} of the cells of the grid `now` that differ from the previous grid.
+Json SparseDiff(const Json& now, const Json& previous) {
   Json out = Json::object();
-  const bool usable = previous.is_array() && static_cast<int>(previous.size()) == b.size;
-  for (int x = 0; x < b.size; ++x) {
-    const Json* col = usable && previous[x].is_array() &&
-                              static_cast<int>(previous[x].size()) == b.size
-                          ? &previous[x]
-                          : nullptr;
-    for (int y = 0; y < b.size; ++y) {
-      const int32_t now = v[b.Index(x, y)];
-      if (col != nullptr && (*col)[y].is_number_integer() && (*col)[y].get<int64_t>() == now) {
-        continue;
-      }
-      out[absl::StrCat(x, ",", y)] = now;
+  if (!now.is_array()) return out;
+  for (size_t x = 0; x < now.size(); ++x) {
+    const Json& col = now[x];
+    const Json* prev_col = previous.is_array() && x < previous.size() &&
+                                   previous[x].is_array() && previous[x].size() == col.size()
+                               ? &previous[x]
+                               : nullptr;
+    for (size_t y = 0; y < col.size(); ++y) {
+      if (prev_col != nullptr && (*prev_col)[y] == col[y]) continue;
+      out[absl::StrCat(x, ",", y)] = col[y];
     }
   }
   return out;
@@ -85,6 +83,11 @@ absl::StatusOr<const Json*> Member(const Json& obj, const char* key, const std::
   auto it = obj.find(key);
   if (it == obj.end()) return absl::InvalidArgumentError(absl::StrCat(where, ".", key, " missing"));
   return &*it;
+}
+
+absl::StatusOr<Json*> MutableMember(Json& obj, const char* key, const std::string& where) {
+  ASSIGN_OR_RETURN(const Json* v, Member(obj, key, where));
+  return const_cast<Json*>(v);
 }
 
 absl::StatusOr<int64_t> IntMember(const Json& obj, const char* key, const std::string& where) {
@@ -252,33 +255,37 @@ Json FullObservation(const State& s) {
 }
 
 Json ChangeObservation(const State& s, const Json& previous_full) {
-  Json obs = FullObservation(s);
-  if (s.env_steps == 0) return obs;
+  return ChangeObservationFromFull(FullObservation(s), previous_full);
+}
+
+Json ChangeObservationFromFull(Json obs, const Json& previous_full) {
+  if (!obs.is_object() || !obs.contains("board") || !obs.contains("real_env_steps")) return obs;
   Json& board = obs["board"];
+  const int64_t real_env_steps = obs["real_env_steps"].get<int64_t>();
+  const int64_t n = board.value("factories_per_team", 0);
+  if (real_env_steps + 2 * n + 1 == 0) return obs;  // env_steps 0: the full observation
   board.erase("ore");
   board.erase("ice");
-  if (s.real_env_steps() >= 0) board.erase("valid_spawns_mask");
+  if (real_env_steps >= 0) board.erase("valid_spawns_mask");
   const Json* prev_board = nullptr;
   if (previous_full.is_object() && previous_full.contains("board")) {
     prev_board = &previous_full["board"];
   }
   static const Json kNull = nullptr;
-  auto prev = [&](const char* key) -> const Json& {
-    return prev_board != nullptr && prev_board->contains(key) ? (*prev_board)[key] : kNull;
-  };
-  const Board& b = s.board;
-  board["rubble"] = SparseDiff(b, b.rubble, prev("rubble"));
-  board["lichen"] = SparseDiff(b, b.lichen, prev("lichen"));
-  board["lichen_strains"] = SparseDiff(b, b.lichen_strains, prev("lichen_strains"));
+  for (const char* key : {"rubble", "lichen", "lichen_strains"}) {
+    const Json& prev =
+        prev_board != nullptr && prev_board->contains(key) ? (*prev_board)[key] : kNull;
+    board[key] = SparseDiff(board[key], prev);
+  }
   return obs;
 }
 
-absl::StatusOr<Json> ApplyChangeObservation(const Json& previous_full, const Json& delta,
+absl::StatusOr<Json> ApplyChangeObservation(Json previous_full, const Json& delta,
                                             int map_size) {
   if (!previous_full.is_object() || !delta.is_object()) {
     return absl::InvalidArgumentError("observations must be objects");
   }
-  ASSIGN_OR_RETURN(const Json* prev_board, Member(previous_full, "board", "previous"));
+  ASSIGN_OR_RETURN(Json * prev_board, MutableMember(previous_full, "board", "previous"));
   ASSIGN_OR_RETURN(const Json* delta_board, Member(delta, "board", "delta"));
   Json full = Json::object();
   for (const char* key : {"units", "teams", "factories"}) {
@@ -287,8 +294,8 @@ absl::StatusOr<Json> ApplyChangeObservation(const Json& previous_full, const Jso
   }
   Json board = Json::object();
   for (const char* key : {"rubble", "ore", "ice", "lichen", "lichen_strains"}) {
-    ASSIGN_OR_RETURN(const Json* prev, Member(*prev_board, key, "previous.board"));
-    Json grid = *prev;
+    ASSIGN_OR_RETURN(Json * prev, MutableMember(*prev_board, key, "previous.board"));
+    Json grid = std::move(*prev);
     if (std::string(key) == "ore" || std::string(key) == "ice") {
       board[key] = std::move(grid);
       continue;

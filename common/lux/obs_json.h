@@ -21,13 +21,15 @@ nlohmann::ordered_json FullObservation(const State& state);
 // starts.
 nlohmann::ordered_json ChangeObservation(const State& state,
                                          const nlohmann::ordered_json& previous_full);
+// The same, from the state's full observation (`FullObservation(state)`), which it consumes.
+nlohmann::ordered_json ChangeObservationFromFull(nlohmann::ordered_json full,
+                                                 const nlohmann::ordered_json& previous_full);
 
 // Applies a delta observation to the previous full observation (the client-side rebuild of the
 // Lux kit and the trace README §3.6, including the valid_spawns_mask rule of the last
 // placement step).
 absl::StatusOr<nlohmann::ordered_json> ApplyChangeObservation(
-    const nlohmann::ordered_json& previous_full, const nlohmann::ordered_json& delta,
-    int map_size);
+    nlohmann::ordered_json previous_full, const nlohmann::ordered_json& delta, int map_size);
 
 // Builds a state from a full observation. Lichen and strains are loaded (the reference
 // `from_obs` forgets them); lichen caches start empty. Validates shapes, ranges and ids.
