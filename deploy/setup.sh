@@ -29,15 +29,15 @@ USAGE
 
 log() { echo "[setup] $*"; }
 
-BUILD_DIR=""
+ALL_ARGS=("$@")
 SANITIZE=0
 INSTALL=1
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build-dir)
       [[ $# -ge 2 ]] || { echo "setup.sh: --build-dir needs a value" >&2; exit 2; }
-      BUILD_DIR="$2"; shift 2 ;;
-    --build-dir=*) BUILD_DIR="${1#*=}"; shift ;;
+      shift 2 ;;
+    --build-dir=*) shift ;;
     --sanitize) SANITIZE=1; shift ;;
     --no-install) INSTALL=0; shift ;;
     -h|--help) usage; exit 0 ;;
@@ -45,18 +45,9 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 
-if [[ -z "${BUILD_DIR}" ]]; then
-  if [[ "${SANITIZE}" -eq 1 ]]; then
-    BUILD_DIR="${REPO_DIR}/build-asan"
-  else
-    BUILD_DIR="${REPO_DIR}/build"
-  fi
-fi
-# Make the build directory absolute, relative to the caller's cwd.
-case "${BUILD_DIR}" in
-  /*) ;;
-  *) BUILD_DIR="$(pwd)/${BUILD_DIR}" ;;
-esac
+# shellcheck source=deploy/lib.sh
+source "${REPO_DIR}/deploy/lib.sh"
+BUILD_DIR="$(luxrl_build_dir "${ALL_ARGS[@]}")"
 
 if [[ "${INSTALL}" -eq 1 ]]; then
   missing=()

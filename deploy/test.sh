@@ -7,14 +7,8 @@ set -euo pipefail
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-BUILD_DIR=""
-SANITIZE=0
-args=("$@")
-for ((i = 0; i < ${#args[@]}; i++)); do
-  case "${args[i]}" in
-    --build-dir) BUILD_DIR="${args[i + 1]:-}" ;;
-    --build-dir=*) BUILD_DIR="${args[i]#*=}" ;;
-    --sanitize) SANITIZE=1 ;;
+for arg in "$@"; do
+  case "${arg}" in
     -h|--help)
       bash "${REPO_DIR}/deploy/setup.sh" --help
       echo "Then runs ctest in the build directory."
@@ -24,17 +18,9 @@ done
 
 bash "${REPO_DIR}/deploy/setup.sh" "$@"
 
-if [[ -z "${BUILD_DIR}" ]]; then
-  if [[ "${SANITIZE}" -eq 1 ]]; then
-    BUILD_DIR="${REPO_DIR}/build-asan"
-  else
-    BUILD_DIR="${REPO_DIR}/build"
-  fi
-fi
-case "${BUILD_DIR}" in
-  /*) ;;
-  *) BUILD_DIR="$(pwd)/${BUILD_DIR}" ;;
-esac
+# shellcheck source=deploy/lib.sh
+source "${REPO_DIR}/deploy/lib.sh"
+BUILD_DIR="$(luxrl_build_dir "$@")"
 
 echo "[test] running ctest in ${BUILD_DIR}"
 status=0
