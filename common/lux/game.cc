@@ -16,7 +16,11 @@ constexpr int8_t kSlotUnit = 1;
 constexpr int8_t kSlotFactory = 2;
 
 int64_t FloorAbs(const JsonNumber& n) {
-  if (n.kind != JsonNumber::Kind::kFloat) return n.int_value < 0 ? -n.int_value : n.int_value;
+  if (n.kind != JsonNumber::Kind::kFloat) {
+    // |INT64_MIN| does not fit; it exceeds any pool either way.
+    if (n.int_value == INT64_MIN) return INT64_MAX;
+    return n.int_value < 0 ? -n.int_value : n.int_value;
+  }
   double f = std::floor(std::fabs(n.float_value));
   // Bids beyond int64 only ever fail (they exceed any pool); saturate instead of overflowing.
   if (!(f < 9.2e18)) return INT64_MAX;
@@ -551,7 +555,8 @@ void Game::CollectAndValidate(const std::array<bool, 2>& failed) {
 
 void Game::RepeatAction(Unit& unit) {
   UnitAction a = unit.action_queue.front();
-  a.n -= 1;
+  // numpy int64 arithmetic wraps (n = INT64_MIN can be stored when validation is off).
+  a.n = static_cast<int64_t>(static_cast<uint64_t>(a.n) - 1);
   if (a.n <= 0) {
     unit.action_queue.erase(unit.action_queue.begin());
     if (a.repeat > 0) {

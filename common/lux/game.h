@@ -33,7 +33,9 @@ class Game {
   // The board's size must equal config.map_size.
   static absl::StatusOr<Game> FromBoard(const EnvConfig& config, Board board);
   // A game in any recorded state (see obs_json.h for building one from an observation).
-  // Rebuilds the derived indexes; lichen caches start empty, as in `State.from_obs`.
+  // Validates the state and rebuilds the derived indexes. The factories' lichen caches are
+  // taken as they are in `state` (empty when it comes from an observation, as in
+  // `State.from_obs`).
   static absl::StatusOr<Game> FromState(State state);
 
   Phase phase() const;
