@@ -163,6 +163,18 @@ ActionEntry EntryFromJson(const std::string& key, const Json& value, const EnvCo
 
 }  // namespace
 
+Json JsonNumberToJson(const JsonNumber& n) {
+  switch (n.kind) {
+    case JsonNumber::Kind::kInt:
+      return n.int_value;
+    case JsonNumber::Kind::kFloat:
+      return n.float_value;
+    case JsonNumber::Kind::kBool:
+      return n.int_value != 0;
+  }
+  return nullptr;
+}
+
 BidAction BidActionFromJson(const Json& value) {
   BidAction a;
   a.kind = BidAction::Kind::kFailNoTeam;

@@ -14,6 +14,9 @@
 
 namespace luxrl::lux {
 
+// A submitted number as JSON again (integers, floats and booleans keep their JSON type).
+nlohmann::ordered_json JsonNumberToJson(const JsonNumber& number);
+
 BidAction BidActionFromJson(const nlohmann::ordered_json& value);
 PlacementAction PlacementActionFromJson(const nlohmann::ordered_json& value);
 MainAction MainActionFromJson(const nlohmann::ordered_json& value, const EnvConfig& config);

@@ -6,6 +6,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "common/lux/action_json.h"
 #include "common/util/status_macros.h"
 
 namespace luxrl::lux {
@@ -25,18 +26,6 @@ Json CargoJson(const Cargo& c) {
 }
 
 Json PosJson(Pos p) { return Json::array({p.x, p.y}); }
-
-Json NumberJson(const JsonNumber& n) {
-  switch (n.kind) {
-    case JsonNumber::Kind::kInt:
-      return n.int_value;
-    case JsonNumber::Kind::kFloat:
-      return n.float_value;
-    case JsonNumber::Kind::kBool:
-      return n.int_value != 0;
-  }
-  return nullptr;
-}
 
 Json Grid(const Board& b, const std::vector<int32_t>& v) {
   Json out = Json::array();
@@ -232,7 +221,7 @@ Json FullObservation(const State& s) {
       j["factories_to_place"] = t.factories_to_place;
       j["factory_strains"] = t.factory_strains;
       j["place_first"] = t.place_first;
-      j["bid"] = NumberJson(t.bid);
+      j["bid"] = JsonNumberToJson(t.bid);
       teams[PlayerName(p)] = std::move(j);
     }
   }

@@ -60,18 +60,6 @@ int Weighted(std::mt19937_64& rng, std::initializer_list<double> weights) {
 std::string UnitKey(int32_t id) { return "unit_" + std::to_string(id); }
 std::string FactoryKey(int32_t id) { return "factory_" + std::to_string(id); }
 
-Json NumberToJson(const JsonNumber& n) {
-  switch (n.kind) {
-    case JsonNumber::Kind::kInt:
-      return n.int_value;
-    case JsonNumber::Kind::kFloat:
-      return n.float_value;
-    case JsonNumber::Kind::kBool:
-      return n.int_value != 0;
-  }
-  return nullptr;
-}
-
 // A fraction in [0, 0.99) that keeps truncation / floor of a non-negative value
 // unchanged.
 double Fraction(std::mt19937_64& rng) {
@@ -686,9 +674,9 @@ Json BidToJson(const BidAction& a, std::mt19937_64* rng) {
   }
   Json out = Json::object();
   const bool bid_first = rng != nullptr && Chance(*rng, 0.3);
-  if (bid_first) out["bid"] = NumberToJson(a.bid);
+  if (bid_first) out["bid"] = JsonNumberToJson(a.bid);
   out["faction"] = kFactionNames[a.faction];
-  if (!bid_first) out["bid"] = NumberToJson(a.bid);
+  if (!bid_first) out["bid"] = JsonNumberToJson(a.bid);
   if (rng != nullptr && Chance(*rng, 0.1)) out["comment"] = Garbage(*rng);
   return out;
 }
@@ -698,7 +686,7 @@ Json PlacementAmountToJson(const JsonNumber& n, std::mt19937_64* rng) {
       n.int_value < (int64_t{1} << 40) && Chance(*rng, 0.2)) {
     return static_cast<double>(n.int_value) + Fraction(*rng);
   }
-  return NumberToJson(n);
+  return JsonNumberToJson(n);
 }
 
 Json PlacementToJson(const PlacementAction& a, std::mt19937_64* rng) {
