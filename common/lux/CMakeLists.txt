@@ -67,3 +67,16 @@ luxrl_cc_binary(
   SRCS bench_engine.cc
   DEPS lux_conformance
 )
+
+luxrl_cc_library(
+  NAME lux_mapgen
+  SRCS mapgen.cc numpy_random.cc simplex_noise.cc
+  HDRS mapgen.h numpy_random.h simplex_noise.h
+  DEPS lux_engine
+)
+
+luxrl_cc_binary(
+  NAME lux_map
+  SRCS lux_map.cc
+  DEPS lux_mapgen lux_conformance luxrl_png
+)

@@ -20,3 +20,10 @@ luxrl_cc_test(
   SRCS status_test.cc
   DEPS luxrl_status luxrl_status_matchers
 )
+
+luxrl_cc_library(
+  NAME luxrl_png
+  SRCS png_writer.cc
+  HDRS png_writer.h
+  DEPS absl::status absl::strings ZLIB::ZLIB
+)

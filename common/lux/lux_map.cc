@@ -1,0 +1,234 @@
+// lux_map: the official engine's map for a seed, and a checker against a recorded corpus.
+//
+//   lux_map SEED                 prints the map: type, distribution, symmetry, factories per
+//                                team, counts, and an ASCII picture of rubble, ice and ore
+//   lux_map SEED --png OUT.png [--scale K]
+//                                also writes a picture (K pixels per cell, default 8)
+//   lux_map --check FILE         generates every seed of a map corpus (gzip JSON lines, see
+//                                shared/conformance/lux/README.md §8), prints how many match
+//                                exactly and the first mismatching seeds with the number of
+//                                differing cells per field; exits 1 on any mismatch
+#include <cstdio>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "common/lux/config.h"
+#include "common/lux/mapgen.h"
+#include "common/lux/trace.h"
+#include "common/util/png_writer.h"
+
+namespace luxrl::lux {
+namespace {
+
+using Json = nlohmann::ordered_json;
+
+int Usage() {
+  std::fprintf(stderr,
+               "usage: lux_map SEED [--png OUT.png] [--scale K]\n"
+               "       lux_map --check MAPS.jsonl.gz\n");
+  return 2;
+}
+
+bool ParseInt(const std::string& s, int64_t& out) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  errno = 0;
+  const long long v = std::strtoll(s.c_str(), &end, 10);
+  if (errno != 0 || *end != '\0') return false;
+  out = v;
+  return true;
+}
+
+char CellChar(const Board& b, int x, int y) {
+  const int i = b.Index(x, y);
+  if (b.ice[i]) return 'I';
+  if (b.ore[i]) return 'O';
+  const int r = b.rubble[i];
+  if (r == 0) return '.';
+  if (r >= 100) return '#';
+  return static_cast<char>('0' + r / 10);
+}
+
+void PrintMap(const GeneratedMap& m) {
+  const Board& b = m.board;
+  int ice = 0, ore = 0, spawns = 0;
+  int64_t rubble = 0;
+  for (int i = 0; i < b.NumCells(); ++i) {
+    ice += b.ice[i];
+    ore += b.ore[i];
+    spawns += b.valid_spawns_mask[i];
+    rubble += b.rubble[i];
+  }
+  std::printf("seed %lld (board seed %u): %s, %s, symmetry %s, %d factories per team\n",
+              static_cast<long long>(m.seed), m.board_seed,
+              std::string(MapTypeName(m.map_type)).c_str(),
+              std::string(MapDistributionName(m.distribution)).c_str(),
+              std::string(SymmetryName(m.symmetry)).c_str(), b.factories_per_team);
+  std::printf("%dx%d, ice %d, ore %d, rubble sum %lld, valid spawns %d\n", b.size, b.size, ice,
+              ore, static_cast<long long>(rubble), spawns);
+  std::printf("legend: I ice, O ore, . no rubble, 0-9 rubble/10, # rubble 100; x to the right, "
+              "y down\n");
+  for (int y = 0; y < b.size; ++y) {
+    std::string line;
+    for (int x = 0; x < b.size; ++x) line.push_back(CellChar(b, x, y));
+    std::printf("%s\n", line.c_str());
+  }
+}
+
+std::vector<uint8_t> MapPixels(const Board& b, int scale) {
+  const int w = b.size * scale;
+  std::vector<uint8_t> rgb(static_cast<size_t>(w) * w * 3);
+  for (int x = 0; x < b.size; ++x) {
+    for (int y = 0; y < b.size; ++y) {
+      const int i = b.Index(x, y);
+      uint8_t c[3];
+      if (b.ice[i]) {
+        c[0] = 60, c[1] = 170, c[2] = 255;  // ice: light blue
+      } else if (b.ore[i]) {
+        c[0] = 230, c[1] = 190, c[2] = 40;  // ore: yellow
+      } else {
+        // Rubble: from sand (0) to dark brown (100).
+        const double t = b.rubble[i] / 100.0;
+        c[0] = static_cast<uint8_t>(235 - 160 * t);
+        c[1] = static_cast<uint8_t>(215 - 160 * t);
+        c[2] = static_cast<uint8_t>(185 - 150 * t);
+      }
+      for (int py = y * scale; py < (y + 1) * scale; ++py) {
+        for (int px = x * scale; px < (x + 1) * scale; ++px) {
+          uint8_t* p = &rgb[(static_cast<size_t>(py) * w + px) * 3];
+          p[0] = c[0];
+          p[1] = c[1];
+          p[2] = c[2];
+        }
+      }
+    }
+  }
+  return rgb;
+}
+
+int Check(const std::string& path) {
+  absl::StatusOr<std::vector<std::string>> lines = ReadGzipLines(path);
+  if (!lines.ok()) {
+    std::fprintf(stderr, "lux_map: %s\n", std::string(lines.status().message()).c_str());
+    return 2;
+  }
+  int total = 0, exact = 0, shown = 0;
+  const EnvConfig config;
+  for (size_t k = 0; k < lines->size(); ++k) {
+    Json rec = Json::parse((*lines)[k], nullptr, false);
+    if (rec.is_discarded() || !rec.contains("seed") || !rec["seed"].is_number_integer()) {
+      std::fprintf(stderr, "lux_map: %s line %zu is not a map record\n", path.c_str(), k + 1);
+      return 2;
+    }
+    ++total;
+    const int64_t seed = rec["seed"].get<int64_t>();
+    absl::StatusOr<GeneratedMap> m = GenerateMap(config, seed);
+    std::string diff;
+    if (!m.ok()) {
+      diff = std::string(m.status().message());
+    } else {
+      const Board& b = m->board;
+      auto count_ints = [&](const char* key, const std::vector<int32_t>& v) {
+        const Json& want = rec.value(key, Json());
+        if (!want.is_array() || static_cast<int>(want.size()) != b.NumCells()) return -1;
+        int d = 0;
+        for (int i = 0; i < b.NumCells(); ++i) d += want[i] != v[i];
+        return d;
+      };
+      auto count_bits = [&](const char* key, auto& v) {
+        const std::string want = rec.value(key, std::string());
+        if (static_cast<int>(want.size()) != b.NumCells()) return -1;
+        int d = 0;
+        for (int i = 0; i < b.NumCells(); ++i) d += (want[i] == '1') != (v[i] != 0);
+        return d;
+      };
+      const int rubble = count_ints("rubble", b.rubble);
+      const int ice = count_bits("ice", b.ice);
+      const int ore = count_bits("ore", b.ore);
+      const int mask = count_bits("valid_spawns_mask", b.valid_spawns_mask);
+      if (rubble) absl::StrAppend(&diff, " rubble:", rubble);
+      if (ice) absl::StrAppend(&diff, " ice:", ice);
+      if (ore) absl::StrAppend(&diff, " ore:", ore);
+      if (mask) absl::StrAppend(&diff, " valid_spawns_mask:", mask);
+      if (rec.value("factories_per_team", -1) != b.factories_per_team) {
+        absl::StrAppend(&diff, " factories_per_team:", b.factories_per_team, "!=",
+                        rec.value("factories_per_team", -1));
+      }
+      if (rec.value("board_seed", int64_t{-1}) != static_cast<int64_t>(m->board_seed)) {
+        absl::StrAppend(&diff, " board_seed");
+      }
+      if (rec.value("map_type", "") != MapTypeName(m->map_type)) {
+        absl::StrAppend(&diff, " map_type");
+      }
+      if (rec.value("map_distribution_type", "") != MapDistributionName(m->distribution)) {
+        absl::StrAppend(&diff, " map_distribution_type");
+      }
+      if (rec.value("symmetry", "") != SymmetryName(m->symmetry)) {
+        absl::StrAppend(&diff, " symmetry");
+      }
+      if (!diff.empty()) diff = absl::StrCat(std::string(MapTypeName(m->map_type)), diff);
+    }
+    if (diff.empty()) {
+      ++exact;
+    } else if (shown++ < 20) {
+      std::printf("MISMATCH seed %lld: %s\n", static_cast<long long>(seed), diff.c_str());
+    }
+  }
+  std::printf("%d of %d seeds match exactly\n", exact, total);
+  return exact == total && total > 0 ? 0 : 1;
+}
+
+}  // namespace
+}  // namespace luxrl::lux
+
+int main(int argc, char** argv) {
+  using namespace luxrl::lux;
+  if (argc < 2) return Usage();
+  const std::string first = argv[1];
+  if (first == "--help" || first == "-h") {
+    Usage();
+    return 0;
+  }
+  if (first == "--check") {
+    if (argc != 3) return Usage();
+    return Check(argv[2]);
+  }
+  int64_t seed = 0;
+  if (!ParseInt(first, seed)) {
+    std::fprintf(stderr, "lux_map: SEED must be an integer, got '%s'\n", first.c_str());
+    return 2;
+  }
+  std::string png;
+  int64_t scale = 8;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--png" && i + 1 < argc) {
+      png = argv[++i];
+    } else if (a == "--scale" && i + 1 < argc && ParseInt(argv[i + 1], scale) && scale >= 1 &&
+               scale <= 64) {
+      ++i;
+    } else {
+      return Usage();
+    }
+  }
+  absl::StatusOr<GeneratedMap> m = GenerateMap(EnvConfig{}, seed);
+  if (!m.ok()) {
+    std::fprintf(stderr, "lux_map: %s\n", std::string(m.status().message()).c_str());
+    return 1;
+  }
+  PrintMap(*m);
+  if (!png.empty()) {
+    const int s = static_cast<int>(scale);
+    absl::Status st = luxrl::WritePng(png, m->board.size * s, m->board.size * s,
+                                      MapPixels(m->board, s));
+    if (!st.ok()) {
+      std::fprintf(stderr, "lux_map: %s\n", std::string(st.message()).c_str());
+      return 1;
+    }
+    std::printf("wrote %s\n", png.c_str());
+  }
+  return 0;
+}
