@@ -80,3 +80,16 @@ luxrl_cc_binary(
   SRCS lux_map.cc
   DEPS lux_mapgen lux_conformance luxrl_png
 )
+
+luxrl_cc_binary(
+  NAME bench_mapgen
+  SRCS bench_mapgen.cc
+  DEPS lux_mapgen
+)
+
+luxrl_cc_test(
+  NAME lux_mapgen_test
+  SRCS mapgen_test.cc
+  DEPS lux_mapgen lux_conformance luxrl_status_matchers
+  LABELS conformance
+)

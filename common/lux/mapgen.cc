@@ -48,47 +48,73 @@ const std::vector<float>& NoiseField(int size, Symmetry symmetry, int y_shift) {
   return *it->second;
 }
 
-// numpy.percentile(values, percent) with the default "linear" method: the two order
+// numpy.percentile(values, percents) with the default "linear" method: the two order
 // statistics around (n - 1) * q, interpolated as numpy's _lerp does (difference in the array's
-// dtype, the rest in float64).
+// dtype, the rest in float64). Only the needed order statistics are selected (as numpy's
+// partition does), not a full sort.
 template <typename T>
-double Percentile(const std::vector<T>& sorted, double percent) {
-  const int n = static_cast<int>(sorted.size());
-  const double q = percent / 100.0;
-  const double virtual_index = (n - 1) * q;
-  if (virtual_index >= n - 1) return static_cast<double>(sorted[n - 1]);
-  if (virtual_index < 0) return static_cast<double>(sorted[0]);
-  const double previous = std::floor(virtual_index);
-  const int prev = static_cast<int>(previous);
-  const double gamma = virtual_index - previous;
-  const T a = sorted[prev];
-  const T b = sorted[prev + 1];
-  const T diff = b - a;
-  if (gamma >= 0.5) return static_cast<double>(b) - static_cast<double>(diff) * (1 - gamma);
-  return static_cast<double>(a) + static_cast<double>(diff) * gamma;
-}
-
-// (lo < v < hi) over the percentile band [p_lo, p_hi] of `values`. For float32 arrays numpy
-// compares against the float64 percentile cast to float32 (value-based casting of scalars).
-template <typename T>
-std::vector<uint8_t> Band(const std::vector<T>& values, const std::vector<T>& sorted, double p_lo,
-                          double p_hi) {
-  const T lo = static_cast<T>(Percentile(sorted, p_lo));
-  const T hi = static_cast<T>(Percentile(sorted, p_hi));
-  std::vector<uint8_t> out(values.size());
-  for (size_t i = 0; i < values.size(); ++i) out[i] = values[i] > lo && values[i] < hi;
+std::vector<double> Percentiles(std::vector<T> values, const std::vector<double>& percents) {
+  const int n = static_cast<int>(values.size());
+  struct Need {
+    int prev;
+    double gamma;
+    bool clamp_last;
+  };
+  std::vector<Need> needs;
+  std::vector<int> ranks;
+  for (double percent : percents) {
+    const double virtual_index = (n - 1) * (percent / 100.0);
+    if (virtual_index >= n - 1) {
+      needs.push_back({n - 1, 0, true});
+      ranks.push_back(n - 1);
+      continue;
+    }
+    const double previous = virtual_index < 0 ? 0 : std::floor(virtual_index);
+    needs.push_back({static_cast<int>(previous), virtual_index < 0 ? 0 : virtual_index - previous,
+                     false});
+    ranks.push_back(static_cast<int>(previous));
+    ranks.push_back(static_cast<int>(previous) + 1);
+  }
+  std::sort(ranks.begin(), ranks.end());
+  ranks.erase(std::unique(ranks.begin(), ranks.end()), ranks.end());
+  int lo = 0;
+  for (int k : ranks) {
+    std::nth_element(values.begin() + lo, values.begin() + k, values.end());
+    lo = k + 1;
+  }
+  std::vector<double> out;
+  for (const Need& need : needs) {
+    if (need.clamp_last) {
+      out.push_back(static_cast<double>(values[n - 1]));
+      continue;
+    }
+    const T a = values[need.prev];
+    const T b = values[need.prev + 1];
+    const T diff = b - a;
+    out.push_back(need.gamma >= 0.5
+                      ? static_cast<double>(b) - static_cast<double>(diff) * (1 - need.gamma)
+                      : static_cast<double>(a) + static_cast<double>(diff) * need.gamma);
+  }
   return out;
 }
 
+// The union of the bands (lo < v < hi) for percentile ranges of `values`. For float32 arrays
+// numpy compares against the float64 percentile cast to float32 (value-based casting of
+// scalars).
 template <typename T>
 std::vector<uint8_t> Bands(const std::vector<T>& values,
-                           std::initializer_list<std::pair<double, double>> ranges) {
-  std::vector<T> sorted = values;
-  std::sort(sorted.begin(), sorted.end());
-  std::vector<uint8_t> out(values.size(), 0);
+                           const std::vector<std::pair<double, double>>& ranges) {
+  std::vector<double> percents;
   for (const auto& [lo, hi] : ranges) {
-    const std::vector<uint8_t> b = Band(values, sorted, lo, hi);
-    for (size_t i = 0; i < out.size(); ++i) out[i] |= b[i];
+    percents.push_back(lo);
+    percents.push_back(hi);
+  }
+  const std::vector<double> p = Percentiles(values, percents);
+  std::vector<uint8_t> out(values.size(), 0);
+  for (size_t r = 0; r < ranges.size(); ++r) {
+    const T lo = static_cast<T>(p[2 * r]);
+    const T hi = static_cast<T>(p[2 * r + 1]);
+    for (size_t i = 0; i < values.size(); ++i) out[i] |= values[i] > lo && values[i] < hi;
   }
   return out;
 }
@@ -186,33 +212,61 @@ Layers Cave(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState& rn
 // ---------------------------------------------------------------------------------------------
 // Mountain (generator.py Mountain.__init__ and solve_poisson).
 
-// scipy.fft.dct(type=1, norm=None) along one axis of a square row-major array, in place:
-// y[k] = x[0] + (-1)^k x[N-1] + 2 sum_{m=1}^{N-2} x[m] cos(pi k m / (N-1)).
-void DctI(std::vector<double>& a, int n, bool along_rows, const std::vector<double>& cosines) {
-  std::vector<long double> line(n);
-  std::vector<double> out(n);
-  for (int o = 0; o < n; ++o) {
-    for (int m = 0; m < n; ++m) line[m] = along_rows ? a[m * n + o] : a[o * n + m];
-    for (int k = 0; k < n; ++k) {
-      long double sum = line[0] + ((k % 2) ? -line[n - 1] : line[n - 1]);
-      for (int m = 1; m < n - 1; ++m) {
-        sum += 2.0L * line[m] * static_cast<long double>(cosines[(k * m) % (2 * (n - 1))]);
+// Weights of scipy.fft.dct(type=1) for size n: w[m * n + k] = 2 cos(pi k m / (n - 1)) for the
+// inner samples m = 1..n-2 (cosines computed in long double, rounded to double).
+const std::vector<double>& DctWeights(int n) {
+  static std::mutex mu;
+  static auto* cache = new std::map<int, std::unique_ptr<const std::vector<double>>>();
+  std::lock_guard<std::mutex> lock(mu);
+  auto it = cache->find(n);
+  if (it == cache->end()) {
+    auto w = std::make_unique<std::vector<double>>(static_cast<size_t>(n) * n, 0.0L);
+    for (int m = 1; m < n - 1; ++m) {
+      for (int k = 0; k < n; ++k) {
+        const int j = (k * m) % (2 * (n - 1));
+        const double c = static_cast<double>(std::cos(static_cast<double>(M_PI) * j / (n - 1)));
+        (*w)[static_cast<size_t>(m) * n + k] = 2.0L * static_cast<double>(c);
       }
-      out[k] = static_cast<double>(sum);
     }
-    for (int k = 0; k < n; ++k) (along_rows ? a[k * n + o] : a[o * n + k]) = out[k];
+    it = cache->emplace(n, std::move(w)).first;
+  }
+  return *it->second;
+}
+
+// scipy.fft.dct(type=1, norm=None) along one axis of a square row-major array, in place:
+// y[k] = x[0] + (-1)^k x[N-1] + 2 sum_{m=1}^{N-2} x[m] cos(pi k m / (N-1)), summed in
+// double in increasing m (zero samples skipped: the forward transforms are of a sparse array).
+// scipy computes it with pocketfft (a real FFT of length 2(N-1)), whose rounding differs in the
+// last bits; the map corpus matches either way, and over 20,000 seeds summing in long double
+// instead changed 1 Mountain map in 10,000, which bounds how sensitive the maps are to it.
+void DctI(std::vector<double>& a, int n, bool along_rows) {
+  const std::vector<double>& w = DctWeights(n);
+  std::vector<double> line(n), sum(n);
+  for (int o = 0; o < n; ++o) {
+    bool any = false;
+    for (int m = 0; m < n; ++m) {
+      line[m] = along_rows ? a[m * n + o] : a[o * n + m];
+      any = any || line[m] != 0;
+    }
+    if (!any) {
+      for (int k = 0; k < n; ++k) (along_rows ? a[k * n + o] : a[o * n + k]) = 0.0;
+      continue;
+    }
+    for (int k = 0; k < n; ++k) sum[k] = line[0] + ((k % 2) ? -line[n - 1] : line[n - 1]);
+    for (int m = 1; m < n - 1; ++m) {
+      const double x = line[m];
+      if (x == 0) continue;
+      const double* wm = &w[static_cast<size_t>(m) * n];
+      for (int k = 0; k < n; ++k) sum[k] += wm[k] * x;
+    }
+    for (int k = 0; k < n; ++k) (along_rows ? a[k * n + o] : a[o * n + k]) = sum[k];
   }
 }
 
 std::vector<double> SolvePoisson(const std::vector<double>& f, int n) {
-  // cos(pi * j / (N - 1)) for j in [0, 2(N-1)), exact for the DCT kernel indices.
-  std::vector<double> kernel(2 * (n - 1));
-  for (int j = 0; j < 2 * (n - 1); ++j) {
-    kernel[j] = static_cast<double>(std::cos(static_cast<long double>(M_PI) * j / (n - 1)));
-  }
   std::vector<double> dct = f;
-  DctI(dct, n, true, kernel);
-  DctI(dct, n, false, kernel);
+  DctI(dct, n, true);
+  DctI(dct, n, false);
   std::vector<double> cx(n);
   for (int i = 0; i < n; ++i) cx[i] = std::cos(M_PI * i / (n - 1));
   for (int i = 0; i < n; ++i) {
@@ -222,8 +276,8 @@ std::vector<double> SolvePoisson(const std::vector<double>& f, int n) {
       v = div != 0 ? v / div : 0;
     }
   }
-  DctI(dct, n, true, kernel);
-  DctI(dct, n, false, kernel);
+  DctI(dct, n, true);
+  DctI(dct, n, false);
   // idctn(type=1) = dctn(type=1) / (2 (N-1)) per axis; then potential / 2.
   const double scale = 2.0 * (n - 1);
   for (double& v : dct) v = v / scale / scale / 2;
@@ -491,6 +545,12 @@ absl::StatusOr<GeneratedMap> GenerateMap(const EnvConfig& config, int64_t seed) 
   }
   b.ComputeInitialSpawnMask();
   return out;
+}
+
+absl::StatusOr<Game> ResetGame(const EnvConfig& config, int64_t seed) {
+  absl::StatusOr<GeneratedMap> map = GenerateMap(config, seed);
+  if (!map.ok()) return map.status();
+  return Game::FromBoard(config, std::move(map->board));
 }
 
 }  // namespace luxrl::lux

@@ -12,6 +12,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/lux/config.h"
+#include "common/lux/game.h"
 #include "common/lux/simplex_noise.h"
 #include "common/lux/state.h"
 
@@ -44,6 +45,10 @@ struct GeneratedMap {
 // for the one board seed (0) for which the reference draws from numpy's unseeded global
 // generator, so that no map exists to reproduce.
 absl::StatusOr<GeneratedMap> GenerateMap(const EnvConfig& config, int64_t seed);
+
+// `LuxAI_S2.reset(seed)`: a game on the seed's map, before the bid step. (`Game::FromBoard`
+// stays the way to start from a recorded board.)
+absl::StatusOr<Game> ResetGame(const EnvConfig& config, int64_t seed);
 
 }  // namespace luxrl::lux
 

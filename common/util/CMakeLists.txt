@@ -17,8 +17,8 @@ luxrl_cc_library(
 
 luxrl_cc_test(
   NAME util_test
-  SRCS status_test.cc
-  DEPS luxrl_status luxrl_status_matchers
+  SRCS status_test.cc png_writer_test.cc
+  DEPS luxrl_status luxrl_status_matchers luxrl_png
 )
 
 luxrl_cc_library(
