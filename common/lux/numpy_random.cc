@@ -3,6 +3,15 @@
 #include "common/util/check.h"
 
 namespace luxrl::lux {
+namespace {
+
+// The smallest 2^k - 1 >= v.
+uint64_t MaskFor(uint64_t v) {
+  for (int shift = 1; shift < 64; shift <<= 1) v |= v >> shift;
+  return v;
+}
+
+}  // namespace
 
 int64_t NumpyRandomState::RandInt(int64_t low, int64_t high) {
   LUXRL_CHECK(low < high);
@@ -12,12 +21,7 @@ int64_t NumpyRandomState::RandInt(int64_t low, int64_t high) {
   if (rng == 0) return low;
   if (rng <= 0xFFFFFFFFULL) {
     if (rng == 0xFFFFFFFFULL) return low + static_cast<int64_t>(NextUint32());
-    uint32_t mask = static_cast<uint32_t>(rng);
-    mask |= mask >> 1;
-    mask |= mask >> 2;
-    mask |= mask >> 4;
-    mask |= mask >> 8;
-    mask |= mask >> 16;
+    const uint32_t mask = static_cast<uint32_t>(MaskFor(rng));
     uint32_t value;
     do {
       value = NextUint32() & mask;
@@ -25,13 +29,7 @@ int64_t NumpyRandomState::RandInt(int64_t low, int64_t high) {
     return low + static_cast<int64_t>(value);
   }
   // 64-bit ranges: two 32-bit draws per 64-bit value (high word first), masked rejection.
-  uint64_t mask = rng;
-  mask |= mask >> 1;
-  mask |= mask >> 2;
-  mask |= mask >> 4;
-  mask |= mask >> 8;
-  mask |= mask >> 16;
-  mask |= mask >> 32;
+  const uint64_t mask = MaskFor(rng);
   uint64_t value;
   do {
     const uint64_t hi = NextUint32();
