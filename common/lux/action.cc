@@ -32,11 +32,12 @@ UnitAction FormatUnitAction(const std::array<int64_t, 6>& v) {
   return a;
 }
 
-bool UnitVectorInSpace(const std::array<int64_t, 6>& v, int max_transfer_amount) {
-  return v[0] >= 0 && v[0] < kNumActionTypes && v[1] >= 0 && v[1] < kNumDirections &&
-         v[2] >= 0 && v[2] < kNumResources && v[3] >= 0 &&
-         v[3] <= static_cast<int64_t>(max_transfer_amount) + 1 && v[4] >= 0 && v[4] <= 9999 &&
-         v[5] >= 1 && v[5] <= 9999;
+bool UnitVectorInSpace(const std::array<int64_t, 6>& v,
+                       int max_transfer_amount) {
+  return v[0] >= 0 && v[0] < kNumActionTypes && v[1] >= 0 &&
+         v[1] < kNumDirections && v[2] >= 0 && v[2] < kNumResources &&
+         v[3] >= 0 && v[3] <= static_cast<int64_t>(max_transfer_amount) + 1 &&
+         v[4] >= 0 && v[4] <= 9999 && v[5] >= 1 && v[5] <= 9999;
 }
 
 ActionEntry MakeQueueEntry(int32_t unit_id, std::vector<UnitAction> queue) {
@@ -58,14 +59,16 @@ ActionEntry MakeFactoryEntry(int32_t factory_id, FactoryAction action) {
 UnitAction MakeMove(int direction, int64_t repeat, int64_t n) {
   return FormatUnitAction({0, direction, 0, 0, repeat, n});
 }
-UnitAction MakeTransfer(int direction, int resource, int64_t amount, int64_t repeat,
-                        int64_t n) {
+UnitAction MakeTransfer(int direction, int resource, int64_t amount,
+                        int64_t repeat, int64_t n) {
   return FormatUnitAction({1, direction, resource, amount, repeat, n});
 }
 UnitAction MakePickup(int resource, int64_t amount, int64_t repeat, int64_t n) {
   return FormatUnitAction({2, 0, resource, amount, repeat, n});
 }
-UnitAction MakeDig(int64_t repeat, int64_t n) { return FormatUnitAction({3, 0, 0, 0, repeat, n}); }
+UnitAction MakeDig(int64_t repeat, int64_t n) {
+  return FormatUnitAction({3, 0, 0, 0, repeat, n});
+}
 UnitAction MakeSelfDestruct(int64_t repeat, int64_t n) {
   return FormatUnitAction({4, 0, 0, 0, repeat, n});
 }

@@ -28,13 +28,14 @@ std::optional<int64_t> JsonInt(const Json& j) {
 }
 
 JsonNumber ToJsonNumber(const Json& j) {
-  if (j.is_boolean()) return {JsonNumber::Kind::kBool, j.get<bool>() ? 1 : 0, 0.0};
+  if (j.is_boolean())
+    return {JsonNumber::Kind::kBool, j.get<bool>() ? 1 : 0, 0.0};
   if (std::optional<int64_t> i = JsonInt(j)) return JsonNumber::Int(*i);
   return JsonNumber::Float(j.get<double>());
 }
 
-// Python's int(str): optional surrounding whitespace, a sign, decimal digits with single
-// underscores between them.
+// Python's int(str): optional surrounding whitespace, a sign, decimal digits
+// with single underscores between them.
 std::optional<int64_t> ParsePythonIntLiteral(const std::string& s) {
   size_t b = 0;
   size_t e = s.size();
@@ -42,7 +43,8 @@ std::optional<int64_t> ParsePythonIntLiteral(const std::string& s) {
   while (e > b && std::isspace(static_cast<unsigned char>(s[e - 1]))) --e;
   bool negative = false;
   if (b < e && (s[b] == '+' || s[b] == '-')) negative = s[b++] == '-';
-  if (b == e || !std::isdigit(static_cast<unsigned char>(s[b]))) return std::nullopt;
+  if (b == e || !std::isdigit(static_cast<unsigned char>(s[b])))
+    return std::nullopt;
   int64_t value = 0;
   bool last_underscore = false;
   for (size_t i = b; i < e; ++i) {
@@ -61,9 +63,10 @@ std::optional<int64_t> ParsePythonIntLiteral(const std::string& s) {
   return negative ? -value : value;
 }
 
-// numpy's `np.array(vec).astype(int)` (and `np.asarray(vec, dtype=int64)`): numbers and bools
-// convert (floats truncate toward zero); if any element is a string the whole array is a string
-// array and every element must then be an integer literal. Anything else raises (nullopt).
+// numpy's `np.array(vec).astype(int)` (and `np.asarray(vec, dtype=int64)`):
+// numbers and bools convert (floats truncate toward zero); if any element is a
+// string the whole array is a string array and every element must then be an
+// integer literal. Anything else raises (nullopt).
 std::optional<std::vector<int64_t>> ConvertVector(const Json& vec) {
   if (!vec.is_array()) return std::nullopt;
   bool any_string = false;
@@ -98,7 +101,8 @@ std::optional<std::vector<int64_t>> ConvertVector(const Json& vec) {
   return out;
 }
 
-// Parses "<prefix><decimal id>" exactly as Python would compare it with f"{prefix}{id}".
+// Parses "<prefix><decimal id>" exactly as Python would compare it with
+// f"{prefix}{id}".
 int32_t ParseId(const std::string& key, const char* prefix) {
   const std::string p(prefix);
   if (key.size() <= p.size() || key.compare(0, p.size(), p) != 0) return -1;
@@ -113,15 +117,17 @@ int32_t ParseId(const std::string& key, const char* prefix) {
   return v;
 }
 
-ActionEntry EntryFromJson(const std::string& key, const Json& value, const EnvConfig& config) {
+ActionEntry EntryFromJson(const std::string& key, const Json& value,
+                          const EnvConfig& config) {
   ActionEntry e;
   if (key.find("factory") != std::string::npos) {
     e.target = ActionEntry::Target::kFactory;
     e.id = ParseId(key, "factory_");
-    // format_factory_action compares with ==, so 1.0 and true are 1; gym's Discrete only
-    // accepts Python ints (bools included).
+    // format_factory_action compares with ==, so 1.0 and true are 1; gym's
+    // Discrete only accepts Python ints (bools included).
     if (IsPyNumber(value)) {
-      const double v = value.is_boolean() ? (value.get<bool>() ? 1 : 0) : value.get<double>();
+      const double v = value.is_boolean() ? (value.get<bool>() ? 1 : 0)
+                                          : value.get<double>();
       if (v == 0 || v == 1 || v == 2) e.factory_action = static_cast<int8_t>(v);
     }
     e.value_in_space = IsPyInt(value) && e.factory_action >= 0;
@@ -147,7 +153,8 @@ ActionEntry EntryFromJson(const std::string& key, const Json& value, const EnvCo
     std::array<int64_t, 6> vec{};
     const bool convertible = v.has_value() && v->size() >= 6;
     if (convertible) std::copy(v->begin(), v->begin() + 6, vec.begin());
-    if (!(convertible && v->size() == 6 && UnitVectorInSpace(vec, config.max_transfer_amount))) {
+    if (!(convertible && v->size() == 6 &&
+          UnitVectorInSpace(vec, config.max_transfer_amount))) {
       e.value_in_space = false;
     }
     if (i >= limit || e.unit_format_raises) continue;
@@ -178,7 +185,9 @@ Json JsonNumberToJson(const JsonNumber& n) {
 BidAction BidActionFromJson(const Json& value) {
   BidAction a;
   a.kind = BidAction::Kind::kFailNoTeam;
-  if (!value.is_object() || !value.contains("faction") || !value.contains("bid")) return a;
+  if (!value.is_object() || !value.contains("faction") ||
+      !value.contains("bid"))
+    return a;
   const Json& faction = value["faction"];
   if (!faction.is_string()) return a;
   for (int i = 0; i < static_cast<int>(kFactionNames.size()); ++i) {
@@ -204,23 +213,27 @@ PlacementAction PlacementActionFromJson(const Json& value) {
     a.kind = PlacementAction::Kind::kNull;
     return a;
   }
-  if (value.is_number() || value.is_boolean()) {  // `"spawn" in 5` raises TypeError
+  if (value.is_number() ||
+      value.is_boolean()) {  // `"spawn" in 5` raises TypeError
     a.kind = PlacementAction::Kind::kRaises;
     return a;
   }
   if (!value.is_object()) {
-    // `in` on a list tests membership, on a string substrings; a["spawn"] then raises.
+    // `in` on a list tests membership, on a string substrings; a["spawn"] then
+    // raises.
     bool all = true;
     for (const char* k : kKeys) {
       bool found = false;
       if (value.is_array()) {
-        for (const Json& el : value) found = found || (el.is_string() && el == k);
+        for (const Json& el : value)
+          found = found || (el.is_string() && el == k);
       } else if (value.is_string()) {
         found = value.get<std::string>().find(k) != std::string::npos;
       }
       all = all && found;
     }
-    a.kind = all ? PlacementAction::Kind::kRaises : PlacementAction::Kind::kSkip;
+    a.kind =
+        all ? PlacementAction::Kind::kRaises : PlacementAction::Kind::kSkip;
     return a;
   }
   for (const char* k : kKeys) {
@@ -234,8 +247,9 @@ PlacementAction PlacementActionFromJson(const Json& value) {
   if (a.water_is_number) a.water = ToJsonNumber(water);
   if (a.metal_is_number) a.metal = ToJsonNumber(metal);
   const Json& spawn = value["spawn"];
-  a.spawn_is_int_pair = spawn.is_array() && spawn.size() == 2 && IsPyInt(spawn[0]) &&
-                        IsPyInt(spawn[1]) && JsonInt(spawn[0]) && JsonInt(spawn[1]);
+  a.spawn_is_int_pair = spawn.is_array() && spawn.size() == 2 &&
+                        IsPyInt(spawn[0]) && IsPyInt(spawn[1]) &&
+                        JsonInt(spawn[0]) && JsonInt(spawn[1]);
   if (a.spawn_is_int_pair) {
     a.spawn_x = *JsonInt(spawn[0]);
     a.spawn_y = *JsonInt(spawn[1]);
@@ -254,14 +268,17 @@ MainAction MainActionFromJson(const Json& value, const EnvConfig& config) {
     return a;
   }
   a.entries.reserve(value.size());
-  for (const auto& [key, v] : value.items()) a.entries.push_back(EntryFromJson(key, v, config));
+  for (const auto& [key, v] : value.items())
+    a.entries.push_back(EntryFromJson(key, v, config));
   return a;
 }
 
-absl::StatusOr<JointAction> JointActionFromJson(const Json& actions, Phase phase,
+absl::StatusOr<JointAction> JointActionFromJson(const Json& actions,
+                                                Phase phase,
                                                 const EnvConfig& config) {
   if (!actions.is_object()) {
-    return absl::InvalidArgumentError("actions must be an object keyed by player_0/player_1");
+    return absl::InvalidArgumentError(
+        "actions must be an object keyed by player_0/player_1");
   }
   JointAction joint;
   static const Json kNull = nullptr;

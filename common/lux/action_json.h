@@ -1,7 +1,8 @@
-// Builds typed actions (action.h) from JSON, treating every JSON shape exactly as the reference
-// engine treats the Python object that the same JSON decodes to (see lux-s2-rules.md §3.3, §4
-// and §7b): floats inside action vectors truncate toward zero, numeric strings pass, `true` is a
-// factory action 1, a float factory action fails the agent, and so on. Never throws.
+// Builds typed actions (action.h) from JSON, treating every JSON shape exactly
+// as the reference engine treats the Python object that the same JSON decodes
+// to (see lux-s2-rules.md §3.3, §4 and §7b): floats inside action vectors
+// truncate toward zero, numeric strings pass, `true` is a factory action 1, a
+// float factory action fails the agent, and so on. Never throws.
 #ifndef LUXRL_COMMON_LUX_ACTION_JSON_H_
 #define LUXRL_COMMON_LUX_ACTION_JSON_H_
 
@@ -14,18 +15,21 @@
 
 namespace luxrl::lux {
 
-// A submitted number as JSON again (integers, floats and booleans keep their JSON type).
+// A submitted number as JSON again (integers, floats and booleans keep their
+// JSON type).
 nlohmann::ordered_json JsonNumberToJson(const JsonNumber& number);
 
 BidAction BidActionFromJson(const nlohmann::ordered_json& value);
 PlacementAction PlacementActionFromJson(const nlohmann::ordered_json& value);
-MainAction MainActionFromJson(const nlohmann::ordered_json& value, const EnvConfig& config);
+MainAction MainActionFromJson(const nlohmann::ordered_json& value,
+                              const EnvConfig& config);
 
-// Parses `{"player_0": A0, "player_1": A1}` for the given phase. A missing player is treated as
-// a null action (the agent fails, as a crashed Kaggle agent does). Errors only when `actions`
-// is not a JSON object.
-absl::StatusOr<JointAction> JointActionFromJson(const nlohmann::ordered_json& actions,
-                                                Phase phase, const EnvConfig& config);
+// Parses `{"player_0": A0, "player_1": A1}` for the given phase. A missing
+// player is treated as a null action (the agent fails, as a crashed Kaggle
+// agent does). Errors only when `actions` is not a JSON object.
+absl::StatusOr<JointAction> JointActionFromJson(
+    const nlohmann::ordered_json& actions, Phase phase,
+    const EnvConfig& config);
 
 }  // namespace luxrl::lux
 

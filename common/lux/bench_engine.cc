@@ -1,10 +1,11 @@
 // bench_engine [TRACES_DIR_OR_FILES...] [--min-seconds S] [--filter SUBSTR]
 //
-// Replays the recorded actions of conformance traces through the C++ engine, single-threaded,
-// with action-space validation on (as in competition). Actions are parsed into typed actions
-// before timing; only main-phase steps are timed (the bid and placement steps are replayed
-// untimed to reach turn 0). Prints main-phase steps/s and ns per step per trace and in total,
-// and the speed-up over the Python engine when reference_speed.txt sits beside the traces.
+// Replays the recorded actions of conformance traces through the C++ engine,
+// single-threaded, with action-space validation on (as in competition). Actions
+// are parsed into typed actions before timing; only main-phase steps are timed
+// (the bid and placement steps are replayed untimed to reach turn 0). Prints
+// main-phase steps/s and ns per step per trace and in total, and the speed-up
+// over the Python engine when reference_speed.txt sits beside the traces.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -35,7 +36,8 @@ struct Prepared {
   double units_per_turn = 0;
 };
 
-// Reference ms per main-phase step by trace file name, from reference_speed.txt.
+// Reference ms per main-phase step by trace file name, from
+// reference_speed.txt.
 std::map<std::string, double> ReadReference(const std::filesystem::path& file) {
   std::map<std::string, double> out;
   std::ifstream in(file);
@@ -65,7 +67,9 @@ int main(int argc, char** argv) {
     } else if (a == "--filter" && i + 1 < argc) {
       filter = argv[++i];
     } else if (a == "--help" || a == "-h") {
-      std::printf("usage: %s [DIR|FILE...] [--min-seconds S] [--filter SUBSTR]\n", argv[0]);
+      std::printf(
+          "usage: %s [DIR|FILE...] [--min-seconds S] [--filter SUBSTR]\n",
+          argv[0]);
       return 0;
     } else {
       inputs.push_back(a);
@@ -73,7 +77,8 @@ int main(int argc, char** argv) {
   }
   if (inputs.empty()) {
     const char* shared = std::getenv("LUXRL_SHARED_DIR");
-    inputs.push_back(std::string(shared ? shared : "../shared") + "/conformance/lux/traces");
+    inputs.push_back(std::string(shared ? shared : "../shared") +
+                     "/conformance/lux/traces");
   }
   std::vector<std::string> files;
   std::map<std::string, double> reference;
@@ -82,11 +87,13 @@ int main(int argc, char** argv) {
     if (std::filesystem::is_directory(in, ec)) {
       for (const auto& e : std::filesystem::directory_iterator(in)) {
         if (e.path().string().size() > 9 &&
-            e.path().string().rfind(".jsonl.gz") == e.path().string().size() - 9) {
+            e.path().string().rfind(".jsonl.gz") ==
+                e.path().string().size() - 9) {
           files.push_back(e.path().string());
         }
       }
-      const auto ref = std::filesystem::path(in).parent_path() / "reference_speed.txt";
+      const auto ref =
+          std::filesystem::path(in).parent_path() / "reference_speed.txt";
       if (std::filesystem::exists(ref)) reference = ReadReference(ref);
     } else {
       files.push_back(in);
@@ -94,7 +101,8 @@ int main(int argc, char** argv) {
   }
   std::sort(files.begin(), files.end());
   if (files.empty()) {
-    std::fprintf(stderr, "bench_engine: no trace files found in the given paths\n");
+    std::fprintf(stderr,
+                 "bench_engine: no trace files found in the given paths\n");
     return 2;
   }
 
@@ -104,10 +112,12 @@ int main(int argc, char** argv) {
     if (!filter.empty() && name.find(filter) == std::string::npos) continue;
     absl::StatusOr<luxrl::lux::Trace> trace = luxrl::lux::ReadTrace(file);
     if (!trace.ok()) {
-      std::fprintf(stderr, "bench_engine: %s\n", std::string(trace.status().message()).c_str());
+      std::fprintf(stderr, "bench_engine: %s\n",
+                   std::string(trace.status().message()).c_str());
       return 1;
     }
-    absl::StatusOr<Game> game = luxrl::lux::GameFromObservation(trace->initial_obs, trace->config);
+    absl::StatusOr<Game> game =
+        luxrl::lux::GameFromObservation(trace->initial_obs, trace->config);
     if (!game.ok()) {
       std::fprintf(stderr, "bench_engine: %s: %s\n", file.c_str(),
                    std::string(game.status().message()).c_str());
@@ -116,18 +126,21 @@ int main(int argc, char** argv) {
     Prepared p{name, game->state().board.factories_per_team, *game, {}, 0};
     size_t k = 0;
     // Untimed: bid and placement.
-    for (; k < trace->steps.size() && game->phase() != Phase::kMain && !game->done(); ++k) {
-      auto actions = luxrl::lux::JointActionFromJson(trace->steps[k].actions, game->phase(),
-                                                     trace->config);
+    for (; k < trace->steps.size() && game->phase() != Phase::kMain &&
+           !game->done();
+         ++k) {
+      auto actions = luxrl::lux::JointActionFromJson(
+          trace->steps[k].actions, game->phase(), trace->config);
       if (!actions.ok()) return 1;
       game->Step(*actions);
     }
-    if (game->done() || game->phase() != Phase::kMain) continue;  // no main phase recorded
+    if (game->done() || game->phase() != Phase::kMain)
+      continue;  // no main phase recorded
     p.start_of_main = *game;
     double units = 0;
     for (; k < trace->steps.size(); ++k) {
-      auto actions =
-          luxrl::lux::JointActionFromJson(trace->steps[k].actions, Phase::kMain, trace->config);
+      auto actions = luxrl::lux::JointActionFromJson(
+          trace->steps[k].actions, Phase::kMain, trace->config);
       if (!actions.ok()) return 1;
       p.main_actions.push_back(*std::move(actions));
     }
@@ -137,12 +150,13 @@ int main(int argc, char** argv) {
       g.Step(a);
       units += g.state().units[0].size() + g.state().units[1].size();
     }
-    p.units_per_turn = p.main_actions.empty() ? 0 : units / p.main_actions.size();
+    p.units_per_turn =
+        p.main_actions.empty() ? 0 : units / p.main_actions.size();
     prepared.push_back(std::move(p));
   }
 
-  std::printf("%-24s %2s %6s %9s %12s %9s %10s\n", "trace", "N", "main", "units/t", "steps/s",
-              "ns/step", "vs python");
+  std::printf("%-24s %2s %6s %9s %12s %9s %10s\n", "trace", "N", "main",
+              "units/t", "steps/s", "ns/step", "vs python");
   double total_seconds = 0;
   int64_t total_steps = 0;
   std::map<std::string, std::pair<double, int64_t>> by_family;
@@ -154,7 +168,8 @@ int main(int argc, char** argv) {
     while (spent < min_seconds || per_rep.size() < 3) {
       Game g = p.start_of_main;
       const auto t0 = Clock::now();
-      for (const JointAction& a : p.main_actions) checksum += g.Step(a).rewards[0];
+      for (const JointAction& a : p.main_actions)
+        checksum += g.Step(a).rewards[0];
       const double s = std::chrono::duration<double>(Clock::now() - t0).count();
       per_rep.push_back(s);
       spent += s;
@@ -174,15 +189,19 @@ int main(int argc, char** argv) {
       std::snprintf(vs, sizeof(vs), "x%.0f", ref->second * 1e6 / ns);
     }
     std::printf("%-24s %2d %6lld %9.1f %12.0f %9.0f %10s%s\n", p.name.c_str(),
-                p.factories_per_team, static_cast<long long>(steps), p.units_per_turn,
-                steps / median, ns, vs, checksum == 42 ? " " : "");
+                p.factories_per_team, static_cast<long long>(steps),
+                p.units_per_turn, steps / median, ns, vs,
+                checksum == 42 ? " " : "");
   }
-  std::printf("\n%-10s %10s %12s %9s\n", "family", "main", "steps/s", "ns/step");
+  std::printf("\n%-10s %10s %12s %9s\n", "family", "main", "steps/s",
+              "ns/step");
   for (const auto& [family, v] : by_family) {
-    std::printf("%-10s %10lld %12.0f %9.0f\n", family.c_str(), static_cast<long long>(v.second),
-                v.second / v.first, v.first * 1e9 / v.second);
+    std::printf("%-10s %10lld %12.0f %9.0f\n", family.c_str(),
+                static_cast<long long>(v.second), v.second / v.first,
+                v.first * 1e9 / v.second);
   }
-  std::printf("%-10s %10lld %12.0f %9.0f\n", "TOTAL", static_cast<long long>(total_steps),
-              total_steps / total_seconds, total_seconds * 1e9 / total_steps);
+  std::printf("%-10s %10lld %12.0f %9.0f\n", "TOTAL",
+              static_cast<long long>(total_steps), total_steps / total_seconds,
+              total_seconds * 1e9 / total_steps);
   return 0;
 }

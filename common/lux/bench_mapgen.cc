@@ -1,7 +1,8 @@
-// bench_mapgen [--seeds N] [--first S]: generates the maps of N consecutive seeds (default
-// 2000 from 0) single-threaded and prints resets/s and ms per map, per map type and in total.
-// The seed-independent noise fields are computed once per process; their one-off cost is
-// printed separately ("first map").
+// bench_mapgen [--seeds N] [--first S]: generates the maps of N consecutive
+// seeds (default 2000 from 0) single-threaded and prints resets/s and ms per
+// map, per map type and in total. The seed-independent noise fields are
+// computed once per process; their one-off cost is printed separately ("first
+// map").
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -29,9 +30,11 @@ int main(int argc, char** argv) {
   const luxrl::lux::EnvConfig config;
   const auto c0 = Clock::now();
   auto warm = luxrl::lux::GenerateMap(config, first);
-  const double first_ms = std::chrono::duration<double, std::milli>(Clock::now() - c0).count();
+  const double first_ms =
+      std::chrono::duration<double, std::milli>(Clock::now() - c0).count();
   if (!warm.ok()) {
-    std::fprintf(stderr, "bench_mapgen: %s\n", std::string(warm.status().message()).c_str());
+    std::fprintf(stderr, "bench_mapgen: %s\n",
+                 std::string(warm.status().message()).c_str());
     return 1;
   }
   double seconds[2] = {0, 0};
@@ -57,7 +60,8 @@ int main(int argc, char** argv) {
   }
   const double total = seconds[0] + seconds[1];
   const int64_t n = count[0] + count[1];
-  std::printf("%-10s %8lld %12.0f %10.4f%s\n", "TOTAL", static_cast<long long>(n), n / total,
-              1e3 * total / n, checksum == -1 ? " " : "");
+  std::printf("%-10s %8lld %12.0f %10.4f%s\n", "TOTAL",
+              static_cast<long long>(n), n / total, 1e3 * total / n,
+              checksum == -1 ? " " : "");
   return 0;
 }

@@ -49,19 +49,25 @@ const std::vector<Field<EnvConfig>>& EnvFields() {
       IntField<E>("DAY_LENGTH", &E::day_length),
       IntField<E>("UNIT_ACTION_QUEUE_SIZE", &E::unit_action_queue_size),
       IntField<E>("MAX_RUBBLE", &E::max_rubble),
-      IntField<E>("FACTORY_RUBBLE_AFTER_DESTRUCTION", &E::factory_rubble_after_destruction),
-      IntField<E>("INIT_WATER_METAL_PER_FACTORY", &E::init_water_metal_per_factory),
+      IntField<E>("FACTORY_RUBBLE_AFTER_DESTRUCTION",
+                  &E::factory_rubble_after_destruction),
+      IntField<E>("INIT_WATER_METAL_PER_FACTORY",
+                  &E::init_water_metal_per_factory),
       IntField<E>("INIT_POWER_PER_FACTORY", &E::init_power_per_factory),
       IntField<E>("MIN_LICHEN_TO_SPREAD", &E::min_lichen_to_spread),
       IntField<E>("LICHEN_LOST_WITHOUT_WATER", &E::lichen_lost_without_water),
       IntField<E>("LICHEN_GAINED_WITH_WATER", &E::lichen_gained_with_water),
       IntField<E>("MAX_LICHEN_PER_TILE", &E::max_lichen_per_tile),
-      IntField<E>("POWER_PER_CONNECTED_LICHEN_TILE", &E::power_per_connected_lichen_tile),
-      IntField<E>("LICHEN_WATERING_COST_FACTOR", &E::lichen_watering_cost_factor),
+      IntField<E>("POWER_PER_CONNECTED_LICHEN_TILE",
+                  &E::power_per_connected_lichen_tile),
+      IntField<E>("LICHEN_WATERING_COST_FACTOR",
+                  &E::lichen_watering_cost_factor),
       BoolField<E>("BIDDING_SYSTEM", &E::bidding_system),
-      IntField<E>("FACTORY_PROCESSING_RATE_WATER", &E::factory_processing_rate_water),
+      IntField<E>("FACTORY_PROCESSING_RATE_WATER",
+                  &E::factory_processing_rate_water),
       IntField<E>("ICE_WATER_RATIO", &E::ice_water_ratio),
-      IntField<E>("FACTORY_PROCESSING_RATE_METAL", &E::factory_processing_rate_metal),
+      IntField<E>("FACTORY_PROCESSING_RATE_METAL",
+                  &E::factory_processing_rate_metal),
       IntField<E>("ORE_METAL_RATIO", &E::ore_metal_ratio),
       IntField<E>("FACTORY_CHARGE", &E::factory_charge),
       IntField<E>("FACTORY_WATER_CONSUMPTION", &E::factory_water_consumption),
@@ -92,11 +98,13 @@ const std::vector<Field<UnitConfig>>& UnitFields() {
   return *fields;
 }
 
-absl::Status ReadValue(const Json& value, const std::string& name, bool is_int, bool is_bool,
-                       int* int_out, bool* bool_out, double* double_out) {
+absl::Status ReadValue(const Json& value, const std::string& name, bool is_int,
+                       bool is_bool, int* int_out, bool* bool_out,
+                       double* double_out) {
   if (is_int) {
     if (!value.is_number_integer()) {
-      return absl::InvalidArgumentError(absl::StrCat(name, " must be an integer"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(name, " must be an integer"));
     }
     const int64_t v = value.get<int64_t>();
     if (v < INT32_MIN || v > INT32_MAX) {
@@ -105,12 +113,14 @@ absl::Status ReadValue(const Json& value, const std::string& name, bool is_int, 
     *int_out = static_cast<int>(v);
   } else if (is_bool) {
     if (!value.is_boolean()) {
-      return absl::InvalidArgumentError(absl::StrCat(name, " must be a boolean"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(name, " must be a boolean"));
     }
     *bool_out = value.get<bool>();
   } else {
     if (!value.is_number()) {
-      return absl::InvalidArgumentError(absl::StrCat(name, " must be a number"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(name, " must be a number"));
     }
     *double_out = value.get<double>();
   }
@@ -118,11 +128,12 @@ absl::Status ReadValue(const Json& value, const std::string& name, bool is_int, 
 }
 
 template <typename C>
-absl::Status ParseFields(const Json& obj, const std::vector<Field<C>>& fields,
-                         const std::string& where, C& out,
-                         const std::function<absl::Status(const std::string&, const Json&)>&
-                             extra) {
-  if (!obj.is_object()) return absl::InvalidArgumentError(where + " is not a JSON object");
+absl::Status ParseFields(
+    const Json& obj, const std::vector<Field<C>>& fields,
+    const std::string& where, C& out,
+    const std::function<absl::Status(const std::string&, const Json&)>& extra) {
+  if (!obj.is_object())
+    return absl::InvalidArgumentError(where + " is not a JSON object");
   for (const auto& [key, value] : obj.items()) {
     const Field<C>* field = nullptr;
     for (const Field<C>& f : fields) {
@@ -134,14 +145,16 @@ absl::Status ParseFields(const Json& obj, const std::vector<Field<C>>& fields,
         if (!s.ok()) return s;
         continue;
       }
-      return absl::InvalidArgumentError(absl::StrCat("unknown key ", where, ".", key));
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown key ", where, ".", key));
     }
     const std::string name = absl::StrCat(where, ".", key);
-    absl::Status s = ReadValue(value, name, field->kind == Field<C>::kInt,
-                               field->kind == Field<C>::kBool,
-                               field->int_field ? &(out.*(field->int_field)) : nullptr,
-                               field->bool_field ? &(out.*(field->bool_field)) : nullptr,
-                               field->double_field ? &(out.*(field->double_field)) : nullptr);
+    absl::Status s = ReadValue(
+        value, name, field->kind == Field<C>::kInt,
+        field->kind == Field<C>::kBool,
+        field->int_field ? &(out.*(field->int_field)) : nullptr,
+        field->bool_field ? &(out.*(field->bool_field)) : nullptr,
+        field->double_field ? &(out.*(field->double_field)) : nullptr);
     if (!s.ok()) return s;
   }
   return absl::OkStatus();
@@ -168,7 +181,8 @@ Json PrintFields(const C& config, const std::vector<Field<C>>& fields) {
 
 absl::Status Validate(const EnvConfig& c) {
   auto positive = [](int v, const char* name) -> absl::Status {
-    if (v <= 0) return absl::InvalidArgumentError(absl::StrCat(name, " must be > 0"));
+    if (v <= 0)
+      return absl::InvalidArgumentError(absl::StrCat(name, " must be > 0"));
     return absl::OkStatus();
   };
   for (auto [v, name] : std::initializer_list<std::pair<int, const char*>>{
@@ -186,7 +200,8 @@ absl::Status Validate(const EnvConfig& c) {
     return absl::InvalidArgumentError("map_size must be in 5..1024");
   }
   if (c.min_factories < 0 || c.max_factories < c.min_factories) {
-    return absl::InvalidArgumentError("need 0 <= MIN_FACTORIES <= MAX_FACTORIES");
+    return absl::InvalidArgumentError(
+        "need 0 <= MIN_FACTORIES <= MAX_FACTORIES");
   }
   if (!c.bidding_system) {
     return absl::UnimplementedError(
@@ -243,21 +258,28 @@ UnitConfig UnitConfig::Heavy() {
 
 absl::StatusOr<EnvConfig> EnvConfigFromJson(std::string_view json_text) {
   Json j = Json::parse(json_text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded()) return absl::InvalidArgumentError("env_cfg is not valid JSON");
+  if (j.is_discarded())
+    return absl::InvalidArgumentError("env_cfg is not valid JSON");
   EnvConfig config;
-  auto robots = [&config](const std::string& key, const Json& value) -> absl::Status {
-    if (key != "ROBOTS") return absl::InvalidArgumentError("unknown key env_cfg." + key);
-    if (!value.is_object()) return absl::InvalidArgumentError("env_cfg.ROBOTS is not an object");
+  auto robots = [&config](const std::string& key,
+                          const Json& value) -> absl::Status {
+    if (key != "ROBOTS")
+      return absl::InvalidArgumentError("unknown key env_cfg." + key);
+    if (!value.is_object())
+      return absl::InvalidArgumentError("env_cfg.ROBOTS is not an object");
     for (const auto& [name, unit] : value.items()) {
       int index = name == "LIGHT" ? 0 : name == "HEAVY" ? 1 : -1;
-      if (index < 0) return absl::InvalidArgumentError("unknown robot type ROBOTS." + name);
-      absl::Status s = ParseFields<UnitConfig>(unit, UnitFields(), "env_cfg.ROBOTS." + name,
-                                               config.robots[index], nullptr);
+      if (index < 0)
+        return absl::InvalidArgumentError("unknown robot type ROBOTS." + name);
+      absl::Status s =
+          ParseFields<UnitConfig>(unit, UnitFields(), "env_cfg.ROBOTS." + name,
+                                  config.robots[index], nullptr);
       if (!s.ok()) return s;
     }
     return absl::OkStatus();
   };
-  absl::Status s = ParseFields<EnvConfig>(j, EnvFields(), "env_cfg", config, robots);
+  absl::Status s =
+      ParseFields<EnvConfig>(j, EnvFields(), "env_cfg", config, robots);
   if (!s.ok()) return s;
   s = Validate(config);
   if (!s.ok()) return s;

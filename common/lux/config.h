@@ -1,8 +1,10 @@
-// Game constants of Lux AI Season 2 (luxai_s2 2.1.9 `EnvConfig`), defaults = the Kaggle rules.
+// Game constants of Lux AI Season 2 (luxai_s2 2.1.9 `EnvConfig`), defaults =
+// the Kaggle rules.
 //
-// A plain value type: copy it freely. `EnvConfigFromJson` reads the engine's own
-// `dataclasses.asdict(EnvConfig())` JSON (as stored in trace headers and Kaggle replays);
-// unknown keys and wrong types are errors, missing keys keep their defaults.
+// A plain value type: copy it freely. `EnvConfigFromJson` reads the engine's
+// own `dataclasses.asdict(EnvConfig())` JSON (as stored in trace headers and
+// Kaggle replays); unknown keys and wrong types are errors, missing keys keep
+// their defaults.
 #ifndef LUXRL_COMMON_LUX_CONFIG_H_
 #define LUXRL_COMMON_LUX_CONFIG_H_
 
@@ -57,8 +59,10 @@ struct EnvConfig {
   int init_water_metal_per_factory = 150;
   int init_power_per_factory = 1000;
   int min_lichen_to_spread = 20;
-  int lichen_lost_without_water = 1;  // Unused by the reference engine (decay is -1).
-  int lichen_gained_with_water = 1;   // Unused by the reference engine (watering is +2).
+  int lichen_lost_without_water =
+      1;  // Unused by the reference engine (decay is -1).
+  int lichen_gained_with_water =
+      1;  // Unused by the reference engine (watering is +2).
   int max_lichen_per_tile = 100;
   int power_per_connected_lichen_tile = 1;
   int lichen_watering_cost_factor = 10;
@@ -77,8 +81,8 @@ struct EnvConfig {
   }
 };
 
-// Parses the engine's env_cfg JSON object (text). Validates ranges that the engine relies on
-// (positive map size, queue size >= 1, factors > 0, ...).
+// Parses the engine's env_cfg JSON object (text). Validates ranges that the
+// engine relies on (positive map size, queue size >= 1, factors > 0, ...).
 absl::StatusOr<EnvConfig> EnvConfigFromJson(std::string_view json_text);
 
 // The env_cfg JSON object, keys in the reference engine's order.

@@ -1,6 +1,7 @@
+#include "common/lux/config.h"
+
 #include <nlohmann/json.hpp>
 
-#include "common/lux/config.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -41,29 +42,36 @@ TEST(EnvConfigTest, JsonRoundTripKeepsEveryField) {
 }
 
 TEST(EnvConfigTest, MissingKeysKeepDefaults) {
-  ASSERT_OK_AND_ASSIGN(EnvConfig c, EnvConfigFromJson(R"({"max_episode_length": 10})"));
+  ASSERT_OK_AND_ASSIGN(EnvConfig c,
+                       EnvConfigFromJson(R"({"max_episode_length": 10})"));
   EXPECT_EQ(c.max_episode_length, 10);
   EXPECT_EQ(c.map_size, 48);
 }
 
 TEST(EnvConfigTest, RejectsBadInputWithClearErrors) {
   EXPECT_THAT(EnvConfigFromJson("{not json"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("not valid JSON")));
-  EXPECT_THAT(EnvConfigFromJson(R"({"map_sise": 48})"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("map_sise")));
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("not valid JSON")));
+  EXPECT_THAT(
+      EnvConfigFromJson(R"({"map_sise": 48})"),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("map_sise")));
   EXPECT_THAT(EnvConfigFromJson(R"({"map_size": "48"})"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("must be an integer")));
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("must be an integer")));
   EXPECT_THAT(EnvConfigFromJson(R"({"map_size": 0})"),
               StatusIs(absl::StatusCode::kInvalidArgument));
-  EXPECT_THAT(EnvConfigFromJson(R"({"ROBOTS": {"MEDIUM": {}}})"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("MEDIUM")));
-  EXPECT_THAT(EnvConfigFromJson(R"({"ROBOTS": {"LIGHT": {"DIG_COST": 1.5}}})"),
-              StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("DIG_COST")));
+  EXPECT_THAT(
+      EnvConfigFromJson(R"({"ROBOTS": {"MEDIUM": {}}})"),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("MEDIUM")));
+  EXPECT_THAT(
+      EnvConfigFromJson(R"({"ROBOTS": {"LIGHT": {"DIG_COST": 1.5}}})"),
+      StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("DIG_COST")));
   EXPECT_THAT(EnvConfigFromJson(R"({"BIDDING_SYSTEM": false})"),
               StatusIs(absl::StatusCode::kUnimplemented));
   EXPECT_THAT(EnvConfigFromJson(R"({"MIN_FACTORIES": 6})"),
               StatusIs(absl::StatusCode::kInvalidArgument));
-  EXPECT_THAT(EnvConfigFromJson("[]"), StatusIs(absl::StatusCode::kInvalidArgument));
+  EXPECT_THAT(EnvConfigFromJson("[]"),
+              StatusIs(absl::StatusCode::kInvalidArgument));
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
-// Replays a recorded trace through the C++ engine and compares the complete state after every
-// step with the official engine's (units with cargo/power/queues, factories, teams, every board
-// layer, step counters, rewards, dones), plus the delta observation text.
+// Replays a recorded trace through the C++ engine and compares the complete
+// state after every step with the official engine's (units with
+// cargo/power/queues, factories, teams, every board layer, step counters,
+// rewards, dones), plus the delta observation text.
 #ifndef LUXRL_COMMON_LUX_CONFORMANCE_H_
 #define LUXRL_COMMON_LUX_CONFORMANCE_H_
 
@@ -22,11 +23,12 @@ struct TraceCheckResult {
 
 TraceCheckResult CheckTrace(const Trace& trace);
 
-// The first difference between two JSON values, as "path: expected X, got Y". Strict: integers,
-// floats and booleans are distinct types, and object keys must appear in the same order.
-std::optional<std::string> FirstJsonDifference(const nlohmann::ordered_json& expected,
-                                               const nlohmann::ordered_json& actual,
-                                               const std::string& path = "");
+// The first difference between two JSON values, as "path: expected X, got Y".
+// Strict: integers, floats and booleans are distinct types, and object keys
+// must appear in the same order.
+std::optional<std::string> FirstJsonDifference(
+    const nlohmann::ordered_json& expected,
+    const nlohmann::ordered_json& actual, const std::string& path = "");
 
 }  // namespace luxrl::lux
 

@@ -1,14 +1,15 @@
-// Replays every public conformance trace (shared/conformance/lux/traces) through the engine and
-// compares the complete state after every step with the official engine's recording. Skips
-// with a message when the shared folder is absent (a user's clone); set LUXRL_SHARED_DIR to
-// point elsewhere.
+// Replays every public conformance trace (shared/conformance/lux/traces)
+// through the engine and compares the complete state after every step with the
+// official engine's recording. Skips with a message when the shared folder is
+// absent (a user's clone); set LUXRL_SHARED_DIR to point elsewhere.
+#include "common/lux/conformance.h"
+
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
 
-#include "common/lux/conformance.h"
 #include "common/lux/trace.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
@@ -21,7 +22,8 @@ using ::testing::HasSubstr;
 
 std::string TracesDir() {
   const char* env = std::getenv("LUXRL_SHARED_DIR");
-  return std::string(env != nullptr ? env : LUXRL_SHARED_DIR_DEFAULT) + "/conformance/lux/traces";
+  return std::string(env != nullptr ? env : LUXRL_SHARED_DIR_DEFAULT) +
+         "/conformance/lux/traces";
 }
 
 std::vector<std::string> TraceFiles(const std::string& prefix) {
@@ -61,14 +63,16 @@ TEST_P(ConformanceTest, EveryStepMatchesTheOfficialEngine) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Families, ConformanceTest,
-                         ::testing::Values("miner", "random", "brawler", "faults"),
+                         ::testing::Values("miner", "random", "brawler",
+                                           "faults"),
                          [](const auto& info) { return info.param; });
 
-// The checker must notice a difference: tamper with a recorded trace and expect the first
-// mismatch to name the step and the field.
+// The checker must notice a difference: tamper with a recorded trace and expect
+// the first mismatch to name the step and the field.
 TEST(ConformanceCheckerTest, ReportsTheFirstTamperedStepAndField) {
   const std::vector<std::string> files = TraceFiles("miner");
-  if (files.empty()) GTEST_SKIP() << "conformance data absent in " << TracesDir();
+  if (files.empty())
+    GTEST_SKIP() << "conformance data absent in " << TracesDir();
   ASSERT_OK_AND_ASSIGN(Trace trace, ReadTrace(files.front()));
   ASSERT_GT(trace.steps.size(), 40u);
 
@@ -80,8 +84,8 @@ TEST(ConformanceCheckerTest, ReportsTheFirstTamperedStepAndField) {
   EXPECT_THAT(r.mismatch, HasSubstr("rewards.player_1"));
   EXPECT_EQ(r.steps_checked, 30);
 
-  // A changed action changes the state the engine reaches: find a step with a unit queue
-  // update and drop it.
+  // A changed action changes the state the engine reaches: find a step with a
+  // unit queue update and drop it.
   Trace action = trace;
   size_t k = 0;
   for (; k < action.steps.size(); ++k) {
@@ -110,7 +114,8 @@ TEST(ConformanceCheckerTest, ReportsTheFirstTamperedStepAndField) {
 }
 
 TEST(TraceReaderTest, RejectsMissingAndCorruptFiles) {
-  EXPECT_THAT(ReadTrace("/nonexistent/trace.jsonl.gz"), StatusIs(absl::StatusCode::kNotFound));
+  EXPECT_THAT(ReadTrace("/nonexistent/trace.jsonl.gz"),
+              StatusIs(absl::StatusCode::kNotFound));
   const std::string path = ::testing::TempDir() + "/corrupt.jsonl";
   FILE* f = std::fopen(path.c_str(), "w");
   ASSERT_NE(f, nullptr);

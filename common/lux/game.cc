@@ -22,7 +22,8 @@ int64_t FloorAbs(const JsonNumber& n) {
     return n.int_value < 0 ? -n.int_value : n.int_value;
   }
   double f = std::floor(std::fabs(n.float_value));
-  // Bids beyond int64 only ever fail (they exceed any pool); saturate instead of overflowing.
+  // Bids beyond int64 only ever fail (they exceed any pool); saturate instead
+  // of overflowing.
   if (!(f < 9.2e18)) return INT64_MAX;
   return static_cast<int64_t>(f);
 }
@@ -47,7 +48,8 @@ void Board::ComputeInitialSpawnMask() {
       if (ice[Index(x, y)] == 0 && ore[Index(x, y)] == 0) continue;
       for (int dx = -1; dx <= 1; ++dx) {
         for (int dy = -1; dy <= 1; ++dy) {
-          if (OnMap(x + dx, y + dy)) valid_spawns_mask[Index(x + dx, y + dy)] = 0;
+          if (OnMap(x + dx, y + dy))
+            valid_spawns_mask[Index(x + dx, y + dy)] = 0;
         }
       }
     }
@@ -82,46 +84,58 @@ absl::StatusOr<Game> Game::FromState(State state) {
   const Board& b = state.board;
   const int n = b.size * b.size;
   if (b.size != state.config.map_size) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("board size ", b.size, " != map_size ", state.config.map_size));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "board size ", b.size, " != map_size ", state.config.map_size));
   }
-  if (static_cast<int>(b.rubble.size()) != n || static_cast<int>(b.ice.size()) != n ||
-      static_cast<int>(b.ore.size()) != n || static_cast<int>(b.lichen.size()) != n ||
+  if (static_cast<int>(b.rubble.size()) != n ||
+      static_cast<int>(b.ice.size()) != n ||
+      static_cast<int>(b.ore.size()) != n ||
+      static_cast<int>(b.lichen.size()) != n ||
       static_cast<int>(b.lichen_strains.size()) != n ||
       static_cast<int>(b.factory_occupancy.size()) != n ||
       static_cast<int>(b.valid_spawns_mask.size()) != n) {
-    return absl::InvalidArgumentError("board arrays do not match the board size");
+    return absl::InvalidArgumentError(
+        "board arrays do not match the board size");
   }
-  if (b.factories_per_team < 0) return absl::InvalidArgumentError("factories_per_team < 0");
+  if (b.factories_per_team < 0)
+    return absl::InvalidArgumentError("factories_per_team < 0");
   if (state.global_id < 0) return absl::InvalidArgumentError("global_id < 0");
   for (int p = 0; p < kNumPlayers; ++p) {
     for (const Unit& u : state.units[p]) {
       if (u.id < 0 || u.id >= state.global_id) {
-        return absl::InvalidArgumentError(absl::StrCat("unit id ", u.id, " out of range"));
+        return absl::InvalidArgumentError(
+            absl::StrCat("unit id ", u.id, " out of range"));
       }
       if (!b.OnMap(u.pos.x, u.pos.y)) {
-        return absl::InvalidArgumentError(absl::StrCat("unit_", u.id, " is off the map"));
+        return absl::InvalidArgumentError(
+            absl::StrCat("unit_", u.id, " is off the map"));
       }
       if (u.team != p) return absl::InvalidArgumentError("unit team mismatch");
     }
     for (const Factory& f : state.factories[p]) {
       if (f.id < 0 || f.id >= state.global_id) {
-        return absl::InvalidArgumentError(absl::StrCat("factory id ", f.id, " out of range"));
+        return absl::InvalidArgumentError(
+            absl::StrCat("factory id ", f.id, " out of range"));
       }
-      if (!b.OnMap(f.pos.x - 1, f.pos.y - 1) || !b.OnMap(f.pos.x + 1, f.pos.y + 1)) {
-        return absl::InvalidArgumentError(absl::StrCat("factory_", f.id, " is off the map"));
+      if (!b.OnMap(f.pos.x - 1, f.pos.y - 1) ||
+          !b.OnMap(f.pos.x + 1, f.pos.y + 1)) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("factory_", f.id, " is off the map"));
       }
-      if (f.team != p) return absl::InvalidArgumentError("factory team mismatch");
+      if (f.team != p)
+        return absl::InvalidArgumentError("factory team mismatch");
     }
   }
   // Ids must be unique across kinds and players.
   std::vector<uint8_t> used(state.global_id, 0);
   for (int p = 0; p < kNumPlayers; ++p) {
     for (const Unit& u : state.units[p]) {
-      if (used[u.id]++) return absl::InvalidArgumentError(absl::StrCat("duplicate id ", u.id));
+      if (used[u.id]++)
+        return absl::InvalidArgumentError(absl::StrCat("duplicate id ", u.id));
     }
     for (const Factory& f : state.factories[p]) {
-      if (used[f.id]++) return absl::InvalidArgumentError(absl::StrCat("duplicate id ", f.id));
+      if (used[f.id]++)
+        return absl::InvalidArgumentError(absl::StrCat("duplicate id ", f.id));
     }
   }
   std::vector<int32_t> unit_tile(n, -1);
@@ -129,8 +143,8 @@ absl::StatusOr<Game> Game::FromState(State state) {
     for (const Unit& u : state.units[p]) {
       int t = b.Index(u.pos);
       if (unit_tile[t] != -1) {
-        return absl::InvalidArgumentError(absl::StrCat("two units on tile ", u.pos.x, ",",
-                                                       u.pos.y));
+        return absl::InvalidArgumentError(
+            absl::StrCat("two units on tile ", u.pos.x, ",", u.pos.y));
       }
       unit_tile[t] = u.id;
     }
@@ -153,11 +167,13 @@ void Game::RebuildIndexes() {
       unit_at_[b.Index(u.pos)] = u.id;
     }
     for (int i = 0; i < static_cast<int>(state_.factories[p].size()); ++i) {
-      slots_[state_.factories[p][i].id] = Slot{kSlotFactory, static_cast<int8_t>(p), i};
+      slots_[state_.factories[p][i].id] =
+          Slot{kSlotFactory, static_cast<int8_t>(p), i};
     }
     if (state_.teams[p].exists) {
       for (int32_t s : state_.teams[p].factory_strains) {
-        if (s >= 0 && s < state_.global_id) strain_owner_[s] = static_cast<int8_t>(p);
+        if (s >= 0 && s < state_.global_id)
+          strain_owner_[s] = static_cast<int8_t>(p);
       }
     }
   }
@@ -179,7 +195,8 @@ void Game::RebuildIndexes() {
       for (int d = 1; d < kNumDirections; ++d) {
         const int nx = x + kDeltaX[d];
         const int ny = y + kDeltaY[d];
-        neighbors_[b.Index(x, y)][d - 1] = b.OnMap(nx, ny) ? b.Index(nx, ny) : -1;
+        neighbors_[b.Index(x, y)][d - 1] =
+            b.OnMap(nx, ny) ? b.Index(nx, ny) : -1;
       }
     }
   }
@@ -258,7 +275,8 @@ StepResult Game::Step(const JointAction& actions) {
 // Bid and placement (env.py _handle_bid, _handle_factory_placement_step).
 
 void Game::StepBid(const JointAction& actions, std::array<bool, 2>& failed) {
-  const int pool = state_.config.init_water_metal_per_factory * state_.board.factories_per_team;
+  const int pool = state_.config.init_water_metal_per_factory *
+                   state_.board.factories_per_team;
   int64_t highest_bid = -1;
   int highest_agent = -1;
   for (int p = 0; p < kNumPlayers; ++p) {
@@ -300,7 +318,8 @@ void Game::StepBid(const JointAction& actions, std::array<bool, 2>& failed) {
   loser.place_first = !winner.place_first;
 }
 
-void Game::StepPlacement(const JointAction& actions, std::array<bool, 2>& failed) {
+void Game::StepPlacement(const JointAction& actions,
+                         std::array<bool, 2>& failed) {
   for (int p = 0; p < kNumPlayers; ++p) {
     const PlacementAction& a = actions[p].placement;
     if (a.kind == PlacementAction::Kind::kNull) {
@@ -308,7 +327,8 @@ void Game::StepPlacement(const JointAction& actions, std::array<bool, 2>& failed
       continue;
     }
     Team& team = state_.teams[p];
-    if (!team.exists) {  // Only reachable when stepping a game that already ended.
+    if (!team.exists) {  // Only reachable when stepping a game that already
+                         // ended.
       failed[p] = true;
       continue;
     }
@@ -324,8 +344,10 @@ void Game::StepPlacement(const JointAction& actions, std::array<bool, 2>& failed
       continue;
     }
     if (NumberLess(a.water, 0) || NumberLess(a.metal, 0)) continue;
-    int64_t water = a.water.AsDouble() > team.init_water ? team.init_water : FloorNumber(a.water);
-    int64_t metal = a.metal.AsDouble() > team.init_metal ? team.init_metal : FloorNumber(a.metal);
+    int64_t water = a.water.AsDouble() > team.init_water ? team.init_water
+                                                         : FloorNumber(a.water);
+    int64_t metal = a.metal.AsDouble() > team.init_metal ? team.init_metal
+                                                         : FloorNumber(a.metal);
     if (!a.spawn_is_int_pair) {
       failed[p] = true;
       continue;
@@ -350,7 +372,8 @@ void Game::StepPlacement(const JointAction& actions, std::array<bool, 2>& failed
 bool Game::PlaceFactory(int team, int64_t x, int64_t y, bool& raises) {
   Board& b = state_.board;
   const int64_t size = b.size;
-  // numpy indexing: negative indices wrap once, anything else out of range raises.
+  // numpy indexing: negative indices wrap once, anything else out of range
+  // raises.
   if (x >= size || y >= size || x < -size || y < -size) {
     raises = true;
     return false;
@@ -359,10 +382,12 @@ bool Game::PlaceFactory(int team, int64_t x, int64_t y, bool& raises) {
   if (y < 0) y += size;
   const Pos pos{static_cast<int>(x), static_cast<int>(y)};
   if (!b.valid_spawns_mask[b.Index(pos)]) return false;
-  if (!b.OnMap(pos.x - 1, pos.y - 1) || !b.OnMap(pos.x + 1, pos.y + 1)) return false;
+  if (!b.OnMap(pos.x - 1, pos.y - 1) || !b.OnMap(pos.x + 1, pos.y + 1))
+    return false;
   for (int dx = -1; dx <= 1; ++dx) {
     for (int dy = -1; dy <= 1; ++dy) {
-      if (b.factory_occupancy[b.Index(pos.x + dx, pos.y + dy)] != -1) return false;
+      if (b.factory_occupancy[b.Index(pos.x + dx, pos.y + dy)] != -1)
+        return false;
     }
   }
   Factory f;
@@ -386,7 +411,8 @@ bool Game::PlaceFactory(int team, int64_t x, int64_t y, bool& raises) {
   for (int dx = -6; dx <= 6; ++dx) {
     const int r = 6 - std::abs(dx);
     for (int dy = -r; dy <= r; ++dy) {
-      if (b.OnMap(pos.x + dx, pos.y + dy)) b.valid_spawns_mask[b.Index(pos.x + dx, pos.y + dy)] = 0;
+      if (b.OnMap(pos.x + dx, pos.y + dy))
+        b.valid_spawns_mask[b.Index(pos.x + dx, pos.y + dy)] = 0;
     }
   }
   state_.factories[team].push_back(std::move(f));
@@ -408,10 +434,13 @@ bool Game::ActionSpaceContains(int team, const MainAction& action) const {
       case ActionEntry::Target::kUnit:
         if (FindUnit(team, e.id) == nullptr) return false;
         if (!e.unit_value_is_list || e.unit_format_raises) return false;
-        if (static_cast<int>(e.queue.size()) > state_.config.unit_action_queue_size) return false;
+        if (static_cast<int>(e.queue.size()) >
+            state_.config.unit_action_queue_size)
+          return false;
         for (const UnitAction& a : e.queue) {
-          if (!UnitVectorInSpace({a.type, a.direction, a.resource, a.amount, a.repeat, a.n},
-                                 state_.config.max_transfer_amount)) {
+          if (!UnitVectorInSpace(
+                  {a.type, a.direction, a.resource, a.amount, a.repeat, a.n},
+                  state_.config.max_transfer_amount)) {
             return false;
           }
         }
@@ -432,7 +461,8 @@ void Game::ApplyQueueUpdates(int team, const MainAction& action, bool& failed) {
   for (const ActionEntry& e : action.entries) {
     if (e.target == ActionEntry::Target::kFactory) {
       Factory* f = MutableFactory(team, e.id);
-      if (f == nullptr || e.factory_action < 0) {  // KeyError / ValueError: abandon the rest.
+      if (f == nullptr ||
+          e.factory_action < 0) {  // KeyError / ValueError: abandon the rest.
         failed = true;
         return;
       }
@@ -456,7 +486,8 @@ void Game::ApplyQueueUpdates(int team, const MainAction& action, bool& failed) {
       }
       u->power -= cost;
       const size_t keep =
-          std::min(e.queue.size(), static_cast<size_t>(state_.config.unit_action_queue_size));
+          std::min(e.queue.size(),
+                   static_cast<size_t>(state_.config.unit_action_queue_size));
       u->action_queue.assign(e.queue.begin(), e.queue.begin() + keep);
       stats.action_queue_updates_success += 1;
     }
@@ -501,8 +532,8 @@ void Game::CollectAndValidate(const std::array<bool, 2>& failed) {
           const int target = b.Index(tx, ty);
           const int owner = FactoryOwnerAt(target);
           if (owner != -1 && owner != p) break;
-          const int cost = static_cast<int>(
-              std::floor(uc.move_cost + uc.rubble_movement_cost * b.rubble[target]));
+          const int cost = static_cast<int>(std::floor(
+              uc.move_cost + uc.rubble_movement_cost * b.rubble[target]));
           if (u.power < cost) break;
           moves_.push_back({p, i, cost});
           break;
@@ -510,7 +541,9 @@ void Game::CollectAndValidate(const std::array<bool, 2>& failed) {
         case ActionType::kTransfer: {
           if (a.resource < 0 || a.resource >= kNumResources) break;
           if (a.direction < 0 || a.direction >= kNumDirections) break;
-          if (!b.OnMap(u.pos.x + kDeltaX[a.direction], u.pos.y + kDeltaY[a.direction])) break;
+          if (!b.OnMap(u.pos.x + kDeltaX[a.direction],
+                       u.pos.y + kDeltaY[a.direction]))
+            break;
           transfers_.push_back({p, i});
           break;
         }
@@ -545,7 +578,8 @@ void Game::CollectAndValidate(const std::array<bool, 2>& failed) {
         if (WaterCost(f) > f.cargo.water) continue;
         waters_.push_back({p, i, action});
       } else {
-        const UnitConfig& uc = state_.config.Robot(static_cast<UnitType>(action));
+        const UnitConfig& uc =
+            state_.config.Robot(static_cast<UnitType>(action));
         if (f.cargo.metal < uc.metal_cost || f.power < uc.power_cost) continue;
         builds_.push_back({p, i, action});
       }
@@ -555,7 +589,8 @@ void Game::CollectAndValidate(const std::array<bool, 2>& failed) {
 
 void Game::RepeatAction(Unit& unit) {
   UnitAction a = unit.action_queue.front();
-  // numpy int64 arithmetic wraps (n = INT64_MIN can be stored when validation is off).
+  // numpy int64 arithmetic wraps (n = INT64_MIN can be stored when validation
+  // is off).
   a.n = static_cast<int64_t>(static_cast<uint64_t>(a.n) - 1);
   if (a.n <= 0) {
     unit.action_queue.erase(unit.action_queue.begin());
@@ -601,7 +636,8 @@ void Game::DestroyUnit(Unit& unit) {
   Board& b = state_.board;
   const int t = b.Index(unit.pos);
   const UnitConfig& uc = state_.config.Robot(unit.type);
-  b.rubble[t] = std::min(b.rubble[t] + uc.rubble_after_destruction, state_.config.max_rubble);
+  b.rubble[t] = std::min(b.rubble[t] + uc.rubble_after_destruction,
+                         state_.config.max_rubble);
   b.lichen[t] = 0;
   b.lichen_strains[t] = -1;
   if (unit_at_[t] == unit.id) unit_at_[t] = -1;
@@ -643,8 +679,9 @@ void Game::RunFactoryBuilds() {
     stats.consumption.metal += uc.metal_cost;
     stats.consumption.factory_power += uc.power_cost;
     stats.generation.built[type] += 1;
-    // The new unit is not entered in unit_at_: it is a stationary unit of the movement phase
-    // (it is appended after the units already standing there, as in units_map).
+    // The new unit is not entered in unit_at_: it is a stationary unit of the
+    // movement phase (it is appended after the units already standing there, as
+    // in units_map).
     AddUnit(r.team, type, f.pos);
   }
 }
@@ -701,9 +738,10 @@ void Game::RunMovesAndCollisions() {
     const ActorRef& r = tile_entries_[k].unit;
     return state_.units[r.team][r.index];
   };
-  // utils.get_top_two_power_units, bug included: the second-best threshold is not updated
-  // when a new best is found.
-  auto top_two = [&](int32_t head, UnitType type, int32_t& best, int32_t& second) {
+  // utils.get_top_two_power_units, bug included: the second-best threshold is
+  // not updated when a new best is found.
+  auto top_two = [&](int32_t head, UnitType type, int32_t& best,
+                     int32_t& second) {
     best = head;
     second = tile_entries_[head].next;
     int best_power = -1;
@@ -811,7 +849,8 @@ void Game::ComputeWaterInfo(Factory& factory) {
   for (int s = 0; s < 12; ++s) {
     const int x = factory.pos.x + kSeedDx[s];
     const int y = factory.pos.y + kSeedDy[s];
-    // Off-map seeds are skipped when popped in the reference; they can never be reached again.
+    // Off-map seeds are skipped when popped in the reference; they can never be
+    // reached again.
     if (!b.OnMap(x, y)) continue;
     const int t = b.Index(x, y);
     if (seen_stamp_[t] == stamp_) continue;
@@ -838,7 +877,8 @@ void Game::ComputeWaterInfo(Factory& factory) {
         can_grow = false;
       }
       if (seen_stamp_[nt] == stamp_) continue;
-      if ((adj_strain == -1 && spreads) || (adj_strain == strain && own == strain)) {
+      if ((adj_strain == -1 && spreads) ||
+          (adj_strain == strain && own == strain)) {
         seen_stamp_[nt] = stamp_;
         bfs_queue_.push_back(nt);
       }
@@ -868,7 +908,8 @@ void Game::RunWatering() {
       b.lichen_strains[t] = f.id;
       TrackLichenTile(t);
     }
-    stats.generation.lichen += 2 * static_cast<int64_t>(f.grow_lichen_positions.size());
+    stats.generation.lichen +=
+        2 * static_cast<int64_t>(f.grow_lichen_positions.size());
   }
 }
 
@@ -925,14 +966,16 @@ int* CargoField(Cargo& cargo, int* power, int64_t resource) {
 int Game::SubResource(Unit& unit, int64_t resource, int64_t amount) {
   int* field = CargoField(unit.cargo, &unit.power, resource);
   if (field == nullptr) return 0;
-  const int taken = static_cast<int>(std::min<int64_t>(*field, std::max<int64_t>(amount, 0)));
+  const int taken =
+      static_cast<int>(std::min<int64_t>(*field, std::max<int64_t>(amount, 0)));
   *field -= taken;
   return taken;
 }
 
 void Game::RunTransfers() {
   Board& b = state_.board;
-  // Pass 1: take from every sender, so the outcome does not depend on the list order.
+  // Pass 1: take from every sender, so the outcome does not depend on the list
+  // order.
   transfer_amounts_.clear();
   for (const ActorRef& r : transfers_) {
     Unit& u = state_.units[r.team][r.index];
@@ -944,15 +987,18 @@ void Game::RunTransfers() {
     const int amount = transfer_amounts_[k];
     Unit& u = state_.units[r.team][r.index];
     const UnitAction& a = u.action_queue.front();
-    const int t = b.Index(u.pos.x + kDeltaX[a.direction], u.pos.y + kDeltaY[a.direction]);
+    const int t =
+        b.Index(u.pos.x + kDeltaX[a.direction], u.pos.y + kDeltaY[a.direction]);
     int delivered = 0;
     if (FactoryOwnerAt(t) == r.team) {
-      Factory& f = state_.factories[r.team][slots_[b.factory_occupancy[t]].index];
+      Factory& f =
+          state_.factories[r.team][slots_[b.factory_occupancy[t]].index];
       *CargoField(f.cargo, &f.power, a.resource) += amount;
       delivered = amount;
     } else if (unit_at_[t] != -1) {
       const Slot& s = slots_[unit_at_[t]];
-      delivered = AddResource(state_.units[s.team][s.index], a.resource, amount);
+      delivered =
+          AddResource(state_.units[s.team][s.index], a.resource, amount);
     }
     state_.stats[r.team].transfer[a.resource] += delivered;
     RepeatAction(u);
@@ -968,7 +1014,8 @@ void Game::RunPickups() {
     const Slot& s = slots_[fid];
     Factory& f = state_.factories[s.team][s.index];
     int* field = CargoField(f.cargo, &f.power, a.resource);
-    const int taken = static_cast<int>(std::min<int64_t>(*field, std::max<int64_t>(a.amount, 0)));
+    const int taken = static_cast<int>(
+        std::min<int64_t>(*field, std::max<int64_t>(a.amount, 0)));
     *field -= taken;
     const int got = AddResource(u, a.resource, taken);
     state_.stats[r.team].pickup[a.resource] += got;
@@ -1000,8 +1047,9 @@ void Game::DestroyFactory(int team, int index) {
   for (int dx = -1; dx <= 1; ++dx) {
     for (int dy = -1; dy <= 1; ++dy) {
       const int t = b.Index(f.pos.x + dx, f.pos.y + dy);
-      b.rubble[t] = std::min(b.rubble[t] + state_.config.factory_rubble_after_destruction,
-                             state_.config.max_rubble);
+      b.rubble[t] =
+          std::min(b.rubble[t] + state_.config.factory_rubble_after_destruction,
+                   state_.config.max_rubble);
       b.factory_occupancy[t] = -1;
     }
   }
@@ -1016,8 +1064,10 @@ void Game::RefineAndConsume() {
     Stats& stats = state_.stats[p];
     bool any_destroyed = false;
     for (Factory& f : factories) {
-      const int ice_used = std::min(f.cargo.ice, c.factory_processing_rate_water);
-      const int ore_used = std::min(f.cargo.ore, c.factory_processing_rate_metal);
+      const int ice_used =
+          std::min(f.cargo.ice, c.factory_processing_rate_water);
+      const int ore_used =
+          std::min(f.cargo.ore, c.factory_processing_rate_metal);
       const int water = ice_used / c.ice_water_ratio;
       const int metal = ore_used / c.ore_metal_ratio;
       f.cargo.ice -= water * c.ice_water_ratio;
@@ -1036,9 +1086,10 @@ void Game::RefineAndConsume() {
     for (int i = 0; i < static_cast<int>(factories.size()); ++i) {
       if (factories[i].cargo.water < 0) DestroyFactory(p, i);
     }
-    factories.erase(std::remove_if(factories.begin(), factories.end(),
-                                   [](const Factory& f) { return f.cargo.water < 0; }),
-                    factories.end());
+    factories.erase(
+        std::remove_if(factories.begin(), factories.end(),
+                       [](const Factory& f) { return f.cargo.water < 0; }),
+        factories.end());
     for (int i = 0; i < static_cast<int>(factories.size()); ++i) {
       slots_[factories[i].id].index = i;
     }
@@ -1047,7 +1098,8 @@ void Game::RefineAndConsume() {
 
 void Game::ChargeRobots() {
   const int real_step = state_.real_env_steps();
-  if (real_step % state_.config.cycle_length >= state_.config.day_length) return;
+  if (real_step % state_.config.cycle_length >= state_.config.day_length)
+    return;
   for (int p = 0; p < kNumPlayers; ++p) {
     for (Unit& u : state_.units[p]) {
       if (dead_[u.id]) continue;
@@ -1063,9 +1115,9 @@ void Game::ChargeFactories() {
   const EnvConfig& c = state_.config;
   for (int p = 0; p < kNumPlayers; ++p) {
     for (Factory& f : state_.factories[p]) {
-      const int gain =
-          c.factory_charge +
-          static_cast<int>(f.connected_lichen_positions.size()) * c.power_per_connected_lichen_tile;
+      const int gain = c.factory_charge +
+                       static_cast<int>(f.connected_lichen_positions.size()) *
+                           c.power_per_connected_lichen_tile;
       f.power += gain;
       state_.stats[p].generation.factory_power += gain;
     }
@@ -1082,7 +1134,8 @@ void Game::RemoveDeadUnits() {
     units.erase(std::remove_if(units.begin(), units.end(),
                                [&](const Unit& u) { return dead_[u.id] != 0; }),
                 units.end());
-    for (int i = 0; i < static_cast<int>(units.size()); ++i) slots_[units[i].id].index = i;
+    for (int i = 0; i < static_cast<int>(units.size()); ++i)
+      slots_[units[i].id].index = i;
   }
   std::fill(dead_.begin(), dead_.end(), 0);
   any_dead_ = false;
@@ -1090,7 +1143,8 @@ void Game::RemoveDeadUnits() {
 
 void Game::StepMain(const JointAction& actions, std::array<bool, 2>& failed) {
   for (int p = 0; p < kNumPlayers; ++p) {
-    if (state_.config.validate_action_space && !ActionSpaceContains(p, actions[p].main)) {
+    if (state_.config.validate_action_space &&
+        !ActionSpaceContains(p, actions[p].main)) {
       failed[p] = true;
     }
   }
@@ -1121,7 +1175,8 @@ StepResult Game::FinishStep(std::array<bool, 2> failed) {
   for (int p = 0; p < kNumPlayers; ++p) {
     for (const Factory& f : state_.factories[p]) {
       for (int dx = -1; dx <= 1; ++dx) {
-        for (int dy = -1; dy <= 1; ++dy) b.rubble[b.Index(f.pos.x + dx, f.pos.y + dy)] = 0;
+        for (int dy = -1; dy <= 1; ++dy)
+          b.rubble[b.Index(f.pos.x + dx, f.pos.y + dy)] = 0;
       }
     }
   }
@@ -1144,8 +1199,8 @@ StepResult Game::FinishStep(std::array<bool, 2> failed) {
   }
   result.failed = failed;
   state_.env_steps += 1;
-  result.done = state_.real_env_steps() >= state_.config.max_episode_length || failed[0] ||
-                failed[1];
+  result.done = state_.real_env_steps() >= state_.config.max_episode_length ||
+                failed[0] || failed[1];
   done_ = result.done;
   return result;
 }

@@ -1,13 +1,19 @@
-// lux_map: the official engine's map for a seed, and a checker against a recorded corpus.
+// lux_map: the official engine's map for a seed, and a checker against a
+// recorded corpus.
 //
-//   lux_map SEED                 prints the map: type, distribution, symmetry, factories per
-//                                team, counts, and an ASCII picture of rubble, ice and ore
+//   lux_map SEED                 prints the map: type, distribution, symmetry,
+//   factories per
+//                                team, counts, and an ASCII picture of rubble,
+//                                ice and ore
 //   lux_map SEED --png OUT.png [--scale K]
-//                                also writes a picture (K pixels per cell, default 8)
-//   lux_map --check FILE         generates every seed of a map corpus (gzip JSON lines, see
-//                                shared/conformance/lux/README.md §8), prints how many match
-//                                exactly and the first mismatching seeds with the number of
-//                                differing cells per field; exits 1 on any mismatch
+//                                also writes a picture (K pixels per cell,
+//                                default 8)
+//   lux_map --check FILE         generates every seed of a map corpus (gzip
+//   JSON lines, see
+//                                shared/conformance/lux/README.md §8), prints
+//                                how many match exactly and the first
+//                                mismatching seeds with the number of differing
+//                                cells per field; exits 1 on any mismatch
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
@@ -62,15 +68,18 @@ void PrintMap(const GeneratedMap& m) {
     spawns += b.valid_spawns_mask[i];
     rubble += b.rubble[i];
   }
-  std::printf("seed %lld (board seed %u): %s, %s, symmetry %s, %d factories per team\n",
-              static_cast<long long>(m.seed), m.board_seed,
-              std::string(MapTypeName(m.map_type)).c_str(),
-              std::string(MapDistributionName(m.distribution)).c_str(),
-              std::string(SymmetryName(m.symmetry)).c_str(), b.factories_per_team);
-  std::printf("%dx%d, ice %d, ore %d, rubble sum %lld, valid spawns %d\n", b.size, b.size, ice,
-              ore, static_cast<long long>(rubble), spawns);
-  std::printf("legend: I ice, O ore, . no rubble, 0-9 rubble/10, # rubble 100; x to the right, "
-              "y down\n");
+  std::printf(
+      "seed %lld (board seed %u): %s, %s, symmetry %s, %d factories per team\n",
+      static_cast<long long>(m.seed), m.board_seed,
+      std::string(MapTypeName(m.map_type)).c_str(),
+      std::string(MapDistributionName(m.distribution)).c_str(),
+      std::string(SymmetryName(m.symmetry)).c_str(), b.factories_per_team);
+  std::printf("%dx%d, ice %d, ore %d, rubble sum %lld, valid spawns %d\n",
+              b.size, b.size, ice, ore, static_cast<long long>(rubble), spawns);
+  std::printf(
+      "legend: I ice, O ore, . no rubble, 0-9 rubble/10, # rubble 100; x to "
+      "the right, "
+      "y down\n");
   for (int y = 0; y < b.size; ++y) {
     std::string line;
     for (int x = 0; x < b.size; ++x) line.push_back(CellChar(b, x, y));
@@ -112,15 +121,18 @@ std::vector<uint8_t> MapPixels(const Board& b, int scale) {
 int Check(const std::string& path) {
   absl::StatusOr<std::vector<std::string>> lines = ReadGzipLines(path);
   if (!lines.ok()) {
-    std::fprintf(stderr, "lux_map: %s\n", std::string(lines.status().message()).c_str());
+    std::fprintf(stderr, "lux_map: %s\n",
+                 std::string(lines.status().message()).c_str());
     return 2;
   }
   int total = 0, exact = 0, shown = 0;
   const EnvConfig config;
   for (size_t k = 0; k < lines->size(); ++k) {
     Json rec = Json::parse((*lines)[k], nullptr, false);
-    if (rec.is_discarded() || !rec.contains("seed") || !rec["seed"].is_number_integer()) {
-      std::fprintf(stderr, "lux_map: %s line %zu is not a map record\n", path.c_str(), k + 1);
+    if (rec.is_discarded() || !rec.contains("seed") ||
+        !rec["seed"].is_number_integer()) {
+      std::fprintf(stderr, "lux_map: %s line %zu is not a map record\n",
+                   path.c_str(), k + 1);
       return 2;
     }
     ++total;
@@ -133,7 +145,8 @@ int Check(const std::string& path) {
       const Board& b = m->board;
       auto count_ints = [&](const char* key, const std::vector<int32_t>& v) {
         const Json& want = rec.value(key, Json());
-        if (!want.is_array() || static_cast<int>(want.size()) != b.NumCells()) return -1;
+        if (!want.is_array() || static_cast<int>(want.size()) != b.NumCells())
+          return -1;
         int d = 0;
         for (int i = 0; i < b.NumCells(); ++i) d += want[i] != v[i];
         return d;
@@ -142,7 +155,8 @@ int Check(const std::string& path) {
         const std::string want = rec.value(key, std::string());
         if (static_cast<int>(want.size()) != b.NumCells()) return -1;
         int d = 0;
-        for (int i = 0; i < b.NumCells(); ++i) d += (want[i] == '1') != (v[i] != 0);
+        for (int i = 0; i < b.NumCells(); ++i)
+          d += (want[i] == '1') != (v[i] != 0);
         return d;
       };
       const int rubble = count_ints("rubble", b.rubble);
@@ -154,27 +168,31 @@ int Check(const std::string& path) {
       if (ore) absl::StrAppend(&diff, " ore:", ore);
       if (mask) absl::StrAppend(&diff, " valid_spawns_mask:", mask);
       if (rec.value("factories_per_team", -1) != b.factories_per_team) {
-        absl::StrAppend(&diff, " factories_per_team:", b.factories_per_team, "!=",
-                        rec.value("factories_per_team", -1));
+        absl::StrAppend(&diff, " factories_per_team:", b.factories_per_team,
+                        "!=", rec.value("factories_per_team", -1));
       }
-      if (rec.value("board_seed", int64_t{-1}) != static_cast<int64_t>(m->board_seed)) {
+      if (rec.value("board_seed", int64_t{-1}) !=
+          static_cast<int64_t>(m->board_seed)) {
         absl::StrAppend(&diff, " board_seed");
       }
       if (rec.value("map_type", "") != MapTypeName(m->map_type)) {
         absl::StrAppend(&diff, " map_type");
       }
-      if (rec.value("map_distribution_type", "") != MapDistributionName(m->distribution)) {
+      if (rec.value("map_distribution_type", "") !=
+          MapDistributionName(m->distribution)) {
         absl::StrAppend(&diff, " map_distribution_type");
       }
       if (rec.value("symmetry", "") != SymmetryName(m->symmetry)) {
         absl::StrAppend(&diff, " symmetry");
       }
-      if (!diff.empty()) diff = absl::StrCat(std::string(MapTypeName(m->map_type)), diff);
+      if (!diff.empty())
+        diff = absl::StrCat(std::string(MapTypeName(m->map_type)), diff);
     }
     if (diff.empty()) {
       ++exact;
     } else if (shown++ < 20) {
-      std::printf("MISMATCH seed %lld: %s\n", static_cast<long long>(seed), diff.c_str());
+      std::printf("MISMATCH seed %lld: %s\n", static_cast<long long>(seed),
+                  diff.c_str());
     }
   }
   std::printf("%d of %d seeds match exactly\n", exact, total);
@@ -198,7 +216,8 @@ int main(int argc, char** argv) {
   }
   int64_t seed = 0;
   if (!ParseInt(first, seed)) {
-    std::fprintf(stderr, "lux_map: SEED must be an integer, got '%s'\n", first.c_str());
+    std::fprintf(stderr, "lux_map: SEED must be an integer, got '%s'\n",
+                 first.c_str());
     return 2;
   }
   std::string png;
@@ -207,8 +226,8 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--png" && i + 1 < argc) {
       png = argv[++i];
-    } else if (a == "--scale" && i + 1 < argc && ParseInt(argv[i + 1], scale) && scale >= 1 &&
-               scale <= 64) {
+    } else if (a == "--scale" && i + 1 < argc && ParseInt(argv[i + 1], scale) &&
+               scale >= 1 && scale <= 64) {
       ++i;
     } else {
       return Usage();
@@ -216,7 +235,8 @@ int main(int argc, char** argv) {
   }
   absl::StatusOr<GeneratedMap> m = GenerateMap(EnvConfig{}, seed);
   if (!m.ok()) {
-    std::fprintf(stderr, "lux_map: %s\n", std::string(m.status().message()).c_str());
+    std::fprintf(stderr, "lux_map: %s\n",
+                 std::string(m.status().message()).c_str());
     return 1;
   }
   PrintMap(*m);

@@ -1,7 +1,8 @@
-// lux_trace_check FILE...: replays conformance traces through the C++ engine and compares every
-// step with the official engine's recording. Prints one line per file, "OK <steps> <file>" or
-// "MISMATCH <file>: <first difference>" (or "ERROR <file>: <reason>"), and exits 1 if any file
-// does not match, 2 on usage errors.
+// lux_trace_check FILE...: replays conformance traces through the C++ engine
+// and compares every step with the official engine's recording. Prints one line
+// per file, "OK <steps> <file>" or "MISMATCH <file>: <first difference>" (or
+// "ERROR <file>: <reason>"), and exits 1 if any file does not match, 2 on usage
+// errors.
 #include <cstdio>
 #include <string>
 
@@ -9,10 +10,12 @@
 #include "common/lux/trace.h"
 
 int main(int argc, char** argv) {
-  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+  if (argc < 2 || std::string(argv[1]) == "--help" ||
+      std::string(argv[1]) == "-h") {
     std::fprintf(stderr,
                  "usage: %s TRACE.jsonl.gz...\n"
-                 "Replays each lux-s2-trace/1 file and compares every step with the recording.\n",
+                 "Replays each lux-s2-trace/1 file and compares every step "
+                 "with the recording.\n",
                  argv[0]);
     return 2;
   }
@@ -21,7 +24,8 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     absl::StatusOr<luxrl::lux::Trace> trace = luxrl::lux::ReadTrace(argv[i]);
     if (!trace.ok()) {
-      std::printf("ERROR %s: %s\n", argv[i], std::string(trace.status().message()).c_str());
+      std::printf("ERROR %s: %s\n", argv[i],
+                  std::string(trace.status().message()).c_str());
       ++bad;
       continue;
     }
@@ -35,6 +39,7 @@ int main(int argc, char** argv) {
     }
     std::fflush(stdout);
   }
-  std::fprintf(stderr, "%d of %d files OK, %d steps checked\n", argc - 1 - bad, argc - 1, steps);
+  std::fprintf(stderr, "%d of %d files OK, %d steps checked\n", argc - 1 - bad,
+               argc - 1, steps);
   return bad == 0 ? 0 : 1;
 }

@@ -16,8 +16,8 @@
 namespace luxrl::lux {
 namespace {
 
-// Arrays are row-major [row][col] like the generator's numpy arrays; the engine reads the row
-// as x, so index r * size + c is also the board's x * size + y.
+// Arrays are row-major [row][col] like the generator's numpy arrays; the engine
+// reads the row as x, so index r * size + c is also the board's x * size + y.
 struct Grid {
   int n = 0;  // rows = cols
   int Index(int r, int c) const { return r * n + c; }
@@ -35,7 +35,8 @@ int Reflect(int i, int n) {
 const std::vector<float>& NoiseField(int size, Symmetry symmetry, int y_shift) {
   static std::mutex mu;
   static auto* cache =
-      new std::map<std::tuple<int, int, int>, std::unique_ptr<const std::vector<float>>>();
+      new std::map<std::tuple<int, int, int>,
+                   std::unique_ptr<const std::vector<float>>>();
   std::lock_guard<std::mutex> lock(mu);
   auto key = std::make_tuple(size, static_cast<int>(symmetry), y_shift);
   auto it = cache->find(key);
@@ -48,12 +49,13 @@ const std::vector<float>& NoiseField(int size, Symmetry symmetry, int y_shift) {
   return *it->second;
 }
 
-// numpy.percentile(values, percents) with the default "linear" method: the two order
-// statistics around (n - 1) * q, interpolated as numpy's _lerp does (difference in the array's
-// dtype, the rest in float64). Only the needed order statistics are selected (as numpy's
-// partition does), not a full sort.
+// numpy.percentile(values, percents) with the default "linear" method: the two
+// order statistics around (n - 1) * q, interpolated as numpy's _lerp does
+// (difference in the array's dtype, the rest in float64). Only the needed order
+// statistics are selected (as numpy's partition does), not a full sort.
 template <typename T>
-std::vector<double> Percentiles(std::vector<T> values, const std::vector<double>& percents) {
+std::vector<double> Percentiles(std::vector<T> values,
+                                const std::vector<double>& percents) {
   const int n = static_cast<int>(values.size());
   struct Need {
     int prev;
@@ -70,8 +72,8 @@ std::vector<double> Percentiles(std::vector<T> values, const std::vector<double>
       continue;
     }
     const double previous = virtual_index < 0 ? 0 : std::floor(virtual_index);
-    needs.push_back({static_cast<int>(previous), virtual_index < 0 ? 0 : virtual_index - previous,
-                     false});
+    needs.push_back({static_cast<int>(previous),
+                     virtual_index < 0 ? 0 : virtual_index - previous, false});
     ranks.push_back(static_cast<int>(previous));
     ranks.push_back(static_cast<int>(previous) + 1);
   }
@@ -92,18 +94,21 @@ std::vector<double> Percentiles(std::vector<T> values, const std::vector<double>
     const T b = values[need.prev + 1];
     const T diff = b - a;
     out.push_back(need.gamma >= 0.5
-                      ? static_cast<double>(b) - static_cast<double>(diff) * (1 - need.gamma)
-                      : static_cast<double>(a) + static_cast<double>(diff) * need.gamma);
+                      ? static_cast<double>(b) -
+                            static_cast<double>(diff) * (1 - need.gamma)
+                      : static_cast<double>(a) +
+                            static_cast<double>(diff) * need.gamma);
   }
   return out;
 }
 
-// The union of the bands (lo < v < hi) for percentile ranges of `values`. For float32 arrays
-// numpy compares against the float64 percentile cast to float32 (value-based casting of
-// scalars).
+// The union of the bands (lo < v < hi) for percentile ranges of `values`. For
+// float32 arrays numpy compares against the float64 percentile cast to float32
+// (value-based casting of scalars).
 template <typename T>
-std::vector<uint8_t> Bands(const std::vector<T>& values,
-                           const std::vector<std::pair<double, double>>& ranges) {
+std::vector<uint8_t> Bands(
+    const std::vector<T>& values,
+    const std::vector<std::pair<double, double>>& ranges) {
   std::vector<double> percents;
   for (const auto& [lo, hi] : ranges) {
     percents.push_back(lo);
@@ -114,7 +119,8 @@ std::vector<uint8_t> Bands(const std::vector<T>& values,
   for (size_t r = 0; r < ranges.size(); ++r) {
     const T lo = static_cast<T>(p[2 * r]);
     const T hi = static_cast<T>(p[2 * r + 1]);
-    for (size_t i = 0; i < values.size(); ++i) out[i] |= values[i] > lo && values[i] < hi;
+    for (size_t i = 0; i < values.size(); ++i)
+      out[i] |= values[i] > lo && values[i] < hi;
   }
   return out;
 }
@@ -134,18 +140,21 @@ struct CaveBands {
 
 CaveBands CaveConfig(MapDistribution d) {
   CaveBands c{{99, 100}, {91, 91.7}, {98.7, 100}, {81, 81.5}};
-  if (d == MapDistribution::kLowIceHighOre || d == MapDistribution::kLowIceLowOre) {
+  if (d == MapDistribution::kLowIceHighOre ||
+      d == MapDistribution::kLowIceLowOre) {
     c.ice_high = {99.7, 100};
     c.ice_mid = {91, 91.5};
   }
-  if (d == MapDistribution::kHighIceLowOre || d == MapDistribution::kLowIceLowOre) {
+  if (d == MapDistribution::kHighIceLowOre ||
+      d == MapDistribution::kLowIceLowOre) {
     c.ore_high = {99.6, 100};
     c.ore_mid = {81.1, 81.4};
   }
   return c;
 }
 
-Layers Cave(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState& rng) {
+Layers Cave(int n, Symmetry symmetry, MapDistribution dist,
+            NumpyRandomState& rng) {
   const Grid g{n};
   const int cells = n * n;
   std::vector<int> mask(cells);
@@ -159,7 +168,8 @@ Layers Cave(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState& rn
           for (int dc = -1; dc <= 1; ++dc) {
             const int rr = r + dr;
             const int cc = c + dc;
-            if (rr >= 0 && cc >= 0 && rr < n && cc < n) sum += mask[g.Index(rr, cc)];
+            if (rr >= 0 && cc >= 0 && rr < n && cc < n)
+              sum += mask[g.Index(rr, cc)];
           }
         }
         next[g.Index(r, c)] = sum / 6;
@@ -173,14 +183,16 @@ Layers Cave(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState& rn
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
       int m = mask[g.Index(r, Reflect(c - 2, n))];
-      for (int d = -1; d <= 1; ++d) m = std::max(m, mask[g.Index(r, Reflect(c + d, n))]);
+      for (int d = -1; d <= 1; ++d)
+        m = std::max(m, mask[g.Index(r, Reflect(c + d, n))]);
       rows[g.Index(r, c)] = m;
     }
   }
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
       int m = rows[g.Index(Reflect(r - 2, n), c)];
-      for (int d = -1; d <= 1; ++d) m = std::max(m, rows[g.Index(Reflect(r + d, n), c)]);
+      for (int d = -1; d <= 1; ++d)
+        m = std::max(m, rows[g.Index(Reflect(r + d, n), c)]);
       next[g.Index(r, c)] = m;
     }
   }
@@ -212,19 +224,23 @@ Layers Cave(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState& rn
 // ---------------------------------------------------------------------------------------------
 // Mountain (generator.py Mountain.__init__ and solve_poisson).
 
-// Weights of scipy.fft.dct(type=1) for size n: w[m * n + k] = 2 cos(pi k m / (n - 1)) for the
-// inner samples m = 1..n-2 (cosines computed in long double, rounded to double).
+// Weights of scipy.fft.dct(type=1) for size n: w[m * n + k] = 2 cos(pi k m / (n
+// - 1)) for the inner samples m = 1..n-2 (cosines computed in long double,
+// rounded to double).
 const std::vector<double>& DctWeights(int n) {
   static std::mutex mu;
-  static auto* cache = new std::map<int, std::unique_ptr<const std::vector<double>>>();
+  static auto* cache =
+      new std::map<int, std::unique_ptr<const std::vector<double>>>();
   std::lock_guard<std::mutex> lock(mu);
   auto it = cache->find(n);
   if (it == cache->end()) {
-    auto w = std::make_unique<std::vector<double>>(static_cast<size_t>(n) * n, 0.0L);
+    auto w =
+        std::make_unique<std::vector<double>>(static_cast<size_t>(n) * n, 0.0L);
     for (int m = 1; m < n - 1; ++m) {
       for (int k = 0; k < n; ++k) {
         const int j = (k * m) % (2 * (n - 1));
-        const double c = static_cast<double>(std::cos(static_cast<double>(M_PI) * j / (n - 1)));
+        const double c = static_cast<double>(
+            std::cos(static_cast<double>(M_PI) * j / (n - 1)));
         (*w)[static_cast<size_t>(m) * n + k] = 2.0L * static_cast<double>(c);
       }
     }
@@ -233,12 +249,14 @@ const std::vector<double>& DctWeights(int n) {
   return *it->second;
 }
 
-// scipy.fft.dct(type=1, norm=None) along one axis of a square row-major array, in place:
-// y[k] = x[0] + (-1)^k x[N-1] + 2 sum_{m=1}^{N-2} x[m] cos(pi k m / (N-1)), summed in
-// double in increasing m (zero samples skipped: the forward transforms are of a sparse array).
-// scipy computes it with pocketfft (a real FFT of length 2(N-1)), whose rounding differs in the
-// last bits; the map corpus matches either way, and over 20,000 seeds summing in long double
-// instead changed 1 Mountain map in 10,000, which bounds how sensitive the maps are to it.
+// scipy.fft.dct(type=1, norm=None) along one axis of a square row-major array,
+// in place: y[k] = x[0] + (-1)^k x[N-1] + 2 sum_{m=1}^{N-2} x[m] cos(pi k m /
+// (N-1)), summed in double in increasing m (zero samples skipped: the forward
+// transforms are of a sparse array). scipy computes it with pocketfft (a real
+// FFT of length 2(N-1)), whose rounding differs in the last bits; the map
+// corpus matches either way, and over 20,000 seeds summing in long double
+// instead changed 1 Mountain map in 10,000, which bounds how sensitive the maps
+// are to it.
 void DctI(std::vector<double>& a, int n, bool along_rows) {
   const std::vector<double>& w = DctWeights(n);
   std::vector<double> line(n), sum(n);
@@ -249,17 +267,20 @@ void DctI(std::vector<double>& a, int n, bool along_rows) {
       any = any || line[m] != 0;
     }
     if (!any) {
-      for (int k = 0; k < n; ++k) (along_rows ? a[k * n + o] : a[o * n + k]) = 0.0;
+      for (int k = 0; k < n; ++k)
+        (along_rows ? a[k * n + o] : a[o * n + k]) = 0.0;
       continue;
     }
-    for (int k = 0; k < n; ++k) sum[k] = line[0] + ((k % 2) ? -line[n - 1] : line[n - 1]);
+    for (int k = 0; k < n; ++k)
+      sum[k] = line[0] + ((k % 2) ? -line[n - 1] : line[n - 1]);
     for (int m = 1; m < n - 1; ++m) {
       const double x = line[m];
       if (x == 0) continue;
       const double* wm = &w[static_cast<size_t>(m) * n];
       for (int k = 0; k < n; ++k) sum[k] += wm[k] * x;
     }
-    for (int k = 0; k < n; ++k) (along_rows ? a[k * n + o] : a[o * n + k]) = sum[k];
+    for (int k = 0; k < n; ++k)
+      (along_rows ? a[k * n + o] : a[o * n + k]) = sum[k];
   }
 }
 
@@ -290,19 +311,22 @@ struct MountainBands {
 
 MountainBands MountainConfig(MapDistribution d) {
   MountainBands c{{98.9, 100}, {52.5, 53}, {0, 21}, {84, 85}, {61.4, 62}};
-  if (d == MapDistribution::kLowIceHighOre || d == MapDistribution::kLowIceLowOre) {
+  if (d == MapDistribution::kLowIceHighOre ||
+      d == MapDistribution::kLowIceLowOre) {
     c.ice_high = {99.5, 100};
     c.ice_mid = {52.8, 53};
     c.ice_low = {0, 20};
   }
-  if (d == MapDistribution::kHighIceLowOre || d == MapDistribution::kLowIceLowOre) {
+  if (d == MapDistribution::kHighIceLowOre ||
+      d == MapDistribution::kLowIceLowOre) {
     c.ore_low = {61.7, 62};
     c.ore_mid = {84.6, 85};
   }
   return c;
 }
 
-// numpy's pairwise summation (the reduction behind np.mean) of a contiguous float64 array.
+// numpy's pairwise summation (the reduction behind np.mean) of a contiguous
+// float64 array.
 double PairwiseSum(const double* a, size_t n) {
   if (n < 8) {
     double res = 0.;
@@ -316,7 +340,8 @@ double PairwiseSum(const double* a, size_t n) {
     for (i = 8; i < n - (n % 8); i += 8) {
       for (int j = 0; j < 8; ++j) r[j] += a[i + j];
     }
-    double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    double res =
+        ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
     for (; i < n; ++i) res += a[i];
     return res;
   }
@@ -325,7 +350,8 @@ double PairwiseSum(const double* a, size_t n) {
   return PairwiseSum(a, n2) + PairwiseSum(a + n2, n - n2);
 }
 
-Layers Mountain(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState& rng) {
+Layers Mountain(int n, Symmetry symmetry, MapDistribution dist,
+                NumpyRandomState& rng) {
   const Grid g{n};
   const int cells = n * n;
   std::vector<double> f(cells, 0.0);
@@ -339,19 +365,24 @@ Layers Mountain(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState
   }
   std::vector<double> mask = SolvePoisson(f, n);
   const std::vector<float>& noise = NoiseField(n, symmetry, 0);
-  for (int i = 0; i < cells; ++i) mask[i] *= static_cast<double>(5.0f + noise[i]);
+  for (int i = 0; i < cells; ++i)
+    mask[i] *= static_cast<double>(5.0f + noise[i]);
   const double mask_min = *std::min_element(mask.begin(), mask.end());
   for (double& v : mask) v -= mask_min;
 
-  // The convolutions (scipy.ndimage.convolve, mode "reflect"): weights in C order of the
-  // flipped kernel, zero weights skipped, accumulated from 0 in double.
-  auto at = [&](int r, int c) { return mask[g.Index(Reflect(r, n), Reflect(c, n))]; };
+  // The convolutions (scipy.ndimage.convolve, mode "reflect"): weights in C
+  // order of the flipped kernel, zero weights skipped, accumulated from 0 in
+  // double.
+  auto at = [&](int r, int c) {
+    return mask[g.Index(Reflect(r, n), Reflect(c, n))];
+  };
   std::vector<double> cond(cells);
   for (int r = 0; r < n; ++r) {
     for (int c = 0; c < n; ++c) {
       double lap = 0;
       for (int dr = -1; dr <= 1; ++dr) {
-        for (int dc = -1; dc <= 1; ++dc) lap += at(r + dr, c + dc) * (dr == 0 && dc == 0 ? -8 : 1);
+        for (int dc = -1; dc <= 1; ++dc)
+          lap += at(r + dr, c + dc) * (dr == 0 && dc == 0 ? -8 : 1);
       }
       lap /= 3;
       double dxx = 0;
@@ -368,10 +399,12 @@ Layers Mountain(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState
       dxy += at(r + 1, c - 1) * -1;
       dxy += at(r + 1, c + 1) * 1;
       const double det64 = 16 * dxx * dyy - dxy * dxy;
-      const double det = static_cast<double>(static_cast<float>(det64));  // complex64
-      // Lap * (2 Lap - sqrt(4 Lap^2 - det)) / det - 0.25 in complex128, as numpy computes it:
-      // the square root of a real, a real-times-complex product and a division by a real
-      // done as a multiplication by its reciprocal.
+      const double det =
+          static_cast<double>(static_cast<float>(det64));  // complex64
+      // Lap * (2 Lap - sqrt(4 Lap^2 - det)) / det - 0.25 in complex128, as
+      // numpy computes it: the square root of a real, a real-times-complex
+      // product and a division by a real done as a multiplication by its
+      // reciprocal.
       const double v = 4 * (lap * lap) - det;
       double t_re, t_im;
       if (v >= 0 || std::isnan(v)) {
@@ -395,10 +428,13 @@ Layers Mountain(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState
       }
       const double a = std::hypot(q_re - 0.25, q_im);
       const double inv = 1 / a;
-      cond[g.Index(r, c)] = (std::isnan(a) || std::isnan(inv)) ? NAN : std::max(a, inv);
+      cond[g.Index(r, c)] =
+          (std::isnan(a) || std::isnan(inv)) ? NAN : std::max(a, inv);
     }
   }
-  auto bdry = [&](int x, int y) { return std::fabs(cond[g.Index(y, x)]) > 20 && f[g.Index(y, x)] == 0; };
+  auto bdry = [&](int x, int y) {
+    return std::fabs(cond[g.Index(y, x)]) > 20 && f[g.Index(y, x)] == 0;
+  };
 
   // Flood fill in the reference's scan order (x outer, y inner), by BFS layers.
   std::vector<uint8_t> closed(cells, 0);
@@ -440,7 +476,8 @@ Layers Mountain(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState
       }
     }
   }
-  // np.mean(np.take(mask, pairs)): take() indexes the flattened array with each coordinate.
+  // np.mean(np.take(mask, pairs)): take() indexes the flattened array with each
+  // coordinate.
   auto take_mean = [&](const std::vector<std::pair<int, int>>& pairs) {
     std::vector<double> values;
     values.reserve(2 * pairs.size());
@@ -448,7 +485,8 @@ Layers Mountain(int n, Symmetry symmetry, MapDistribution dist, NumpyRandomState
       values.push_back(mask[px]);
       values.push_back(mask[py]);
     }
-    return PairwiseSum(values.data(), values.size()) / static_cast<double>(values.size());
+    return PairwiseSum(values.data(), values.size()) /
+           static_cast<double>(values.size());
   };
   for (size_t k = 0; k < region_cells.size(); ++k) {
     if (static_cast<int64_t>(region_cells[k].size()) * 5 > cells) continue;
@@ -510,32 +548,38 @@ std::string_view SymmetryName(Symmetry symmetry) {
   return symmetry == Symmetry::kHorizontal ? "horizontal" : "vertical";
 }
 
-absl::StatusOr<GeneratedMap> GenerateMap(const EnvConfig& config, int64_t seed) {
+absl::StatusOr<GeneratedMap> GenerateMap(const EnvConfig& config,
+                                         int64_t seed) {
   if (seed < 0 || seed > 0xFFFFFFFFLL) {
     return absl::InvalidArgumentError(
-        absl::StrCat("seed ", seed, " is outside [0, 2^32 - 1] (numpy's RandomState range)"));
+        absl::StrCat("seed ", seed,
+                     " is outside [0, 2^32 - 1] (numpy's RandomState range)"));
   }
-  if (config.map_size < 5) return absl::InvalidArgumentError("map_size must be >= 5");
+  if (config.map_size < 5)
+    return absl::InvalidArgumentError("map_size must be >= 5");
   GeneratedMap out;
   out.seed = seed;
   NumpyRandomState seed_rng(static_cast<uint32_t>(seed));
   out.board_seed = static_cast<uint32_t>(seed_rng.RandInt(0, 0xFFFFFFFFLL));
   if (out.board_seed == 0) {
     return absl::FailedPreconditionError(absl::StrCat(
-        "seed ", seed, " gives board seed 0, for which the official generator uses numpy's "
+        "seed ", seed,
+        " gives board seed 0, for which the official generator uses numpy's "
         "unseeded global RandomState: its map cannot be reproduced"));
   }
   NumpyRandomState rng(out.board_seed);
   out.map_type = static_cast<MapType>(rng.Choice(2));
   out.distribution = static_cast<MapDistribution>(rng.Choice(4));
-  out.symmetry = rng.Choice(2) == 0 ? Symmetry::kHorizontal : Symmetry::kVertical;
+  out.symmetry =
+      rng.Choice(2) == 0 ? Symmetry::kHorizontal : Symmetry::kVertical;
   NumpyRandomState generator_rng(out.board_seed);
   const int n = config.map_size;
-  Layers layers = out.map_type == MapType::kCave
-                      ? Cave(n, out.symmetry, out.distribution, generator_rng)
-                      : Mountain(n, out.symmetry, out.distribution, generator_rng);
-  const int factories =
-      static_cast<int>(rng.RandInt(config.min_factories, config.max_factories + 1));
+  Layers layers =
+      out.map_type == MapType::kCave
+          ? Cave(n, out.symmetry, out.distribution, generator_rng)
+          : Mountain(n, out.symmetry, out.distribution, generator_rng);
+  const int factories = static_cast<int>(
+      rng.RandInt(config.min_factories, config.max_factories + 1));
   Board& b = out.board;
   b = Board::Empty(n, factories);
   b.rubble = std::move(layers.rubble);

@@ -25,14 +25,16 @@ std::string MapsFile() {
 }
 
 TEST(NumpyRandomStateTest, MatchesNumpyLegacyRandomState) {
-  // np.random.RandomState(0).randint(0, 10, 5) and RandomState(42).randint(0, 100).
+  // np.random.RandomState(0).randint(0, 10, 5) and RandomState(42).randint(0,
+  // 100).
   NumpyRandomState zero(0);
   std::vector<int64_t> draws;
   for (int i = 0; i < 5; ++i) draws.push_back(zero.RandInt(0, 10));
   EXPECT_THAT(draws, ElementsAre(5, 0, 3, 3, 7));
   NumpyRandomState answer(42);
   EXPECT_EQ(answer.RandInt(0, 100), 51);
-  // RandomState(0).randint(0, 2**32 - 1, dtype=int64): the first MT19937 output.
+  // RandomState(0).randint(0, 2**32 - 1, dtype=int64): the first MT19937
+  // output.
   NumpyRandomState board(0);
   EXPECT_EQ(board.RandInt(0, 0xFFFFFFFFLL), 2357136044);
   NumpyRandomState single(7);
@@ -47,19 +49,23 @@ TEST(SimplexNoiseTest, RangeAndNormalisation) {
       EXPECT_LE(std::fabs(v), 1.0f);
     }
   }
-  EXPECT_EQ(SimplexNoise2(0, 0), 0.0f);  // every corner contribution vanishes at the origin
-  const std::vector<float> field = SymmetricNoiseField(48, Symmetry::kHorizontal, 0);
+  EXPECT_EQ(SimplexNoise2(0, 0),
+            0.0f);  // every corner contribution vanishes at the origin
+  const std::vector<float> field =
+      SymmetricNoiseField(48, Symmetry::kHorizontal, 0);
   ASSERT_EQ(field.size(), 48u * 48u);
   EXPECT_EQ(*std::min_element(field.begin(), field.end()), 0.0f);
   EXPECT_EQ(*std::max_element(field.begin(), field.end()), 1.0f);
   // Horizontal symmetry mirrors rows; vertical mirrors columns.
   for (int c = 0; c < 48; ++c) EXPECT_EQ(field[3 * 48 + c], field[44 * 48 + c]);
-  const std::vector<float> v = SymmetricNoiseField(48, Symmetry::kVertical, 100);
+  const std::vector<float> v =
+      SymmetricNoiseField(48, Symmetry::kVertical, 100);
   for (int r = 0; r < 48; ++r) EXPECT_EQ(v[r * 48 + 5], v[r * 48 + 42]);
 }
 
 TEST(MapgenTest, RejectsSeedsNumpyRefuses) {
-  EXPECT_THAT(GenerateMap(EnvConfig{}, -1), StatusIs(absl::StatusCode::kInvalidArgument));
+  EXPECT_THAT(GenerateMap(EnvConfig{}, -1),
+              StatusIs(absl::StatusCode::kInvalidArgument));
   EXPECT_THAT(GenerateMap(EnvConfig{}, int64_t{1} << 32),
               StatusIs(absl::StatusCode::kInvalidArgument));
   EXPECT_OK(GenerateMap(EnvConfig{}, 0xFFFFFFFFLL).status());
@@ -101,9 +107,11 @@ TEST(MapgenTest, ResetGameStartsAtTheBidStep) {
 // Every seed of the map corpus recorded with the official engine.
 TEST(MapgenTest, MatchesTheOfficialMapCorpus) {
   if (!std::filesystem::exists(MapsFile())) {
-    GTEST_SKIP() << "map corpus absent: " << MapsFile() << " (set LUXRL_SHARED_DIR)";
+    GTEST_SKIP() << "map corpus absent: " << MapsFile()
+                 << " (set LUXRL_SHARED_DIR)";
   }
-  ASSERT_OK_AND_ASSIGN(std::vector<std::string> lines, ReadGzipLines(MapsFile()));
+  ASSERT_OK_AND_ASSIGN(std::vector<std::string> lines,
+                       ReadGzipLines(MapsFile()));
   ASSERT_FALSE(lines.empty());
   int exact = 0;
   for (const std::string& line : lines) {
@@ -119,17 +127,21 @@ TEST(MapgenTest, MatchesTheOfficialMapCorpus) {
       mask += (rec["valid_spawns_mask"].get<std::string>()[i] == '1') !=
               (b.valid_spawns_mask[i] != 0);
     }
-    EXPECT_EQ(rec["board_seed"].get<int64_t>(), m.board_seed) << "seed " << seed;
-    EXPECT_EQ(rec["map_type"].get<std::string>(), MapTypeName(m.map_type)) << "seed " << seed;
+    EXPECT_EQ(rec["board_seed"].get<int64_t>(), m.board_seed)
+        << "seed " << seed;
+    EXPECT_EQ(rec["map_type"].get<std::string>(), MapTypeName(m.map_type))
+        << "seed " << seed;
     EXPECT_EQ(rec["map_distribution_type"].get<std::string>(),
               MapDistributionName(m.distribution))
         << "seed " << seed;
-    EXPECT_EQ(rec["symmetry"].get<std::string>(), SymmetryName(m.symmetry)) << "seed " << seed;
-    EXPECT_EQ(rec["factories_per_team"].get<int>(), b.factories_per_team) << "seed " << seed;
+    EXPECT_EQ(rec["symmetry"].get<std::string>(), SymmetryName(m.symmetry))
+        << "seed " << seed;
+    EXPECT_EQ(rec["factories_per_team"].get<int>(), b.factories_per_team)
+        << "seed " << seed;
     EXPECT_EQ(rubble + ice + ore + mask, 0)
-        << "seed " << seed << " (" << MapTypeName(m.map_type) << "): rubble " << rubble
-        << ", ice " << ice << ", ore " << ore << ", valid_spawns_mask " << mask
-        << " cells differ";
+        << "seed " << seed << " (" << MapTypeName(m.map_type) << "): rubble "
+        << rubble << ", ice " << ice << ", ore " << ore
+        << ", valid_spawns_mask " << mask << " cells differ";
     exact += rubble + ice + ore + mask == 0;
   }
   EXPECT_EQ(exact, static_cast<int>(lines.size()));

@@ -15,9 +15,11 @@ uint64_t MaskFor(uint64_t v) {
 
 int64_t NumpyRandomState::RandInt(int64_t low, int64_t high) {
   LUXRL_CHECK(low < high);
-  // numpy: rng = high - 1 - low as uint64; ranges that fit in 32 bits draw 32-bit numbers,
-  // masked to the next power of two minus one and rejected while above rng.
-  const uint64_t rng = static_cast<uint64_t>(high) - 1 - static_cast<uint64_t>(low);
+  // numpy: rng = high - 1 - low as uint64; ranges that fit in 32 bits draw
+  // 32-bit numbers, masked to the next power of two minus one and rejected
+  // while above rng.
+  const uint64_t rng =
+      static_cast<uint64_t>(high) - 1 - static_cast<uint64_t>(low);
   if (rng == 0) return low;
   if (rng <= 0xFFFFFFFFULL) {
     if (rng == 0xFFFFFFFFULL) return low + static_cast<int64_t>(NextUint32());
@@ -28,7 +30,8 @@ int64_t NumpyRandomState::RandInt(int64_t low, int64_t high) {
     } while (value > rng);
     return low + static_cast<int64_t>(value);
   }
-  // 64-bit ranges: two 32-bit draws per 64-bit value (high word first), masked rejection.
+  // 64-bit ranges: two 32-bit draws per 64-bit value (high word first), masked
+  // rejection.
   const uint64_t mask = MaskFor(rng);
   uint64_t value;
   do {

@@ -13,26 +13,32 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 
-absl::StatusOr<int64_t> IntField(const Json& obj, const char* key, const std::string& where) {
+absl::StatusOr<int64_t> IntField(const Json& obj, const char* key,
+                                 const std::string& where) {
   if (!obj.is_object() || !obj.contains(key) || !obj[key].is_number_integer()) {
-    return absl::InvalidArgumentError(absl::StrCat(where, ": missing integer field ", key));
+    return absl::InvalidArgumentError(
+        absl::StrCat(where, ": missing integer field ", key));
   }
   return obj[key].get<int64_t>();
 }
 
-absl::StatusOr<std::array<int64_t, 2>> PlayerInts(const Json& obj, const std::string& where) {
+absl::StatusOr<std::array<int64_t, 2>> PlayerInts(const Json& obj,
+                                                  const std::string& where) {
   std::array<int64_t, 2> out{};
   for (int p = 0; p < 2; ++p) {
-    ASSIGN_OR_RETURN(out[p], IntField(obj, p == 0 ? "player_0" : "player_1", where));
+    ASSIGN_OR_RETURN(out[p],
+                     IntField(obj, p == 0 ? "player_0" : "player_1", where));
   }
   return out;
 }
 
 }  // namespace
 
-absl::StatusOr<std::vector<std::string>> ReadGzipLines(const std::string& path) {
+absl::StatusOr<std::vector<std::string>> ReadGzipLines(
+    const std::string& path) {
   gzFile f = gzopen(path.c_str(), "rb");
-  if (f == nullptr) return absl::NotFoundError(absl::StrCat("cannot open ", path));
+  if (f == nullptr)
+    return absl::NotFoundError(absl::StrCat("cannot open ", path));
   std::string data;
   char buf[1 << 16];
   while (true) {
@@ -60,13 +66,15 @@ absl::StatusOr<std::vector<std::string>> ReadGzipLines(const std::string& path) 
 
 absl::StatusOr<Trace> ReadTrace(const std::string& path) {
   ASSIGN_OR_RETURN(std::vector<std::string> lines, ReadGzipLines(path));
-  if (lines.size() < 2) return absl::DataLossError(path + ": fewer than 2 lines");
+  if (lines.size() < 2)
+    return absl::DataLossError(path + ": fewer than 2 lines");
   Trace trace;
   trace.path = path;
   auto parse = [&](size_t i) -> absl::StatusOr<Json> {
     Json j = Json::parse(lines[i], nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded() || !j.is_object()) {
-      return absl::DataLossError(absl::StrCat(path, ": line ", i + 1, " is not a JSON object"));
+      return absl::DataLossError(
+          absl::StrCat(path, ": line ", i + 1, " is not a JSON object"));
     }
     return j;
   };
@@ -74,11 +82,15 @@ absl::StatusOr<Trace> ReadTrace(const std::string& path) {
   if (trace.header.value("format", "") != "lux-s2-trace/1") {
     return absl::InvalidArgumentError(path + ": not a lux-s2-trace/1 file");
   }
-  if (!trace.header.contains("env_cfg")) return absl::InvalidArgumentError(path + ": no env_cfg");
-  ASSIGN_OR_RETURN(trace.config, EnvConfigFromJson(trace.header["env_cfg"].dump()));
-  ASSIGN_OR_RETURN(trace.seed, IntField(trace.header, "seed", path + " header"));
+  if (!trace.header.contains("env_cfg"))
+    return absl::InvalidArgumentError(path + ": no env_cfg");
+  ASSIGN_OR_RETURN(trace.config,
+                   EnvConfigFromJson(trace.header["env_cfg"].dump()));
+  ASSIGN_OR_RETURN(trace.seed,
+                   IntField(trace.header, "seed", path + " header"));
   ASSIGN_OR_RETURN(Json first, parse(1));
-  if (!first.contains("obs")) return absl::InvalidArgumentError(path + ": line 2 has no obs");
+  if (!first.contains("obs"))
+    return absl::InvalidArgumentError(path + ": line 2 has no obs");
   trace.initial_obs = std::move(first["obs"]);
   for (size_t i = 2; i < lines.size(); ++i) {
     ASSIGN_OR_RETURN(Json line, parse(i));
@@ -86,16 +98,19 @@ absl::StatusOr<Trace> ReadTrace(const std::string& path) {
     TraceStep step;
     ASSIGN_OR_RETURN(int64_t t, IntField(line, "t", where));
     if (t != static_cast<int64_t>(i - 1)) {
-      return absl::InvalidArgumentError(absl::StrCat(where, ": t = ", t, ", expected ", i - 1));
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, ": t = ", t, ", expected ", i - 1));
     }
     step.t = static_cast<int>(t);
-    if (!line.contains("actions") || !line.contains("obs") || !line.contains("rewards") ||
-        !line.contains("dones")) {
-      return absl::InvalidArgumentError(where + ": missing actions/obs/rewards/dones");
+    if (!line.contains("actions") || !line.contains("obs") ||
+        !line.contains("rewards") || !line.contains("dones")) {
+      return absl::InvalidArgumentError(where +
+                                        ": missing actions/obs/rewards/dones");
     }
     step.actions = std::move(line["actions"]);
     step.delta_obs = std::move(line["obs"]);
-    ASSIGN_OR_RETURN(step.rewards, PlayerInts(line["rewards"], where + " rewards"));
+    ASSIGN_OR_RETURN(step.rewards,
+                     PlayerInts(line["rewards"], where + " rewards"));
     for (int p = 0; p < 2; ++p) {
       const Json& d = line["dones"];
       const char* name = p == 0 ? "player_0" : "player_1";
@@ -106,10 +121,13 @@ absl::StatusOr<Trace> ReadTrace(const std::string& path) {
     }
     trace.steps.push_back(std::move(step));
   }
-  if (trace.header.contains("steps") && trace.header["steps"].is_number_integer() &&
-      trace.header["steps"].get<int64_t>() != static_cast<int64_t>(trace.steps.size())) {
-    return absl::DataLossError(absl::StrCat(path, ": header says ", trace.header["steps"].dump(),
-                                            " steps, file has ", trace.steps.size()));
+  if (trace.header.contains("steps") &&
+      trace.header["steps"].is_number_integer() &&
+      trace.header["steps"].get<int64_t>() !=
+          static_cast<int64_t>(trace.steps.size())) {
+    return absl::DataLossError(
+        absl::StrCat(path, ": header says ", trace.header["steps"].dump(),
+                     " steps, file has ", trace.steps.size()));
   }
   return trace;
 }

@@ -1,7 +1,7 @@
 // Reader for the conformance traces recorded with the official engine (format
-// `lux-s2-trace/1`, see shared/conformance/lux/README.md): gzip JSON lines, a header, the
-// step-0 full observation, then one line per env.step with the submitted actions, the
-// official delta observation, rewards and dones.
+// `lux-s2-trace/1`, see shared/conformance/lux/README.md): gzip JSON lines, a
+// header, the step-0 full observation, then one line per env.step with the
+// submitted actions, the official delta observation, rewards and dones.
 #ifndef LUXRL_COMMON_LUX_TRACE_H_
 #define LUXRL_COMMON_LUX_TRACE_H_
 

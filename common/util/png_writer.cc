@@ -21,8 +21,9 @@ void PutChunk(std::string& out, const char type[4], const std::string& data) {
   std::string body(type, 4);
   body += data;
   out += body;
-  PutU32(out, static_cast<uint32_t>(
-                  crc32(0, reinterpret_cast<const Bytef*>(body.data()), body.size())));
+  PutU32(out,
+         static_cast<uint32_t>(crc32(
+             0, reinterpret_cast<const Bytef*>(body.data()), body.size())));
 }
 
 }  // namespace
@@ -32,20 +33,23 @@ std::string EncodePng(int width, int height, const std::vector<uint8_t>& rgb) {
   raw.reserve(static_cast<size_t>(height) * (1 + 3 * width));
   for (int y = 0; y < height; ++y) {
     raw.push_back(0);  // filter type: none
-    raw.append(reinterpret_cast<const char*>(rgb.data()) + static_cast<size_t>(y) * 3 * width,
+    raw.append(reinterpret_cast<const char*>(rgb.data()) +
+                   static_cast<size_t>(y) * 3 * width,
                3 * width);
   }
   uLongf compressed_size = compressBound(raw.size());
   std::string compressed(compressed_size, '\0');
   compress2(reinterpret_cast<Bytef*>(compressed.data()), &compressed_size,
-            reinterpret_cast<const Bytef*>(raw.data()), raw.size(), Z_BEST_COMPRESSION);
+            reinterpret_cast<const Bytef*>(raw.data()), raw.size(),
+            Z_BEST_COMPRESSION);
   compressed.resize(compressed_size);
 
   std::string out("\x89PNG\r\n\x1a\n", 8);
   std::string header;
   PutU32(header, width);
   PutU32(header, height);
-  header += std::string("\x08\x02\x00\x00\x00", 5);  // 8-bit depth, RGB, deflate, no interlace
+  header += std::string("\x08\x02\x00\x00\x00",
+                        5);  // 8-bit depth, RGB, deflate, no interlace
   PutChunk(out, "IHDR", header);
   PutChunk(out, "IDAT", compressed);
   PutChunk(out, "IEND", "");
@@ -54,14 +58,18 @@ std::string EncodePng(int width, int height, const std::vector<uint8_t>& rgb) {
 
 absl::Status WritePng(const std::string& path, int width, int height,
                       const std::vector<uint8_t>& rgb) {
-  if (width <= 0 || height <= 0 || rgb.size() != static_cast<size_t>(width) * height * 3) {
-    return absl::InvalidArgumentError("pixel buffer does not match the image size");
+  if (width <= 0 || height <= 0 ||
+      rgb.size() != static_cast<size_t>(width) * height * 3) {
+    return absl::InvalidArgumentError(
+        "pixel buffer does not match the image size");
   }
   const std::string data = EncodePng(width, height, rgb);
   FILE* f = std::fopen(path.c_str(), "wb");
-  if (f == nullptr) return absl::UnavailableError(absl::StrCat("cannot write ", path));
+  if (f == nullptr)
+    return absl::UnavailableError(absl::StrCat("cannot write ", path));
   const bool ok = std::fwrite(data.data(), 1, data.size(), f) == data.size();
-  if (std::fclose(f) != 0 || !ok) return absl::DataLossError(absl::StrCat("short write: ", path));
+  if (std::fclose(f) != 0 || !ok)
+    return absl::DataLossError(absl::StrCat("short write: ", path));
   return absl::OkStatus();
 }
 

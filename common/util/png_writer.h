@@ -1,5 +1,5 @@
-// Writes 8-bit RGB images as PNG files (zlib-compressed IDAT, no filtering). Enough for
-// pictures of maps; not a general image library.
+// Writes 8-bit RGB images as PNG files (zlib-compressed IDAT, no filtering).
+// Enough for pictures of maps; not a general image library.
 #ifndef LUXRL_COMMON_UTIL_PNG_WRITER_H_
 #define LUXRL_COMMON_UTIL_PNG_WRITER_H_
 

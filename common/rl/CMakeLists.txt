@@ -1,0 +1,66 @@
+luxrl_cc_library(
+  NAME rl_spec
+  SRCS spec.cc
+  HDRS spec.h
+  DEPS absl::status absl::statusor absl::strings
+)
+
+luxrl_cc_library(
+  NAME rl_features
+  SRCS features.cc
+  HDRS features.h
+  DEPS rl_spec lux_engine
+)
+
+luxrl_cc_library(
+  NAME rl_actions
+  SRCS actions.cc
+  HDRS actions.h
+  DEPS rl_spec lux_engine
+)
+
+luxrl_cc_library(
+  NAME rl_reward
+  SRCS reward.cc
+  HDRS reward.h
+  DEPS lux_engine
+)
+
+luxrl_cc_library(
+  NAME rl_placement
+  SRCS placement.cc
+  HDRS placement.h
+  DEPS lux_engine
+)
+
+find_package(Threads REQUIRED)
+luxrl_cc_library(
+  NAME rl_batched_env
+  SRCS batched_env.cc
+  HDRS batched_env.h
+  DEPS rl_features rl_actions rl_reward rl_placement lux_mapgen Threads::Threads
+)
+
+luxrl_cc_test(
+  NAME rl_features_test
+  SRCS spec_test.cc features_test.cc
+  DEPS rl_features luxrl_status_matchers
+)
+
+luxrl_cc_test(
+  NAME rl_actions_test
+  SRCS actions_test.cc
+  DEPS rl_actions lux_testing luxrl_status_matchers
+)
+
+luxrl_cc_test(
+  NAME rl_env_test
+  SRCS reward_test.cc placement_test.cc batched_env_test.cc
+  DEPS rl_batched_env lux_testing luxrl_status_matchers
+)
+
+luxrl_cc_binary(
+  NAME bench_rl
+  SRCS bench_rl.cc
+  DEPS rl_batched_env lux_conformance
+)

@@ -1,0 +1,317 @@
+// Per-cell action decoding and invalid-action masks (paper-design section 3).
+//
+// Decoding: a robot choice becomes a one-action queue
+// [type, dir, res, amount, repeat = 0, n = 1]:
+//
+//   choice          Lux action vector
+//   NOOP            none (the robot keeps its queue; no queue cost)
+//   move d          [0, d + 1, 0, 0, 0, 1]    d: 0..3 = up, right, down, left
+//   transfer        [1, dir, res, amount, 0, 1]
+//                   dir: 0..4 = centre, up, right, down, left;
+//                   res: ice 0, ore 1, power 4;
+//                   amount = floor(frac * held), frac = 25/50/75/95 %,
+//                   held = cargo.ice / cargo.ore / power at decode time
+//                   (before the queue cost), computed in integers
+//                   (held * pct / 100, the exact floor), clamped to
+//                   [0, max_transfer_amount]
+//   pickup          [2, 0, 4, battery_capacity - power, 0, 1]  (power only)
+//   dig             [3, 0, 0, 0, 0, 1]
+//   self-destruct   [4, 0, 0, 0, 0, 1]
+//   factory         build light -> 0, build heavy -> 1, water -> 2,
+//                   NOOP -> no entry
+// Out-of-range component values decode as NOOP (never an out-of-space action).
+// With skip_unchanged_queue, a robot whose queue front already equals the
+// decoded action gets no entry (it runs that front; no queue cost).
+//
+// Masks (bit set = allowed). qc = ACTION_QUEUE_POWER_COST of the robot's type,
+// p = its power, t(d) = the tile next to it in direction d. Cells without an
+// own robot / own factory centre have no bit set.
+//
+//   bit                 allowed iff
+//   type NOOP           always (on a robot cell)
+//   every other type    p > qc, and its own rule below
+//   type move           some move direction is allowed
+//   move dir d          t(d) is on the map and not an opponent factory tile,
+//                       and p > move_cost(d) + qc, where move_cost(d) =
+//                       floor(MOVE_COST + RUBBLE_MOVEMENT_COST * rubble[t(d)])
+//                       (the engine's formula and start-of-turn rubble)
+//   type transfer       some transfer direction and some resource is allowed
+//   transfer centre     the robot stands on an own factory tile
+//   transfer dir d      t(d) is on the map and is an own factory tile or holds
+//                       a unit (of either team)
+//   resource ice / ore  cargo.ice > 0 / cargo.ore > 0
+//   resource power      p >= 5
+//   amount (all 4)      always (on a robot cell)
+//   type pickup         the robot stands on an own factory tile
+//   type dig            the tile is no factory tile, has rubble, lichen, ice
+//                       or ore, and p - qc > DIG_COST
+//   type self-destruct  p - qc > SELF_DESTRUCT_COST
+//   factory NOOP        always (on an own factory centre)
+//   build light/heavy   metal >= METAL_COST and power >= POWER_COST of the
+//                       robot type
+//   water               water - 1 > ceil(owned / F) and
+//                       ceil(|grow_lichen_positions| / F) <= water, where
+//                       F = LICHEN_WATERING_COST_FACTOR, owned = tiles whose
+//                       lichen strain is this factory's id, and
+//                       grow_lichen_positions = the factory's cached grow set
+//                       (the one the engine validates with)
+//
+// Relation to the engine (lux-s2-rules.md 2.4, 3.2): an allowed robot action
+// passes the queue-update power check (p >= qc) and the engine's validation,
+// so an allowed one-action queue is executed this turn (the robot may still
+// die in a collision); allowed builds always run. One exception: watering is
+// validated with the cached grow set but executed with the set recomputed
+// after this turn's digs, moves and unit deaths (step 11); if that set costs
+// more than the factory's water, the watering is skipped although it
+// validated (rare; the second water condition makes validation certain).
+// The "<=" power rules are one unit stricter than the engine's "<"
+// (p == qc, p - qc == cost): such actions would run but leave the robot with
+// no power; the paper forbids them. A component has no allowed bit only when
+// every type that uses it is forbidden (no move direction => no move; no
+// transfer direction or resource => no transfer); the learner must treat such
+// a component as unused (e.g. masked logits large negative, not -inf).
+#include "common/rl/actions.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/util/check.h"
+
+namespace luxrl::rl {
+namespace {
+
+// Lux resource index of each transfer-resource choice: ice, ore, power.
+constexpr int kLuxTransferResource[kTransferResources] = {0, 1, 4};
+constexpr int kAmountPercent[kTransferAmounts] = {25, 50, 75, 95};
+constexpr int kMinPowerTransfer = 5;
+
+constexpr uint32_t Bit(RobotComponent c, int i) {
+  return 1u << (kRobotComponentOffset[static_cast<int>(c)] + i);
+}
+constexpr uint32_t ComponentBits(RobotComponent c) {
+  return ((1u << kRobotComponentSize[static_cast<int>(c)]) - 1u)
+         << kRobotComponentOffset[static_cast<int>(c)];
+}
+
+int64_t ClampAmount(int64_t amount, const lux::EnvConfig& config) {
+  return std::clamp<int64_t>(amount, 0, config.max_transfer_amount);
+}
+
+uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u) {
+  const lux::State& s = game.state();
+  const lux::Board& b = s.board;
+  const lux::UnitConfig& uc = s.config.Robot(u.type);
+  const int qc = uc.action_queue_power_cost;
+  const int p = u.power;
+  const int tile = b.Index(u.pos);
+  const int32_t occ = b.factory_occupancy[tile];
+  const bool on_own_factory =
+      occ != -1 && game.FindFactory(player, occ) != nullptr;
+
+  uint32_t move_bits = 0;
+  uint32_t tdir_bits =
+      on_own_factory ? Bit(RobotComponent::kTransferDirection, 0) : 0u;
+  for (int d = 1; d < lux::kNumDirections; ++d) {
+    const int tx = u.pos.x + lux::kDeltaX[d];
+    const int ty = u.pos.y + lux::kDeltaY[d];
+    if (!b.OnMap(tx, ty)) continue;
+    const int t = b.Index(tx, ty);
+    const int32_t tocc = b.factory_occupancy[t];
+    const bool own_factory =
+        tocc != -1 && game.FindFactory(player, tocc) != nullptr;
+    if (own_factory || game.UnitAt(tx, ty) != nullptr) {
+      tdir_bits |= Bit(RobotComponent::kTransferDirection, d);
+    }
+    if (tocc != -1 && !own_factory) continue;  // opponent factory tile
+    const int cost = static_cast<int>(
+        std::floor(uc.move_cost + uc.rubble_movement_cost * b.rubble[t]));
+    if (p > cost + qc) move_bits |= Bit(RobotComponent::kMoveDirection, d - 1);
+  }
+  uint32_t res_bits = 0;
+  if (u.cargo.ice > 0) res_bits |= Bit(RobotComponent::kResource, 0);
+  if (u.cargo.ore > 0) res_bits |= Bit(RobotComponent::kResource, 1);
+  if (p >= kMinPowerTransfer) res_bits |= Bit(RobotComponent::kResource, 2);
+
+  uint32_t m = Bit(RobotComponent::kType, kRobotNoop) |
+               ComponentBits(RobotComponent::kAmount) | move_bits | tdir_bits |
+               res_bits;
+  if (p > qc) {
+    if (move_bits != 0) m |= Bit(RobotComponent::kType, kRobotMove);
+    if (tdir_bits != 0 && res_bits != 0) {
+      m |= Bit(RobotComponent::kType, kRobotTransfer);
+    }
+    if (on_own_factory) m |= Bit(RobotComponent::kType, kRobotPickup);
+    const bool diggable = b.rubble[tile] > 0 || b.lichen[tile] > 0 ||
+                          b.ice[tile] > 0 || b.ore[tile] > 0;
+    if (occ == -1 && diggable && p - qc > uc.dig_cost) {
+      m |= Bit(RobotComponent::kType, kRobotDig);
+    }
+    if (p - qc > uc.self_destruct_cost) {
+      m |= Bit(RobotComponent::kType, kRobotSelfDestruct);
+    }
+  }
+  return m;
+}
+
+int CeilDiv(int a, int b) { return (a + b - 1) / b; }
+
+}  // namespace
+
+void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
+                  ActionMasks& masks) {
+  const lux::State& s = game.state();
+  const lux::Board& b = s.board;
+  LUXRL_CHECK(spec.map_size() == b.size);
+  LUXRL_CHECK(player >= 0 && player < lux::kNumPlayers);
+  const int n = spec.num_cells();
+  const int w = spec.width();
+  masks.robot.assign(n, 0u);
+  masks.factory.assign(n, 0u);
+
+  for (const lux::Unit& u : s.units[player]) {
+    masks.robot[u.pos.y * w + u.pos.x] = RobotMask(game, player, u);
+  }
+
+  const auto& factories = s.factories[player];
+  const int factor = s.config.lichen_watering_cost_factor;
+  const lux::UnitConfig& light = s.config.Robot(lux::UnitType::kLight);
+  const lux::UnitConfig& heavy = s.config.Robot(lux::UnitType::kHeavy);
+  // Owned lichen tiles are counted (one board scan) only when some factory's
+  // water decision depends on the count: water - 1 > ceil(owned / F) always
+  // holds when water - 1 > ceil(num_cells / F) and never when water <= 1.
+  const int always_enough = CeilDiv(b.NumCells(), factor);
+  bool need_count = false;
+  for (const lux::Factory& f : factories) {
+    if (f.cargo.water > 1 && f.cargo.water - 1 <= always_enough) {
+      need_count = true;
+    }
+  }
+  // Owned tiles by factory index, for the first kCounted factories (the
+  // rules allow at most 5; any more take a slow path).
+  constexpr int kCounted = 8;
+  int owned[kCounted] = {0};
+  if (need_count) {
+    const int nf = static_cast<int>(factories.size());
+    const int32_t* strains = b.lichen_strains.data();
+    for (int t = 0, nc = b.NumCells(); t < nc; ++t) {
+      const int32_t st = strains[t];
+      if (st < 0) continue;
+      for (int i = 0; i < nf && i < kCounted; ++i) {
+        if (factories[i].id == st) {
+          ++owned[i];
+          break;
+        }
+      }
+    }
+  }
+  for (int i = 0; i < static_cast<int>(factories.size()); ++i) {
+    const lux::Factory& f = factories[i];
+    uint8_t m = 1u << kFactoryNoop;
+    if (f.cargo.metal >= light.metal_cost && f.power >= light.power_cost) {
+      m |= 1u << kFactoryBuildLight;
+    }
+    if (f.cargo.metal >= heavy.metal_cost && f.power >= heavy.power_cost) {
+      m |= 1u << kFactoryBuildHeavy;
+    }
+    const int water = f.cargo.water;
+    if (water > 1 && CeilDiv(static_cast<int>(f.grow_lichen_positions.size()),
+                             factor) <= water) {
+      int own = 0;
+      if (water - 1 <= always_enough) {
+        if (i < kCounted) {
+          own = owned[i];
+        } else {
+          own = static_cast<int>(std::count(b.lichen_strains.begin(),
+                                            b.lichen_strains.end(), f.id));
+        }
+      }
+      if (water - 1 > CeilDiv(own, factor)) m |= 1u << kFactoryWater;
+    }
+    masks.factory[f.pos.y * w + f.pos.x] = m;
+  }
+}
+
+std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
+                                                 const lux::Unit& unit,
+                                                 const RobotChoice& choice) {
+  const lux::EnvConfig& config = game.config();
+  switch (choice.type) {
+    case kRobotMove:
+      if (choice.move_direction < 0 ||
+          choice.move_direction >= kMoveDirections) {
+        break;
+      }
+      return lux::MakeMove(choice.move_direction + 1);
+    case kRobotTransfer: {
+      if (choice.transfer_direction < 0 ||
+          choice.transfer_direction >= kTransferDirections ||
+          choice.amount < 0 || choice.amount >= kTransferAmounts ||
+          choice.resource < 0 || choice.resource >= kTransferResources) {
+        break;
+      }
+      const int res = kLuxTransferResource[choice.resource];
+      const int64_t held = res == 0   ? unit.cargo.ice
+                           : res == 1 ? unit.cargo.ore
+                                      : unit.power;
+      const int64_t amount = held * kAmountPercent[choice.amount] / 100;
+      return lux::MakeTransfer(choice.transfer_direction, res,
+                               ClampAmount(amount, config));
+    }
+    case kRobotPickup: {
+      const int64_t amount =
+          config.Robot(unit.type).battery_capacity - unit.power;
+      return lux::MakePickup(4, ClampAmount(amount, config));
+    }
+    case kRobotDig:
+      return lux::MakeDig();
+    case kRobotSelfDestruct:
+      return lux::MakeSelfDestruct();
+    default:
+      break;
+  }
+  return std::nullopt;
+}
+
+lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
+                                int player, const RobotChoice* robot,
+                                const int8_t* factory,
+                                const DecodeOptions& options) {
+  const lux::State& s = game.state();
+  LUXRL_CHECK(spec.map_size() == s.board.size);
+  const int w = spec.width();
+  lux::PlayerAction out;
+  out.main.kind = lux::MainAction::Kind::kObject;
+  auto& entries = out.main.entries;
+  entries.reserve(s.units[player].size() + s.factories[player].size());
+  for (const lux::Unit& u : s.units[player]) {
+    const std::optional<lux::UnitAction> a =
+        DecodeRobotChoice(game, u, robot[u.pos.y * w + u.pos.x]);
+    if (!a.has_value()) continue;
+    if (options.skip_unchanged_queue && !u.action_queue.empty() &&
+        u.action_queue.front() == *a) {
+      continue;
+    }
+    entries.push_back(lux::MakeQueueEntry(u.id, {*a}));
+  }
+  for (const lux::Factory& f : s.factories[player]) {
+    switch (factory[f.pos.y * w + f.pos.x]) {
+      case kFactoryBuildLight:
+        entries.push_back(
+            lux::MakeFactoryEntry(f.id, lux::FactoryAction::kBuildLight));
+        break;
+      case kFactoryBuildHeavy:
+        entries.push_back(
+            lux::MakeFactoryEntry(f.id, lux::FactoryAction::kBuildHeavy));
+        break;
+      case kFactoryWater:
+        entries.push_back(
+            lux::MakeFactoryEntry(f.id, lux::FactoryAction::kWater));
+        break;
+      default:
+        break;
+    }
+  }
+  return out;
+}
+
+}  // namespace luxrl::rl

@@ -1,0 +1,68 @@
+// The per-cell action space of the pixel-to-pixel policy (paper-design section
+// 3): choices per cell, their decoding into Lux actions, and the invalid-action
+// masks. Only cells holding an own robot (robot actions) or an own factory
+// centre (factory actions) are used. Pure functions; thread-safe.
+#ifndef LUXRL_COMMON_RL_ACTIONS_H_
+#define LUXRL_COMMON_RL_ACTIONS_H_
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "common/lux/action.h"
+#include "common/lux/game.h"
+#include "common/rl/spec.h"
+
+namespace luxrl::rl {
+
+// One cell's robot choice: one index per component (components the type does
+// not use are ignored).
+struct RobotChoice {
+  int8_t type = kRobotNoop;
+  int8_t move_direction = 0;
+  int8_t transfer_direction = 0;
+  int8_t amount = 0;
+  int8_t resource = 0;
+  bool operator==(const RobotChoice& o) const {
+    return type == o.type && move_direction == o.move_direction &&
+           transfer_direction == o.transfer_direction && amount == o.amount &&
+           resource == o.resource;
+  }
+};
+
+// Per-cell masks: bit i of robot[cell] allows logit i of the 22 (component
+// offsets in spec.h); bit i of factory[cell] allows factory action i. Cells
+// without an own robot / factory centre have all bits clear.
+struct ActionMasks {
+  std::vector<uint32_t> robot;   // num_cells
+  std::vector<uint8_t> factory;  // num_cells
+};
+
+struct DecodeOptions {
+  // Do not re-send (and re-pay for) a queue whose front already equals the
+  // decoded action.
+  bool skip_unchanged_queue = true;
+};
+
+// The masks of paper-design section 3 for `player` (resized to
+// spec.num_cells()).
+void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
+                  ActionMasks& masks);
+
+// Decodes per-cell choices (arrays of spec.num_cells(), indexed y * W + x) into
+// the player's main-phase action: one single-action queue per acting robot, one
+// action per acting factory.
+lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
+                                int player, const RobotChoice* robot,
+                                const int8_t* factory,
+                                const DecodeOptions& options = {});
+
+// The Lux action a robot choice decodes to for `unit` (nullopt for NOOP).
+// Exposed for tests.
+std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
+                                                 const lux::Unit& unit,
+                                                 const RobotChoice& choice);
+
+}  // namespace luxrl::rl
+
+#endif  // LUXRL_COMMON_RL_ACTIONS_H_

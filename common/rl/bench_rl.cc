@@ -1,0 +1,343 @@
+// bench_rl [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] [--min-seconds
+// S]
+//
+// (a) Featurize + masks per player-step: replays the miner conformance traces
+// (default
+//     $LUXRL_SHARED_DIR/conformance/lux/traces, else ../shared/...) and times
+//     rl::WritePlanes + rl::ComputeMasks for both players on every main-phase
+//     state (the default 17 planes).
+// (b) Batched env: game-steps/s of BatchedEnv::Step (engine + features + masks
+// + decode +
+//     auto-reset) with random masked choices (drawn outside the timed region),
+//     E envs, for each thread count. Prints a small table of both.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "common/lux/action_json.h"
+#include "common/lux/game.h"
+#include "common/lux/obs_json.h"
+#include "common/lux/trace.h"
+#include "common/rl/actions.h"
+#include "common/rl/batched_env.h"
+#include "common/rl/features.h"
+#include "common/rl/spec.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using luxrl::lux::Game;
+using luxrl::lux::Phase;
+namespace rl = luxrl::rl;
+
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+struct FeatureTiming {
+  int64_t player_steps = 0;
+  double planes_s = 0;
+  double masks_s = 0;
+  double both_s = 0;
+  double units_per_state = 0;
+};
+
+// Times the feature and mask functions on every main-phase state of one trace,
+// `reps` times per state (each rep is one full pass over both players).
+absl::Status TimeTrace(const std::string& file, const rl::Spec& spec, int reps,
+                       FeatureTiming& out) {
+  absl::StatusOr<luxrl::lux::Trace> trace = luxrl::lux::ReadTrace(file);
+  if (!trace.ok()) return trace.status();
+  if (trace->config.map_size != spec.map_size()) {
+    return absl::InvalidArgumentError(file +
+                                      ": map size differs from the spec");
+  }
+  absl::StatusOr<Game> game =
+      luxrl::lux::GameFromObservation(trace->initial_obs, trace->config);
+  if (!game.ok()) return game.status();
+  std::vector<float> planes(spec.obs_floats());
+  rl::ActionMasks masks;
+  float sink = 0;
+  int64_t states = 0;
+  double units = 0;
+  auto time_state = [&](const Game& g) {
+    // Planes alone, masks alone, then both (the figure that counts).
+    auto t0 = Clock::now();
+    for (int r = 0; r < reps; ++r) {
+      for (int p = 0; p < 2; ++p) rl::WritePlanes(spec, g, p, planes.data());
+    }
+    auto t1 = Clock::now();
+    for (int r = 0; r < reps; ++r) {
+      for (int p = 0; p < 2; ++p) rl::ComputeMasks(spec, g, p, masks);
+    }
+    auto t2 = Clock::now();
+    for (int r = 0; r < reps; ++r) {
+      for (int p = 0; p < 2; ++p) {
+        rl::WritePlanes(spec, g, p, planes.data());
+        rl::ComputeMasks(spec, g, p, masks);
+      }
+    }
+    auto t3 = Clock::now();
+    sink +=
+        planes[static_cast<size_t>(states) % planes.size()] + masks.robot[0];
+    out.planes_s += Seconds(t0, t1);
+    out.masks_s += Seconds(t1, t2);
+    out.both_s += Seconds(t2, t3);
+    out.player_steps += 2 * reps;
+    units += g.state().units[0].size() + g.state().units[1].size();
+    ++states;
+  };
+  for (const luxrl::lux::TraceStep& step : trace->steps) {
+    if (game->done()) break;
+    const Phase phase = game->phase();
+    if (phase == Phase::kMain) time_state(*game);
+    absl::StatusOr<luxrl::lux::JointAction> actions =
+        luxrl::lux::JointActionFromJson(step.actions, phase, trace->config);
+    if (!actions.ok()) return actions.status();
+    game->Step(*actions);
+  }
+  if (!game->done() && game->phase() == Phase::kMain) time_state(*game);
+  out.units_per_state = states ? units / states : 0;
+  if (sink == 12345.678f) std::printf(" ");
+  return absl::OkStatus();
+}
+
+// xorshift64*: cheap, deterministic.
+struct Rng {
+  uint64_t s;
+  uint32_t Next() {
+    s ^= s >> 12;
+    s ^= s << 25;
+    s ^= s >> 27;
+    return static_cast<uint32_t>((s * 0x2545F4914F6CDD1DULL) >> 32);
+  }
+};
+
+int8_t PickAllowed(uint32_t mask, int offset, int size, Rng& rng) {
+  int allowed[8];
+  int n = 0;
+  for (int i = 0; i < size; ++i) {
+    if (mask >> (offset + i) & 1u) allowed[n++] = i;
+  }
+  return n == 0 ? 0 : static_cast<int8_t>(allowed[rng.Next() % n]);
+}
+
+void RandomChoices(const rl::BatchedStep& step, Rng& rng,
+                   std::vector<rl::RobotChoice>& robot,
+                   std::vector<int8_t>& factory) {
+  robot.assign(step.robot_mask.size(), rl::RobotChoice{});
+  factory.assign(step.factory_mask.size(), 0);
+  for (size_t i = 0; i < step.robot_mask.size(); ++i) {
+    if (const uint32_t m = step.robot_mask[i]) {
+      rl::RobotChoice& c = robot[i];
+      c.type = PickAllowed(m, rl::kRobotComponentOffset[0],
+                           rl::kRobotComponentSize[0], rng);
+      c.move_direction = PickAllowed(m, rl::kRobotComponentOffset[1],
+                                     rl::kRobotComponentSize[1], rng);
+      c.transfer_direction = PickAllowed(m, rl::kRobotComponentOffset[2],
+                                         rl::kRobotComponentSize[2], rng);
+      c.amount = PickAllowed(m, rl::kRobotComponentOffset[3],
+                             rl::kRobotComponentSize[3], rng);
+      c.resource = PickAllowed(m, rl::kRobotComponentOffset[4],
+                               rl::kRobotComponentSize[4], rng);
+    }
+    if (const uint8_t m = step.factory_mask[i]) {
+      factory[i] = PickAllowed(m, 0, rl::kFactoryActions, rng);
+    }
+  }
+}
+
+struct EnvTiming {
+  int threads = 0;
+  int64_t game_steps = 0;
+  double step_s = 0;
+  double reset_s = 0;
+  int64_t finished = 0;
+  double robots_per_game = 0;
+};
+
+absl::Status TimeBatchedEnv(int envs, int threads, int steps, EnvTiming& out) {
+  rl::BatchedEnvConfig config;
+  config.num_envs = envs;
+  config.num_threads = threads;
+  config.seed = 2024;
+  absl::StatusOr<std::unique_ptr<rl::BatchedEnv>> env =
+      rl::BatchedEnv::Create(config);
+  if (!env.ok()) return env.status();
+  rl::BatchedStep step;
+  // The first Reset also touches the output buffers for the first time; time
+  // the second.
+  if (absl::Status s = (*env)->Reset({}, step); !s.ok()) return s;
+  auto t0 = Clock::now();
+  if (absl::Status s = (*env)->Reset({}, step); !s.ok()) return s;
+  out.reset_s = Seconds(t0, Clock::now());
+  Rng rng{0x9E3779B97F4A7C15ULL};
+  std::vector<rl::RobotChoice> robot;
+  std::vector<int8_t> factory;
+  double robots = 0;
+  for (int t = 0; t < steps; ++t) {
+    RandomChoices(step, rng, robot, factory);
+    auto a = Clock::now();
+    if (absl::Status s = (*env)->Step(robot, factory, step); !s.ok()) return s;
+    out.step_s += Seconds(a, Clock::now());
+    out.finished += static_cast<int64_t>(step.finished.size());
+    for (int e = 0; e < envs; ++e) {
+      robots += (*env)->game(e).state().units[0].size() +
+                (*env)->game(e).state().units[1].size();
+    }
+  }
+  out.threads = threads;
+  out.game_steps = static_cast<int64_t>(envs) * steps;
+  out.robots_per_game = robots / std::max<int64_t>(out.game_steps, 1);
+  return absl::OkStatus();
+}
+
+std::vector<int> ParseList(const std::string& s) {
+  std::vector<int> out;
+  size_t start = 0;
+  while (start <= s.size()) {
+    size_t end = s.find(',', start);
+    if (end == std::string::npos) end = s.size();
+    if (end > start)
+      out.push_back(std::atoi(s.substr(start, end - start).c_str()));
+    start = end + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string traces_dir;
+  int envs = 64;
+  int steps = 300;
+  int reps = 3;
+  std::vector<int> thread_counts = {1, 2};
+  std::string part = "ab";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--envs" && i + 1 < argc) {
+      envs = std::atoi(argv[++i]);
+    } else if (a == "--steps" && i + 1 < argc) {
+      steps = std::atoi(argv[++i]);
+    } else if (a == "--reps" && i + 1 < argc) {
+      reps = std::max(1, std::atoi(argv[++i]));
+    } else if (a == "--threads" && i + 1 < argc) {
+      thread_counts = ParseList(argv[++i]);
+    } else if (a == "--part" && i + 1 < argc) {
+      part = argv[++i];
+    } else if (a == "--help" || a == "-h") {
+      std::printf(
+          "usage: %s [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] "
+          "[--reps R] "
+          "[--part a|b|ab]\n",
+          argv[0]);
+      return 0;
+    } else {
+      traces_dir = a;
+    }
+  }
+  if (traces_dir.empty()) {
+    const char* shared = std::getenv("LUXRL_SHARED_DIR");
+    traces_dir =
+        std::string(shared ? shared : "../shared") + "/conformance/lux/traces";
+  }
+
+  absl::StatusOr<rl::Spec> spec =
+      rl::Spec::Create(48, rl::DefaultFeatureNames());
+  if (!spec.ok()) {
+    std::fprintf(stderr, "bench_rl: %s\n",
+                 std::string(spec.status().message()).c_str());
+    return 1;
+  }
+
+  // (a) Featurize + masks on the miner traces.
+  std::vector<std::string> files;
+  std::error_code ec;
+  if (part.find('a') != std::string::npos &&
+      std::filesystem::is_directory(traces_dir, ec)) {
+    for (const auto& e : std::filesystem::directory_iterator(traces_dir)) {
+      const std::string name = e.path().filename().string();
+      if (name.rfind("miner-", 0) == 0 && name.size() > 9 &&
+          name.compare(name.size() - 9, 9, ".jsonl.gz") == 0) {
+        files.push_back(e.path().string());
+      }
+    }
+  }
+  std::sort(files.begin(), files.end());
+  if (part.find('a') != std::string::npos) {
+    std::printf("(a) featurize + masks, %d planes, %dx%d, per player-step\n",
+                spec->num_planes(), spec->map_size(), spec->map_size());
+    if (files.empty()) {
+      std::printf("    no miner traces in %s: skipped\n", traces_dir.c_str());
+    } else {
+      std::printf("    %-20s %8s %8s %10s %10s %12s\n", "trace", "states",
+                  "units", "planes us", "masks us", "planes+masks");
+      FeatureTiming total;
+      for (const std::string& file : files) {
+        FeatureTiming t;
+        if (absl::Status s = TimeTrace(file, *spec, reps, t); !s.ok()) {
+          std::fprintf(stderr, "bench_rl: %s\n",
+                       std::string(s.message()).c_str());
+          return 1;
+        }
+        const double n =
+            static_cast<double>(std::max<int64_t>(t.player_steps, 1));
+        std::printf("    %-20s %8lld %8.1f %10.2f %10.2f %12.2f\n",
+                    std::filesystem::path(file).filename().string().c_str(),
+                    static_cast<long long>(t.player_steps / (2 * reps)),
+                    t.units_per_state, t.planes_s * 1e6 / n,
+                    t.masks_s * 1e6 / n, t.both_s * 1e6 / n);
+        total.player_steps += t.player_steps;
+        total.planes_s += t.planes_s;
+        total.masks_s += t.masks_s;
+        total.both_s += t.both_s;
+      }
+      const double n =
+          static_cast<double>(std::max<int64_t>(total.player_steps, 1));
+      std::printf(
+          "    %-20s %8lld %8s %10.2f %10.2f %12.2f   (target <= 20 us)\n",
+          "TOTAL", static_cast<long long>(total.player_steps / (2 * reps)), "",
+          total.planes_s * 1e6 / n, total.masks_s * 1e6 / n,
+          total.both_s * 1e6 / n);
+    }
+  }
+  if (part.find('b') == std::string::npos) return 0;
+
+  // (b) Batched env.
+  std::printf("\n(b) batched env, E=%d, %d steps, random masked choices\n",
+              envs, steps);
+  std::printf("    %-8s %12s %14s %14s %12s %10s %8s %14s\n", "threads",
+              "game-steps", "game-steps/s", "per thread/s", "us/game-step",
+              "finished", "robots", "Reset ms/env");
+  for (int threads : thread_counts) {
+    EnvTiming t;
+    if (absl::Status s = TimeBatchedEnv(envs, threads, steps, t); !s.ok()) {
+      std::fprintf(stderr, "bench_rl: %s\n", std::string(s.message()).c_str());
+      return 1;
+    }
+    const double rate = t.game_steps / t.step_s;
+    std::printf("    %-8d %12lld %14.0f %14.0f %12.2f %10lld %8.1f %14.3f\n",
+                threads, static_cast<long long>(t.game_steps), rate,
+                rate / threads, t.step_s * 1e6 / t.game_steps,
+                static_cast<long long>(t.finished), t.robots_per_game,
+                t.reset_s * 1e3 * threads / envs);
+  }
+  std::printf(
+      "    (game-steps/s counts Step only: engine + decode + features + masks "
+      "+\n"
+      "     auto-resets; robots = mean living robots per game; Reset ms/env =\n"
+      "     a second Reset()'s wall time x threads / E: map generation + bid "
+      "+\n"
+      "     placement + features + masks)\n"
+      "    (target >= 20000 game-steps/s per core; the machine has %u hardware "
+      "threads)\n",
+      std::thread::hardware_concurrency());
+  return 0;
+}
