@@ -26,18 +26,18 @@ luxrl_cc_binary(
 )
 
 # Random boards, random (valid and malformed) actions and random games, for property tests and
-# benchmarks.
+# benchmarks; StateBuilder, hand-built main-phase states for focused tests.
 luxrl_cc_library(
   NAME lux_testing
-  SRCS testing/random_game.cc
-  HDRS testing/random_game.h
+  SRCS testing/random_game.cc testing/state_builder.cc
+  HDRS testing/random_game.h testing/state_builder.h
   DEPS lux_json
 )
 
 luxrl_cc_test(
   NAME lux_rules_test
   SRCS game_rules_test.cc
-  DEPS lux_json luxrl_status_matchers
+  DEPS lux_json lux_testing luxrl_status_matchers
 )
 
 luxrl_cc_test(

@@ -17,6 +17,7 @@
 #include "common/lux/config.h"
 #include "common/lux/game.h"
 #include "common/lux/state.h"
+#include "common/lux/testing/state_builder.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -26,7 +27,7 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 using Entries = std::vector<ActionEntry>;
-using Queue = std::vector<UnitAction>;
+using lux::testing::StateBuilder;
 using ::testing::ElementsAre;
 using ::testing::IsEmpty;
 
@@ -43,80 +44,6 @@ EnvConfig SmallConfig() {
   c.map_size = kSize;
   return c;
 }
-
-// Builds a main-phase State by hand.
-class World {
- public:
-  explicit World(int turn = kNight, int factories_per_team = 1) {
-    s_.config = SmallConfig();
-    s_.board = Board::Empty(kSize, factories_per_team);
-    s_.env_steps = 2 * factories_per_team + 1 + turn;
-    for (int p = 0; p < kNumPlayers; ++p) {
-      s_.teams[p].exists = true;
-      s_.teams[p].team_id = p;
-      s_.teams[p].faction = p;
-    }
-  }
-
-  int AddFactory(int team, int x, int y, int water = 100, int metal = 0,
-                 int power = 1000) {
-    Factory f;
-    f.id = s_.global_id++;
-    f.team = team;
-    f.pos = {x, y};
-    f.power = power;
-    f.cargo.water = water;
-    f.cargo.metal = metal;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        const int t = s_.board.Index(x + dx, y + dy);
-        s_.board.factory_occupancy[t] = f.id;
-        s_.board.rubble[t] = 0;
-      }
-    }
-    s_.teams[team].factory_strains.push_back(f.id);
-    s_.factories[team].push_back(f);
-    return f.id;
-  }
-
-  int AddUnit(int team, UnitType type, int x, int y, int power,
-              Queue queue = {}, Cargo cargo = {}) {
-    Unit u;
-    u.id = s_.global_id++;
-    u.team = team;
-    u.type = type;
-    u.pos = {x, y};
-    u.power = power;
-    u.cargo = cargo;
-    u.action_queue = std::move(queue);
-    s_.units[team].push_back(u);
-    return u.id;
-  }
-
-  void SetRubble(int x, int y, int v) {
-    s_.board.rubble[s_.board.Index(x, y)] = v;
-  }
-  void SetIce(int x, int y) { s_.board.ice[s_.board.Index(x, y)] = 1; }
-  void SetOre(int x, int y) { s_.board.ore[s_.board.Index(x, y)] = 1; }
-  void SetLichen(int x, int y, int amount, int strain) {
-    s_.board.lichen[s_.board.Index(x, y)] = amount;
-    s_.board.lichen_strains[s_.board.Index(x, y)] = strain;
-  }
-
-  State& state() { return s_; }
-
-  Game Build() const {
-    absl::StatusOr<Game> g = Game::FromState(s_);
-    if (!g.ok()) {
-      ADD_FAILURE() << g.status();
-      std::abort();
-    }
-    return *std::move(g);
-  }
-
- private:
-  State s_;
-};
 
 // Runs one main-phase step with the given entries (an empty list is `{}`).
 StepResult Step(Game& g, Entries p0 = {}, Entries p1 = {}) {
@@ -173,7 +100,7 @@ int Strain(const Game& g, int x, int y) {
 
 // The standard pair of factories that keeps both teams alive: player_0 at (2,2)
 // (footprint 1..3 x 1..3), player_1 at (9,9) (footprint 8..10 x 8..10).
-std::pair<int, int> AddStandardFactories(World& w) {
+std::pair<int, int> AddStandardFactories(StateBuilder& w) {
   const int f0 = w.AddFactory(0, 2, 2);
   const int f1 = w.AddFactory(1, 9, 9);
   return {f0, f1};
@@ -183,7 +110,7 @@ std::pair<int, int> AddStandardFactories(World& w) {
 // §2.4 step 8 and §7.1-7.5: movement and collisions.
 
 TEST(CollisionTest, HeavyTopTwoQuirkEnteringPowers15_20_10LeaveSurvivorAt15) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   // Three p0 heavies enter (6,6) in move order; heavy move cost is 20 on rubble
   // 0, so their powers on the tile are 35-20=15, 40-20=20, 30-20=10.
@@ -205,7 +132,7 @@ TEST(CollisionTest, HeavyTopTwoQuirkEnteringPowers15_20_10LeaveSurvivorAt15) {
 }
 
 TEST(CollisionTest, EqualPowerHeavyTieDestroysEveryUnitOnTheTile) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a =
       w.AddUnit(0, kHeavy, 5, 6, 50, {MakeMove(kRight)});  // 30 on the tile
@@ -223,7 +150,7 @@ TEST(CollisionTest, EqualPowerHeavyTieDestroysEveryUnitOnTheTile) {
 
 TEST(CollisionTest,
      OneEnteringHeavyBeatsStrongerStationaryHeavyAndPaysNothing) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int mover = w.AddUnit(0, kHeavy, 5, 6, 100, {MakeMove(kRight)});
   const int standing = w.AddUnit(1, kHeavy, 6, 6, 3000);
@@ -236,7 +163,7 @@ TEST(CollisionTest,
 }
 
 TEST(CollisionTest, TwoEnteringHeaviesLoseToStrongerStationaryHeavy) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a = w.AddUnit(0, kHeavy, 5, 6, 50, {MakeMove(kRight)});  // 30
   const int b = w.AddUnit(0, kHeavy, 7, 6, 60, {MakeMove(kLeft)});   // 40
@@ -252,7 +179,7 @@ TEST(CollisionTest, TwoEnteringHeaviesLoseToStrongerStationaryHeavy) {
 }
 
 TEST(CollisionTest, StationaryHeavyBeatsEnteringLights) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int h = w.AddUnit(1, kHeavy, 6, 6, 5);
   const int a = w.AddUnit(0, kLight, 5, 6, 100, {MakeMove(kRight)});
@@ -267,9 +194,9 @@ TEST(CollisionTest, StationaryHeavyBeatsEnteringLights) {
 
 TEST(CollisionTest,
      HeavyBuiltUnderStandingHeavyBothDieAndEnteringLightSurvives) {
-  World w;
-  const int f0 =
-      w.AddFactory(0, 2, 2, /*water=*/100, /*metal=*/100, /*power=*/1000);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, /*water=*/100, /*metal=*/100},
+                              /*power=*/1000);
   w.AddFactory(1, 9, 9);
   const int standing = w.AddUnit(0, kHeavy, 2, 2, 1000);
   const int light = w.AddUnit(0, kLight, 2, 3, 50, {MakeMove(kUp)});
@@ -291,7 +218,7 @@ TEST(CollisionTest,
 }
 
 TEST(CollisionTest, LightTopTwoQuirkEnteringPowers15_20_10LeaveSurvivorAt15) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   // Light move cost on rubble 0 is 1.
   const int a = w.AddUnit(0, kLight, 5, 6, 16, {MakeMove(kRight)});
@@ -306,7 +233,7 @@ TEST(CollisionTest, LightTopTwoQuirkEnteringPowers15_20_10LeaveSurvivorAt15) {
 }
 
 TEST(CollisionTest, EqualPowerLightTieLeavesNoSurvivor) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a =
       w.AddUnit(0, kLight, 5, 6, 11, {MakeMove(kRight)});  // 10 on the tile
@@ -320,7 +247,7 @@ TEST(CollisionTest, EqualPowerLightTieLeavesNoSurvivor) {
 }
 
 TEST(CollisionTest, TwoEnteringLightsLoseToStrongerStationaryLight) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a = w.AddUnit(0, kLight, 5, 6, 11, {MakeMove(kRight)});  // 10
   const int b = w.AddUnit(1, kLight, 7, 6, 11, {MakeMove(kLeft)});   // 10
@@ -336,7 +263,7 @@ TEST(CollisionTest, TwoEnteringLightsLoseToStrongerStationaryLight) {
 }
 
 TEST(CollisionTest, OneEnteringLightBeatsStrongerStationaryLight) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int mover = w.AddUnit(0, kLight, 5, 6, 10, {MakeMove(kRight)});
   const int s = w.AddUnit(1, kLight, 6, 6, 150);
@@ -348,7 +275,7 @@ TEST(CollisionTest, OneEnteringLightBeatsStrongerStationaryLight) {
 }
 
 TEST(CollisionTest, SwappingPlacesNeverCollides) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a = w.AddUnit(0, kLight, 5, 6, 10, {MakeMove(kRight)});
   const int b = w.AddUnit(1, kHeavy, 6, 6, 100, {MakeMove(kLeft)});
@@ -361,7 +288,7 @@ TEST(CollisionTest, SwappingPlacesNeverCollides) {
 }
 
 TEST(CollisionTest, MovingIntoAVacatedTileNeverCollides) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a = w.AddUnit(0, kHeavy, 5, 6, 100, {MakeMove(kRight)});
   const int b = w.AddUnit(1, kLight, 6, 6, 10, {MakeMove(kRight)});
@@ -374,7 +301,7 @@ TEST(CollisionTest, MovingIntoAVacatedTileNeverCollides) {
 }
 
 TEST(CollisionTest, MoveCenterIsNotEntering) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   // A light doing move-center on (6,6) is stationary; the single entering light
   // wins.
@@ -399,8 +326,9 @@ struct BuildOutcome {
 // (2,3).
 BuildOutcome BuildAtCentre(UnitType built, const UnitType* standing,
                            const UnitType* mover) {
-  World w;
-  const int f0 = w.AddFactory(0, 2, 2, 100, 1000, 5000);
+  StateBuilder w(kSize, kNight);
+  const int f0 =
+      w.AddFactory(0, 2, 2, {0, 0, 100, /*metal=*/1000}, /*power=*/5000);
   w.AddFactory(1, 9, 9);
   const int old_id = standing ? w.AddUnit(0, *standing, 2, 2, 1000) : -1;
   const int mover_id =
@@ -471,8 +399,8 @@ TEST(CollisionTest, OneMoverBeatsAnyNumberOfStationaryUnitsOfItsClass) {
 // §2.4 steps 12-13 and §7.6-7.8: transfers and pickups.
 
 TEST(TransferPickupTest, RobotKilledInMovementStillTransfersAndPicksUp) {
-  World w;
-  const int f0 = w.AddFactory(0, 2, 2, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 9);
   // Pickup: a light on the factory tile (3,2) is run over by an own heavy.
   const int picker = w.AddUnit(0, kLight, 3, 2, 50, {MakePickup(kWater, 50)});
@@ -498,9 +426,9 @@ TEST(TransferPickupTest, RobotKilledInMovementStillTransfersAndPicksUp) {
 }
 
 TEST(TransferPickupTest, PickupWastesWhatTheRobotCannotHold) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const int f0 =
-      w.AddFactory(0, 2, 2, /*water=*/200, /*metal=*/0, /*power=*/1000);
+      w.AddFactory(0, 2, 2, {0, 0, /*water=*/200, /*metal=*/0}, /*power=*/1000);
   w.AddFactory(1, 9, 9);
   const int a = w.AddUnit(0, kLight, 1, 1, 100, {MakePickup(kWater, 150)});
   const int b = w.AddUnit(0, kLight, 3, 3, 100, {MakePickup(kPower, 1000)});
@@ -514,8 +442,8 @@ TEST(TransferPickupTest, PickupWastesWhatTheRobotCannotHold) {
 }
 
 TEST(TransferPickupTest, PickupsRunSequentiallyInUnitOrder) {
-  World w;
-  const int f0 = w.AddFactory(0, 2, 2, /*water=*/100, /*metal=*/30);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, /*water=*/100, /*metal=*/30});
   w.AddFactory(1, 9, 9);
   const int a = w.AddUnit(0, kLight, 1, 1, 100, {MakePickup(kMetal, 20)});
   const int b = w.AddUnit(0, kLight, 3, 3, 100, {MakePickup(kMetal, 20)});
@@ -527,7 +455,7 @@ TEST(TransferPickupTest, PickupsRunSequentiallyInUnitOrder) {
 }
 
 TEST(TransferPickupTest, TransferOverflowEmptyTileAndEnemyFactoryAreLost) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const auto [f0, f1] = AddStandardFactories(w);
   // 50 ice into a light holding 80: 20 fit, 30 are lost.
   const int a = w.AddUnit(0, kLight, 6, 6, 50, {MakeTransfer(kRight, kIce, 50)},
@@ -559,7 +487,7 @@ TEST(TransferPickupTest, TransferOverflowEmptyTileAndEnemyFactoryAreLost) {
 
 TEST(TransferPickupTest,
      TransferToEnemyRobotOwnFactoryPriorityAndDirectionZero) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const auto [f0, f1] = AddStandardFactories(w);
   // To an enemy robot on open ground.
   const int a = w.AddUnit(0, kLight, 5, 5, 50, {MakeTransfer(kRight, kIce, 10)},
@@ -599,7 +527,7 @@ TEST(TransferPickupTest,
 }
 
 TEST(TransferPickupTest, TransfersAreSimultaneous) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a = w.AddUnit(0, kLight, 5, 5, 50, {MakeTransfer(kRight, kIce, 10)},
                           {10, 0, 0, 0});
@@ -612,8 +540,8 @@ TEST(TransferPickupTest, TransfersAreSimultaneous) {
 }
 
 TEST(TransferPickupTest, IceDeliveredThisTurnIsRefinedAndCanSaveAFactory) {
-  World w;
-  const int f0 = w.AddFactory(0, 2, 2, /*water=*/0);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, /*water=*/0, 0});
   w.AddFactory(1, 9, 9);
   w.AddUnit(0, kLight, 2, 2, 50, {MakeTransfer(0, kIce, 4)}, {4, 0, 0, 0});
   Game g = w.Build();
@@ -629,7 +557,7 @@ TEST(TransferPickupTest, IceDeliveredThisTurnIsRefinedAndCanSaveAFactory) {
 // §7.9-7.13 and §3.1: costs, queues and their timing.
 
 TEST(MoveTest, MoveCostUsesStartOfTurnRubble) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   w.SetRubble(6, 6, 19);
   // The light self-destructs first (+1 rubble -> 20), then the heavy moves in;
@@ -645,7 +573,7 @@ TEST(MoveTest, MoveCostUsesStartOfTurnRubble) {
 }
 
 TEST(MoveTest, MoveCostFormulaAndTooLittlePower) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   w.SetRubble(6, 5, 40);
   w.SetRubble(6, 7, 40);
@@ -669,7 +597,7 @@ TEST(MoveTest, MoveCostFormulaAndTooLittlePower) {
 }
 
 TEST(MoveTest, PowerIsCheckedAfterTheQueueFee) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int h = w.AddUnit(0, kHeavy, 5, 6, 29);
   const int l = w.AddUnit(0, kLight, 5, 8, 1);
@@ -687,7 +615,7 @@ TEST(MoveTest, PowerIsCheckedAfterTheQueueFee) {
 }
 
 TEST(MoveTest, OwnFactoryTileIsEnterableEnemyFactoryTileAndOffMapAreNot) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int own = w.AddUnit(0, kLight, 4, 2, 10, {MakeMove(kLeft)});
   const int enemy = w.AddUnit(0, kLight, 7, 9, 10, {MakeMove(kRight, 0, 2)});
@@ -707,7 +635,7 @@ TEST(MoveTest, OwnFactoryTileIsEnterableEnemyFactoryTileAndOffMapAreNot) {
 }
 
 TEST(QueueTest, UpdateRefusedAtLowPowerKeepsRunningTheOldQueue) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   // Heavy at 9 < 10: the new queue is refused at no cost; the old transfer
   // still runs.
@@ -735,7 +663,7 @@ TEST(QueueTest, LowPowerRefusalComesBeforeTheFormatCheck) {
           "player_1": {}})";
   for (const int heavy_power : {5, 100}) {
     SCOPED_TRACE(heavy_power);
-    World w;
+    StateBuilder w(kSize, kNight);
     AddStandardFactories(w);
     const int a = w.AddUnit(0, kHeavy, 5, 6, heavy_power);
     const int b = w.AddUnit(0, kLight, 5, 8, 100);
@@ -762,7 +690,7 @@ TEST(QueueTest, LowPowerRefusalComesBeforeTheFormatCheck) {
 }
 
 TEST(QueueTest, RepeatAndNSemantics) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int u = w.AddUnit(0, kLight, 5, 5, 100,
                           {MakeMove(kRight, /*repeat=*/1, /*n=*/2), MakeDig()});
@@ -785,7 +713,7 @@ TEST(QueueTest, RepeatAndNSemantics) {
 }
 
 TEST(QueueTest, SubmittedQueueRunsTheSameTurnAndCostsTheFee) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int l = w.AddUnit(0, kLight, 5, 5, 10, {MakeDig()});
   const int h = w.AddUnit(0, kHeavy, 5, 8, 100, {MakeDig()});
@@ -799,7 +727,7 @@ TEST(QueueTest, SubmittedQueueRunsTheSameTurnAndCostsTheFee) {
 }
 
 TEST(QueueTest, RechargeTiming) {
-  World w(kDay);
+  StateBuilder w(kSize, kDay);
   AddStandardFactories(w);
   // Already at X: completes at once, using up the turn's action (no move this
   // turn).
@@ -827,7 +755,7 @@ TEST(QueueTest, RechargeTiming) {
 }
 
 TEST(FactoryActionTest, FactoryQueueIsPoppedEvenWhenInvalid) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const auto [f0, f1] = AddStandardFactories(w);
   w.state().factories[0][0].cargo.metal = 5;
   w.state().factories[0][0].cargo.ore = 50;
@@ -844,9 +772,10 @@ TEST(FactoryActionTest, FactoryQueueIsPoppedEvenWhenInvalid) {
 }
 
 TEST(FactoryActionTest, BuildChecksMetalAndPowerAndPaysBoth) {
-  World w(kDay);
-  const int f0 = w.AddFactory(0, 2, 2, 100, /*metal=*/10, /*power=*/50);
-  const int f1 = w.AddFactory(1, 9, 9, 100, /*metal=*/1000, /*power=*/49);
+  StateBuilder w(kSize, kDay);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, 100, /*metal=*/10}, /*power=*/50);
+  const int f1 =
+      w.AddFactory(1, 9, 9, {0, 0, 100, /*metal=*/1000}, /*power=*/49);
   const int new_id = w.state().global_id;
   Game g = w.Build();
   Step(g, {MakeFactoryEntry(f0, FactoryAction::kBuildLight)},
@@ -879,8 +808,8 @@ int SeedLichenSum(const Game& g) {
 }
 
 TEST(LichenTest, WaterCostIsCeilOfGrowSetOverTenAndNewTilesEndAtOne) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/10);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/10, 0});
   w.AddFactory(1, 9, 9);
   Game g = w.Build();
   StepResult r = Step(g, {MakeFactoryEntry(f0, FactoryAction::kWater)});
@@ -904,8 +833,8 @@ TEST(LichenTest, WaterCostIsCeilOfGrowSetOverTenAndNewTilesEndAtOne) {
 }
 
 TEST(LichenTest, FirstTurnValidationSeesAnEmptyCacheButExecutionRechecks) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/1);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/1, 0});
   w.AddFactory(1, 9, 9);
   Game g = w.Build();
   const StepResult r = Step(g, {MakeFactoryEntry(f0, FactoryAction::kWater)});
@@ -918,8 +847,8 @@ TEST(LichenTest, FirstTurnValidationSeesAnEmptyCacheButExecutionRechecks) {
 }
 
 TEST(LichenTest, WaterValidationUsesThePreviousTurnsGrowSet) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/2);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/2, 0});
   w.AddFactory(1, 9, 9);
   const int a = w.AddUnit(0, kLight, 3, 4, 50);
   const int b = w.AddUnit(0, kLight, 3, 5, 50);
@@ -942,8 +871,8 @@ TEST(LichenTest, WaterValidationUsesThePreviousTurnsGrowSet) {
 
 TEST(LichenTest,
      WateringAddsTwoThenDecayClipsAt100AndSpreadsFromTilesAtLeast20) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 9);
   w.SetLichen(3, 5, 100, f0);
   w.SetLichen(3, 4, 50, f0);
@@ -969,8 +898,8 @@ TEST(LichenTest,
 }
 
 TEST(LichenTest, PlantPowerCountsConnectedTilesBeforeDecay) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 9);
   w.SetLichen(3, 5, 1, f0);
   Game g = w.Build();
@@ -982,8 +911,8 @@ TEST(LichenTest, PlantPowerCountsConnectedTilesBeforeDecay) {
 }
 
 TEST(LichenTest, NoSpreadOntoRubbleIceOreOrFromTilesBelow20) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 9);
   w.SetLichen(3, 5, 20, f0);  // spreads to (2,5)
   w.SetLichen(3, 4, 19, f0);  // does not spread to (2,4) or (3,3)
@@ -1010,8 +939,8 @@ TEST(LichenTest, NoSpreadOntoRubbleIceOreOrFromTilesBelow20) {
 }
 
 TEST(LichenTest, NoSpreadNextToAnotherStrainButOwnBlockedTilesAreStillWatered) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
   const int f1 = w.AddFactory(1, 9, 9);
   w.SetLichen(2, 6, 40, f1);  // enemy lichen next to seed (3,6) and to (2,5)
   w.SetLichen(3, 6, 30, f0);
@@ -1034,8 +963,8 @@ TEST(LichenTest, NoSpreadNextToAnotherStrainButOwnBlockedTilesAreStillWatered) {
 }
 
 TEST(LichenTest, NoSpreadNextToAnotherFactory) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 5);  // footprint 8..10 x 4..6, next to seeds (7,4..6)
   Game g = w.Build();
   const StepResult r = Step(g, {MakeFactoryEntry(f0, FactoryAction::kWater)});
@@ -1049,8 +978,8 @@ TEST(LichenTest, NoSpreadNextToAnotherFactory) {
 }
 
 TEST(LichenTest, DisconnectedOwnLichenIsNotWateredOrCountedButScores) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 9);
   w.SetRubble(3, 5, 10);  // the seed between (2,5) and the factory is blocked
   w.SetLichen(2, 5, 30, f0);  // reachable only through (3,5)
@@ -1067,8 +996,8 @@ TEST(LichenTest, DisconnectedOwnLichenIsNotWateredOrCountedButScores) {
 }
 
 TEST(LichenTest, WaterWithEmptyGrowSetIsValidAtCostZero) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/5);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/5, 0});
   w.AddFactory(1, 9, 9);
   for (int d = -1; d <= 1; ++d) {
     w.SetRubble(3, 5 + d, 1);
@@ -1087,7 +1016,7 @@ TEST(LichenTest, WaterWithEmptyGrowSetIsValidAtCostZero) {
 // §2.4 steps 5-6 and §7.17-7.19: digging and robot death.
 
 TEST(DigTest, DiggingTheLastLichenSetsRubbleToDigResourceGain) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const auto [f0, f1] = AddStandardFactories(w);
   w.SetLichen(6, 6, 10, f1);  // enemy lichen can be dug
   w.SetLichen(6, 8, 50, f0);
@@ -1117,7 +1046,7 @@ TEST(DigTest, DiggingTheLastLichenSetsRubbleToDigResourceGain) {
 }
 
 TEST(DigTest, DigPriorityPowerSpentOnNothingAndFactoryTilesInvalid) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   w.SetRubble(5, 5, 5);
   w.SetIce(5, 5);
@@ -1170,7 +1099,7 @@ TEST(DigTest, DigPriorityPowerSpentOnNothingAndFactoryTilesInvalid) {
 }
 
 TEST(DeathTest, RobotDeathAddsRubbleCappedAndWipesLichen) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const auto [f0, f1] = AddStandardFactories(w);
   w.SetLichen(6, 6, 50, f0);
   w.SetRubble(6, 8, 95);
@@ -1207,9 +1136,9 @@ TEST(DeathTest, RobotDeathAddsRubbleCappedAndWipesLichen) {
 
 TEST(FactoryDeathTest,
      FactoryWith150WaterSurvives150StepsAndExplodesOnThe151st) {
-  World w;
-  const int f0 = w.AddFactory(0, 2, 2, /*water=*/150);
-  w.AddFactory(1, 9, 9, /*water=*/1000);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, /*water=*/150, 0});
+  w.AddFactory(1, 9, 9, {0, 0, /*water=*/1000, 0});
   Game g = w.Build();
   for (int i = 1; i <= 150; ++i) {
     const StepResult r = Step(g);
@@ -1232,9 +1161,9 @@ TEST(FactoryDeathTest,
 }
 
 TEST(FactoryDeathTest, ExplodedFactoryLichenStillScoresAndItsTilesKeepRubble) {
-  World w;
-  const int fa = w.AddFactory(0, 5, 5, /*water=*/0, /*metal=*/0);
-  const int fb = w.AddFactory(0, 2, 9, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int fa = w.AddFactory(0, 5, 5, {0, 0, /*water=*/0, /*metal=*/0});
+  const int fb = w.AddFactory(0, 2, 9, {0, 0, /*water=*/100, 0});
   w.AddFactory(1, 9, 2);
   w.SetLichen(3, 5, 30, fa);
   const int stay = w.AddUnit(0, kLight, 4, 4, 50);
@@ -1257,7 +1186,7 @@ TEST(FactoryDeathTest, ExplodedFactoryLichenStillScoresAndItsTilesKeepRubble) {
 }
 
 TEST(FactoryDeathTest, TeamWithNoFactoriesFailsAtTheEndOfAMainTurn) {
-  World w;
+  StateBuilder w(kSize, kNight);
   const int f0 = w.AddFactory(0, 2, 2);
   w.SetLichen(6, 6, 10, f0);
   Game g = w.Build();
@@ -1278,7 +1207,7 @@ TEST(DayNightTest, ChargeUsesTheStepBeforeTheIncrement) {
        {Case{0, true}, Case{29, true}, Case{30, false}, Case{49, false},
         Case{50, true}, Case{79, true}, Case{80, false}}) {
     SCOPED_TRACE(c.turn);
-    World w(c.turn);
+    StateBuilder w(kSize, c.turn);
     AddStandardFactories(w);
     const int l = w.AddUnit(0, kLight, 5, 5, 100);
     const int h = w.AddUnit(1, kHeavy, 6, 6, 100);
@@ -1294,7 +1223,7 @@ TEST(DayNightTest, ChargeUsesTheStepBeforeTheIncrement) {
 
 TEST(FactoryPowerTest, FactoriesGainFiftyDayAndNight) {
   for (const int turn : {kDay, kNight}) {
-    World w(turn);
+    StateBuilder w(kSize, turn);
     const auto [f0, f1] = AddStandardFactories(w);
     Game g = w.Build();
     Step(g);
@@ -1305,8 +1234,8 @@ TEST(FactoryPowerTest, FactoriesGainFiftyDayAndNight) {
 }
 
 TEST(FactoryRefineTest, RefiningRatesAndRatios) {
-  World w;
-  const int f0 = w.AddFactory(0, 2, 2, /*water=*/10, /*metal=*/0);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 2, 2, {0, 0, /*water=*/10, /*metal=*/0});
   w.AddFactory(1, 9, 9);
   w.state().factories[0][0].cargo.ice = 103;  // uses 100 -> 25 water, 3 left
   w.state().factories[0][0].cargo.ore = 57;   // uses 50 -> 10 metal, 7 left
@@ -1327,8 +1256,8 @@ TEST(FactoryRefineTest, RefiningRatesAndRatios) {
 // must be unaffected.
 
 Game ViolationWorld() {
-  World w;
-  w.AddFactory(0, 2, 2, /*water=*/100, /*metal=*/100);
+  StateBuilder w(kSize, kNight);
+  w.AddFactory(0, 2, 2, {0, 0, /*water=*/100, /*metal=*/100});
   w.AddFactory(1, 9, 9);
   w.AddUnit(0, kLight, 5, 5, 100);
   w.AddUnit(1, kLight, 7, 7, 100);
@@ -1875,7 +1804,7 @@ TEST(PlacementTest, FloatOrOffMapSpawnOrNullFailsTheAgent) {
 // §7.27: processing order.
 
 TEST(OrderTest, MoveListRunsPlayer0UnitsBeforePlayer1Units) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   // p1's heavy has the smallest id, but the move list is p0 (ascending id),
   // then p1: the tile order is 15 (p0), 20 (p0), 10 (p1) and the quirky top two
@@ -1895,7 +1824,7 @@ TEST(OrderTest, MoveListRunsPlayer0UnitsBeforePlayer1Units) {
 // Further edge cases.
 
 TEST(CollisionTest, WinnerLosesCeilOfHalfTheSecondPower) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int a =
       w.AddUnit(0, kHeavy, 5, 6, 41, {MakeMove(kRight)});  // 21 on the tile
@@ -1908,7 +1837,7 @@ TEST(CollisionTest, WinnerLosesCeilOfHalfTheSecondPower) {
 }
 
 TEST(CollisionTest, SingleEnteringHeavyKillsEnteringAndStationaryLights) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int h = w.AddUnit(1, kHeavy, 6, 5, 100, {MakeMove(kDown)});
   const int a = w.AddUnit(0, kLight, 5, 6, 150, {MakeMove(kRight)});
@@ -1924,7 +1853,7 @@ TEST(CollisionTest, SingleEnteringHeavyKillsEnteringAndStationaryLights) {
 }
 
 TEST(CollisionTest, FailedAgentsUnitsStayStationaryAndCanBeRunOver) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int l = w.AddUnit(0, kLight, 6, 6, 100, {MakeMove(kRight)});
   const int h = w.AddUnit(1, kHeavy, 5, 6, 100, {MakeMove(kRight)});
@@ -1939,7 +1868,7 @@ TEST(CollisionTest, FailedAgentsUnitsStayStationaryAndCanBeRunOver) {
 }
 
 TEST(TransferPickupTest, PickupOffAFactoryAndTransferOffTheMapAreInvalid) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int p = w.AddUnit(0, kLight, 5, 5, 50, {MakePickup(kPower, 10)});
   const int t = w.AddUnit(0, kLight, 0, 5, 50, {MakeTransfer(kLeft, kIce, 5)},
@@ -1954,7 +1883,7 @@ TEST(TransferPickupTest, PickupOffAFactoryAndTransferOffTheMapAreInvalid) {
 }
 
 TEST(QueueTest, FeeExactlyAffordableIsAccepted) {
-  World w;
+  StateBuilder w(kSize, kNight);
   AddStandardFactories(w);
   const int h = w.AddUnit(0, kHeavy, 5, 5, 10);
   Game g = w.Build();
@@ -1965,11 +1894,11 @@ TEST(QueueTest, FeeExactlyAffordableIsAccepted) {
 }
 
 TEST(LichenTest, ExplodedFactoryNoLongerBlocksOtherFactoriesLichen) {
-  World w;
-  const int f0 = w.AddFactory(0, 5, 5, /*water=*/100);
-  const int fc =
-      w.AddFactory(1, 9, 5, /*water=*/0);  // explodes at the end of turn 1
-  w.AddFactory(1, 9, 10, /*water=*/100);
+  StateBuilder w(kSize, kNight);
+  const int f0 = w.AddFactory(0, 5, 5, {0, 0, /*water=*/100, 0});
+  const int fc = w.AddFactory(
+      1, 9, 5, {0, 0, /*water=*/0, 0});  // explodes at the end of turn 1
+  w.AddFactory(1, 9, 10, {0, 0, /*water=*/100, 0});
   Game g = w.Build();
   Step(g, {MakeFactoryEntry(f0, FactoryAction::kWater)});
   // Turn 1: seeds (7,4..6) touch factory fc: grow = 9, cost 1.
@@ -1988,7 +1917,7 @@ TEST(LichenTest, ExplodedFactoryNoLongerBlocksOtherFactoriesLichen) {
 
 TEST(EpisodeTest, GameEndsWhenRealEnvStepsReachesTheEpisodeLength) {
   for (const int turn : {998, 999}) {
-    World w(turn);
+    StateBuilder w(kSize, turn);
     const auto [f0, f1] = AddStandardFactories(w);
     w.SetLichen(6, 6, 10, f1);
     Game g = w.Build();

@@ -44,7 +44,7 @@ luxrl_cc_library(
 luxrl_cc_test(
   NAME rl_features_test
   SRCS spec_test.cc features_test.cc
-  DEPS rl_features luxrl_status_matchers
+  DEPS rl_features lux_testing luxrl_status_matchers
 )
 
 luxrl_cc_test(

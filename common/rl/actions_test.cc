@@ -31,6 +31,7 @@
 #include "common/lux/game.h"
 #include "common/lux/state.h"
 #include "common/lux/testing/random_game.h"
+#include "common/lux/testing/state_builder.h"
 #include "common/rl/spec.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
@@ -45,6 +46,7 @@ using lux::State;
 using lux::Unit;
 using lux::UnitAction;
 using lux::UnitType;
+using lux::testing::StateBuilder;
 using Queue = std::vector<UnitAction>;
 
 constexpr int kSize = 12;
@@ -89,81 +91,6 @@ Cargo MakeCargo(int ice, int ore, int water = 0, int metal = 0) {
   return c;
 }
 
-// Builds a main-phase State by hand. Team `me` is the player under test; `opp`
-// the other.
-class World {
- public:
-  explicit World(int turn = kNight, int size = kSize) {
-    s_.config.map_size = size;
-    s_.board = lux::Board::Empty(size, /*factories_per_team=*/1);
-    s_.env_steps = 2 * 1 + 1 + turn;
-    for (int p = 0; p < lux::kNumPlayers; ++p) {
-      s_.teams[p].exists = true;
-      s_.teams[p].team_id = p;
-      s_.teams[p].faction = p;
-    }
-  }
-
-  int AddFactory(int team, int x, int y, int water = 100, int metal = 0,
-                 int power = 1000) {
-    lux::Factory f;
-    f.id = s_.global_id++;
-    f.team = team;
-    f.pos = {x, y};
-    f.power = power;
-    f.cargo.water = water;
-    f.cargo.metal = metal;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        const int t = s_.board.Index(x + dx, y + dy);
-        s_.board.factory_occupancy[t] = f.id;
-        s_.board.rubble[t] = 0;
-      }
-    }
-    s_.teams[team].factory_strains.push_back(f.id);
-    s_.factories[team].push_back(f);
-    return f.id;
-  }
-
-  int AddUnit(int team, UnitType type, int x, int y, int power,
-              Cargo cargo = {}, Queue queue = {}) {
-    Unit u;
-    u.id = s_.global_id++;
-    u.team = team;
-    u.type = type;
-    u.pos = {x, y};
-    u.power = power;
-    u.cargo = cargo;
-    u.action_queue = std::move(queue);
-    s_.units[team].push_back(u);
-    return u.id;
-  }
-
-  void SetRubble(int x, int y, int v) {
-    s_.board.rubble[s_.board.Index(x, y)] = v;
-  }
-  void SetIce(int x, int y) { s_.board.ice[s_.board.Index(x, y)] = 1; }
-  void SetOre(int x, int y) { s_.board.ore[s_.board.Index(x, y)] = 1; }
-  void SetLichen(int x, int y, int amount, int strain) {
-    s_.board.lichen[s_.board.Index(x, y)] = amount;
-    s_.board.lichen_strains[s_.board.Index(x, y)] = strain;
-  }
-  lux::Factory& factory(int team, int i) { return s_.factories[team][i]; }
-  State& state() { return s_; }
-
-  Game Build() const {
-    absl::StatusOr<Game> g = Game::FromState(s_);
-    if (!g.ok()) {
-      ADD_FAILURE() << g.status();
-      std::abort();
-    }
-    return *std::move(g);
-  }
-
- private:
-  State s_;
-};
-
 int Cell(int x, int y, int size = kSize) { return y * size + x; }
 
 ActionMasks Masks(const Game& game, int player) {
@@ -195,7 +122,7 @@ INSTANTIATE_TEST_SUITE_P(BothPlayers, MaskTest, ::testing::Values(0, 1),
                          });
 
 TEST_P(MaskTest, OnlyOwnRobotAndFactoryCentreCellsHaveBits) {
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddFactory(me(), 3, 3);
   w.AddFactory(opp(), 8, 3);
   w.AddUnit(me(), kLight, 8, 8, 50);
@@ -223,7 +150,7 @@ TEST_P(MaskTest, OnlyOwnRobotAndFactoryCentreCellsHaveBits) {
 }
 
 TEST_P(MaskTest, NoopAndAmountsAreAlwaysAllowed) {
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddUnit(me(), kLight, 5, 5, /*power=*/0);
   w.AddUnit(me(), kHeavy, 9, 9, /*power=*/0);
   w.AddUnit(opp(), kLight, 9, 8, 50);  // above the heavy
@@ -248,9 +175,9 @@ TEST_P(MaskTest, EverythingButNoopNeedsMoreThanTheQueueCost) {
     const int qc = type == kLight ? 1 : 10;
     for (int power : {0, qc - 1, qc, qc + 1}) {
       if (power < 0) continue;
-      World w;
+      StateBuilder w(kSize, kNight);
       w.AddFactory(me(), 3, 3);
-      w.AddUnit(me(), type, 4, 3, power, MakeCargo(10, 0, 0, 0));
+      w.AddUnit(me(), type, 4, 3, power, {}, MakeCargo(10, 0, 0, 0));
       const Game g = w.Build();
       const uint32_t m = RobotMaskAt(g, me(), 4, 3);
       SCOPED_TRACE(testing::Message()
@@ -266,7 +193,7 @@ TEST_P(MaskTest, EverythingButNoopNeedsMoreThanTheQueueCost) {
 }
 
 TEST_P(MaskTest, MoveOffTheMapIsForbidden) {
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddUnit(me(), kLight, 0, 0, 100);
   w.AddUnit(me(), kLight, kSize - 1, kSize - 1, 100);
   w.AddUnit(me(), kLight, 0, 6, 100);
@@ -282,7 +209,7 @@ TEST_P(MaskTest, MoveOffTheMapIsForbidden) {
 }
 
 TEST_P(MaskTest, MoveIntoAnOpponentFactoryIsForbiddenIntoAnOwnOneAllowed) {
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddFactory(me(), 3, 3);             // tiles x 2..4
   w.AddFactory(opp(), 8, 3);            // tiles x 7..9
   w.AddUnit(me(), kLight, 5, 3, 100);   // left: own factory
@@ -309,7 +236,7 @@ TEST_P(MaskTest, MoveNeedsMoreThanMoveCostPlusQueueCost) {
       {8, Bits({kMUp, kMRight, kMDown, kMLeft})},
   };
   for (const auto& [power, expected] : light_cases) {
-    World w;
+    StateBuilder w(kSize, kNight);
     w.AddUnit(me(), kLight, 5, 5, power);
     w.SetRubble(6, 5, 60);
     w.SetRubble(5, 6, 19);
@@ -323,7 +250,7 @@ TEST_P(MaskTest, MoveNeedsMoreThanMoveCostPlusQueueCost) {
   }
   // Heavy: cost = 20 + rubble; right rubble 30 -> 50; allowed iff power > 60.
   for (int power : {60, 61}) {
-    World w;
+    StateBuilder w(kSize, kNight);
     w.AddUnit(me(), kHeavy, 5, 5, power);
     w.SetRubble(6, 5, 30);
     w.SetRubble(5, 4, 100);  // up: 120
@@ -338,7 +265,7 @@ TEST_P(MaskTest, MoveNeedsMoreThanMoveCostPlusQueueCost) {
 }
 
 TEST_P(MaskTest, TransferDirections) {
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddFactory(me(), 3, 3);   // tiles 2..4 x 2..4
   w.AddFactory(opp(), 8, 3);  // tiles 7..9 x 2..4
   // A at (5,3): up (5,2) own unit B, right (6,3) empty, down (5,4) opponent
@@ -390,8 +317,8 @@ TEST_P(MaskTest, TransferResources) {
        0u},  // water and metal are not in the action space
   };
   for (const Case& c : cases) {
-    World w;
-    w.AddUnit(me(), kLight, 5, 5, c.power, c.cargo);
+    StateBuilder w(kSize, kNight);
+    w.AddUnit(me(), kLight, 5, 5, c.power, {}, c.cargo);
     w.AddUnit(me(), kLight, 5, 6, 50);  // a receiver below
     const Game g = w.Build();
     const uint32_t m = RobotMaskAt(g, me(), 5, 5);
@@ -406,8 +333,8 @@ TEST_P(MaskTest, TransferResources) {
 TEST_P(MaskTest, TransferTypeNeedsADirectionAndAResource) {
   // Resources but no direction (alone, off any factory).
   {
-    World w;
-    w.AddUnit(me(), kHeavy, 5, 5, 1000, MakeCargo(100, 100, 0, 0));
+    StateBuilder w(kSize, kNight);
+    w.AddUnit(me(), kHeavy, 5, 5, 1000, {}, MakeCargo(100, 100, 0, 0));
     const Game g = w.Build();
     const uint32_t m = RobotMaskAt(g, me(), 5, 5);
     EXPECT_EQ(Comp(m, RobotComponent::kResource),
@@ -417,7 +344,7 @@ TEST_P(MaskTest, TransferTypeNeedsADirectionAndAResource) {
   }
   // A direction but no resource (power 4, empty cargo).
   {
-    World w;
+    StateBuilder w(kSize, kNight);
     w.AddUnit(me(), kLight, 5, 5, 4);
     w.AddUnit(opp(), kLight, 4, 5, 4);
     const Game g = w.Build();
@@ -429,7 +356,7 @@ TEST_P(MaskTest, TransferTypeNeedsADirectionAndAResource) {
 }
 
 TEST_P(MaskTest, PickupOnlyOnAnOwnFactory) {
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddFactory(me(), 3, 3);
   w.AddFactory(opp(), 8, 8);
   w.AddUnit(me(), kLight, 3, 3, 10);  // centre
@@ -460,7 +387,7 @@ TEST_P(MaskTest, DigNeedsSomethingToDigNoFactoryAndPower) {
     int x, y;
     bool allowed;
   };
-  World w;
+  StateBuilder w(kSize, kNight);
   w.AddFactory(me(), 3, 3);
   w.AddFactory(opp(), 9, 9);
   w.SetIce(4, 4);  // under the own factory (hand-built): the factory rule wins
@@ -486,7 +413,7 @@ TEST_P(MaskTest, DigNeedsSomethingToDigNoFactoryAndPower) {
                                                     {kLight, 7, true},
                                                     {kHeavy, 70, false},
                                                     {kHeavy, 71, true}}) {
-    World w2;
+    StateBuilder w2(kSize, kNight);
     w2.SetRubble(5, 5, 50);
     w2.AddUnit(me(), type, 5, 5, power);
     const Game g2 = w2.Build();
@@ -502,7 +429,7 @@ TEST_P(MaskTest, SelfDestructNeedsPowerAboveItsCost) {
                                                     {kLight, 12, true},
                                                     {kHeavy, 110, false},
                                                     {kHeavy, 111, true}}) {
-    World w;
+    StateBuilder w(kSize, kNight);
     w.AddUnit(me(), type, 5, 5, power);
     const Game g = w.Build();
     EXPECT_EQ((Types(RobotMaskAt(g, me(), 5, 5)) >> kRobotSelfDestruct) & 1,
@@ -522,8 +449,8 @@ TEST_P(MaskTest, FactoryBuildsNeedMetalAndPower) {
       {0, 0, false, false},
   };
   for (const Case& c : cases) {
-    World w;
-    w.AddFactory(me(), 5, 5, /*water=*/0, c.metal, c.power);
+    StateBuilder w(kSize, kNight);
+    w.AddFactory(me(), 5, 5, MakeCargo(0, 0, /*water=*/0, c.metal), c.power);
     const Game g = w.Build();
     const uint8_t m = FactoryMaskAt(g, me(), 5, 5);
     SCOPED_TRACE(testing::Message()
@@ -549,10 +476,10 @@ TEST_P(MaskTest, WaterNeedsMoreThanTheOwnedLichenCostPlusOne) {
       {4, 11, 0, 0, true},  {2, 0, 30, 30, true}, {3, 20, 40, 40, false},
   };
   for (const Case& c : cases) {
-    World w(kNight, 24);
-    w.AddFactory(me(), 3, 3, c.water);
-    w.AddFactory(me(), 20, 3, 100);
-    w.AddFactory(opp(), 3, 20, 100);
+    StateBuilder w(24, kNight);
+    w.AddFactory(me(), 3, 3, MakeCargo(0, 0, c.water));
+    w.AddFactory(me(), 20, 3, MakeCargo(0, 0, 100));
+    w.AddFactory(opp(), 3, 20, MakeCargo(0, 0, 100));
     const int mine = w.state().factories[me()][0].id;
     const int other = w.state().factories[me()][1].id;
     const int theirs = w.state().factories[opp()][0].id;
@@ -576,8 +503,8 @@ TEST_P(MaskTest, WaterNeedsTheCachedGrowSetToBeAffordable) {
   // ceil(35 / 10) = 4.
   for (auto [water, allowed] :
        std::vector<std::pair<int, bool>>{{3, false}, {4, true}}) {
-    World w;
-    w.AddFactory(me(), 5, 5, water);
+    StateBuilder w(kSize, kNight);
+    w.AddFactory(me(), 5, 5, MakeCargo(0, 0, water));
     for (int i = 0; i < 35; ++i)
       w.factory(me(), 0).grow_lichen_positions.push_back(i);
     const Game g = w.Build();
@@ -590,11 +517,11 @@ TEST_P(MaskTest, WaterNeedsTheCachedGrowSetToBeAffordable) {
 TEST_P(MaskTest, MasksMatchInAMirroredState) {
   // The same situation for both teams, mirrored left/right: the masks mirror
   // too.
-  World w;
-  w.AddFactory(me(), 2, 5, 50, 100, 600);
-  w.AddFactory(opp(), 9, 5, 50, 100, 600);
-  w.AddUnit(me(), kHeavy, 3, 5, 200, MakeCargo(20, 0, 0, 0));
-  w.AddUnit(opp(), kHeavy, 8, 5, 200, MakeCargo(20, 0, 0, 0));
+  StateBuilder w(kSize, kNight);
+  w.AddFactory(me(), 2, 5, MakeCargo(0, 0, 50, 100), 600);
+  w.AddFactory(opp(), 9, 5, MakeCargo(0, 0, 50, 100), 600);
+  w.AddUnit(me(), kHeavy, 3, 5, 200, {}, MakeCargo(20, 0, 0, 0));
+  w.AddUnit(opp(), kHeavy, 8, 5, 200, {}, MakeCargo(20, 0, 0, 0));
   w.AddUnit(me(), kLight, 5, 2, 30);
   w.AddUnit(opp(), kLight, 6, 2, 30);
   w.SetRubble(5, 1, 40);
@@ -631,8 +558,8 @@ TEST_P(MaskTest, AllowedWaterCanStillBeSkippedWithTheFreshGrowSet) {
   // allowed. The fresh grow set is the 12 seeds, the 7 owned tiles off the
   // seeds and the 15 empty tiles next to the owned lichen (>= 20): 34 tiles,
   // cost 4 > 3, so the engine skips the watering at execution.
-  World w;
-  const int id = w.AddFactory(me(), 5, 5, /*water=*/3);
+  StateBuilder w(kSize, kNight);
+  const int id = w.AddFactory(me(), 5, 5, MakeCargo(0, 0, /*water=*/3));
   for (int x = 7; x <= 11; ++x) w.SetLichen(x, 5, 30, id);
   for (int y = 7; y <= 10; ++y) w.SetLichen(5, y, 30, id);
   Game g = w.Build();
@@ -747,10 +674,10 @@ RobotChoice Canonical(RobotChoice c) {
 }
 
 TEST(DecodeTest, EveryChoiceDecodesToTheDocumentedVectorAndBack) {
-  World w;
-  w.AddUnit(0, kLight, 5, 5, 150, MakeCargo(100, 7, 0, 0));
-  w.AddUnit(1, kHeavy, 6, 6, 3000, MakeCargo(1000, 1, 0, 0));
-  w.AddUnit(0, kHeavy, 7, 7, 37, MakeCargo(19, 20, 0, 0));
+  StateBuilder w(kSize, kNight);
+  w.AddUnit(0, kLight, 5, 5, 150, {}, MakeCargo(100, 7, 0, 0));
+  w.AddUnit(1, kHeavy, 6, 6, 3000, {}, MakeCargo(1000, 1, 0, 0));
+  w.AddUnit(0, kHeavy, 7, 7, 37, {}, MakeCargo(19, 20, 0, 0));
   w.AddUnit(1, kLight, 8, 8, 0);
   const Game g = w.Build();
   int decoded = 0;
@@ -795,8 +722,9 @@ TEST(DecodeTest, EveryChoiceDecodesToTheDocumentedVectorAndBack) {
 }
 
 TEST(DecodeTest, DocumentedExamples) {
-  World w;
-  const int light = w.AddUnit(0, kLight, 5, 5, 150, MakeCargo(100, 7, 0, 0));
+  StateBuilder w(kSize, kNight);
+  const int light =
+      w.AddUnit(0, kLight, 5, 5, 150, {}, MakeCargo(100, 7, 0, 0));
   const int heavy = w.AddUnit(0, kHeavy, 6, 6, 40);
   const Game g = w.Build();
   const Unit& l = *g.FindUnit(0, light);
@@ -822,8 +750,8 @@ TEST(DecodeTest, DocumentedExamples) {
 }
 
 TEST(DecodeTest, OutOfRangeChoicesAreNoop) {
-  World w;
-  const int id = w.AddUnit(0, kLight, 5, 5, 150, MakeCargo(100, 0, 0, 0));
+  StateBuilder w(kSize, kNight);
+  const int id = w.AddUnit(0, kLight, 5, 5, 150, {}, MakeCargo(100, 0, 0, 0));
   const Game g = w.Build();
   const Unit& u = *g.FindUnit(0, id);
   for (const RobotChoice c :
@@ -841,14 +769,15 @@ TEST(DecodeTest, OutOfRangeChoicesAreNoop) {
 
 TEST(DecodeActionsTest, OneEntryPerActingOwnRobotAndFactoryInCreationOrder) {
   for (int me = 0; me < 2; ++me) {
-    World w;
-    const int f0 = w.AddFactory(me, 3, 8, 100, 100, 1000);
-    const int f1 = w.AddFactory(me, 8, 3, 100, 100, 1000);
+    StateBuilder w(kSize, kNight);
+    const int f0 = w.AddFactory(me, 3, 8, MakeCargo(0, 0, 100, 100), 1000);
+    const int f1 = w.AddFactory(me, 8, 3, MakeCargo(0, 0, 100, 100), 1000);
     w.AddFactory(1 - me, 8, 8);
     const int a = w.AddUnit(me, kLight, 2, 5, 100);
     const int b = w.AddUnit(me, kHeavy, 6, 1, 1000);
     const int c = w.AddUnit(me, kLight, 0, 0, 100);  // NOOP
-    const int d = w.AddUnit(me, kLight, 10, 10, 100, MakeCargo(0, 40, 0, 0));
+    const int d =
+        w.AddUnit(me, kLight, 10, 10, 100, {}, MakeCargo(0, 40, 0, 0));
     w.AddUnit(1 - me, kLight, 5, 5, 100);  // opponent's: never decoded
     const Game g = w.Build();
     const Spec spec = MakeSpec(kSize);
@@ -903,19 +832,20 @@ TEST(DecodeActionsTest, OneEntryPerActingOwnRobotAndFactoryInCreationOrder) {
 }
 
 TEST(DecodeActionsTest, SkipUnchangedQueue) {
-  World w;
-  const int same = w.AddUnit(0, kLight, 2, 2, 100, {},
-                             Queue{lux::MakeMove(3), lux::MakeDig()});
-  const int other_n = w.AddUnit(0, kLight, 4, 4, 100, {},
+  StateBuilder w(kSize, kNight);
+  const int same =
+      w.AddUnit(0, kLight, 2, 2, 100, Queue{lux::MakeMove(3), lux::MakeDig()});
+  const int other_n = w.AddUnit(0, kLight, 4, 4, 100,
                                 Queue{lux::MakeMove(3, /*repeat=*/0, /*n=*/2)});
   const int other_repeat =
-      w.AddUnit(0, kLight, 6, 6, 100, {}, Queue{lux::MakeMove(3, 1, 1)});
+      w.AddUnit(0, kLight, 6, 6, 100, Queue{lux::MakeMove(3, 1, 1)});
   const int empty = w.AddUnit(0, kLight, 8, 8, 100);
-  const int transfer = w.AddUnit(0, kLight, 9, 2, 100, MakeCargo(40, 0, 0, 0),
-                                 Queue{lux::MakeTransfer(2, 0, 20)});
+  const int transfer =
+      w.AddUnit(0, kLight, 9, 2, 100, Queue{lux::MakeTransfer(2, 0, 20)},
+                MakeCargo(40, 0, 0, 0));
   const int transfer_same_amount =
-      w.AddUnit(0, kLight, 9, 5, 100, MakeCargo(41, 0, 0, 0),
-                Queue{lux::MakeTransfer(2, 0, 20)});
+      w.AddUnit(0, kLight, 9, 5, 100, Queue{lux::MakeTransfer(2, 0, 20)},
+                MakeCargo(41, 0, 0, 0));
   const Game g = w.Build();
   const Spec spec = MakeSpec(kSize);
   std::vector<RobotChoice> robot(spec.num_cells());

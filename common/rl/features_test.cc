@@ -14,6 +14,7 @@
 #include "common/lux/action.h"
 #include "common/lux/game.h"
 #include "common/lux/state.h"
+#include "common/lux/testing/state_builder.h"
 #include "common/rl/spec.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
@@ -22,6 +23,7 @@
 namespace luxrl::rl {
 namespace {
 
+using lux::testing::StateBuilder;
 using ::testing::HasSubstr;
 
 // Every plane, in enum order (so PlaneIndex(plane) == plane).
@@ -41,63 +43,6 @@ Spec MakeSpec(int size, const std::vector<std::string>& names) {
 float Q(int k, int scale) {
   return static_cast<float>(k) / static_cast<float>(scale);
 }
-
-// A hand-built main-phase state.
-class StateBuilder {
- public:
-  explicit StateBuilder(int size = 16, int factories_per_team = 2,
-                        int turn = 0) {
-    s_.config.map_size = size;
-    s_.board = lux::Board::Empty(size, factories_per_team);
-    s_.env_steps = 2 * factories_per_team + 1 + turn;
-    for (int p = 0; p < lux::kNumPlayers; ++p) {
-      s_.teams[p].exists = true;
-      s_.teams[p].team_id = p;
-      s_.teams[p].faction = p;
-    }
-  }
-  lux::State& state() { return s_; }
-  lux::Board& board() { return s_.board; }
-
-  int32_t AddFactory(int team, int x, int y, lux::Cargo cargo = {},
-                     int power = 0) {
-    lux::Factory f;
-    f.id = s_.global_id++;
-    f.team = team;
-    f.pos = {x, y};
-    f.cargo = cargo;
-    f.power = power;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy)
-        s_.board.factory_occupancy[s_.board.Index(x + dx, y + dy)] = f.id;
-    }
-    s_.teams[team].factory_strains.push_back(f.id);
-    s_.factories[team].push_back(f);
-    return f.id;
-  }
-  int32_t AddUnit(int team, lux::UnitType type, int x, int y, int power = 0,
-                  lux::Cargo cargo = {},
-                  std::vector<lux::UnitAction> queue = {}) {
-    lux::Unit u;
-    u.id = s_.global_id++;
-    u.team = team;
-    u.type = type;
-    u.pos = {x, y};
-    u.power = power;
-    u.cargo = cargo;
-    u.action_queue = std::move(queue);
-    s_.units[team].push_back(u);
-    return u.id;
-  }
-  lux::Game Build() const {
-    absl::StatusOr<lux::Game> game = lux::Game::FromState(s_);
-    EXPECT_TRUE(game.ok()) << game.status();
-    return *std::move(game);
-  }
-
- private:
-  lux::State s_;
-};
 
 // Planes of one player's view, with accessors by plane and board coordinates.
 class View {
@@ -130,7 +75,7 @@ class View {
 // ---- Board planes.
 
 TEST(FeaturesTest, BoardPlanesUseBoardCoordinates) {
-  StateBuilder sb(16);
+  StateBuilder sb(16, 0, 2);
   lux::Board& b = sb.board();
   b.rubble[b.Index(3, 5)] = 37;
   b.rubble[b.Index(15, 0)] = 100;
@@ -172,7 +117,7 @@ TEST(FeaturesTest, BoardPlanesUseBoardCoordinates) {
 }
 
 TEST(FeaturesTest, LichenOfAnUnknownStrainHasNoOwner) {
-  StateBuilder sb(16);
+  StateBuilder sb(16, 0, 2);
   sb.AddFactory(0, 12, 12, {0, 0, 100, 0});
   sb.AddFactory(1, 4, 4, {0, 0, 100, 0});
   lux::Board& b = sb.board();
@@ -189,19 +134,19 @@ TEST(FeaturesTest, LichenOfAnUnknownStrainHasNoOwner) {
 // ---- Robots.
 
 TEST(FeaturesTest, RobotPlanesFromBothPlayersPointsOfView) {
-  StateBuilder sb(16);
+  StateBuilder sb(16, 0, 2);
   sb.AddFactory(0, 3, 3, {0, 0, 100, 0});
   sb.AddFactory(1, 12, 12, {0, 0, 100, 0});
   // Own light robot on its factory (not the centre), carrying ice and ore, with
   // a queue.
-  sb.AddUnit(0, lux::UnitType::kLight, 4, 2, 150, {17, 3, 0, 0},
-             {lux::MakeMove(2), lux::MakeDig()});
+  sb.AddUnit(0, lux::UnitType::kLight, 4, 2, 150,
+             {lux::MakeMove(2), lux::MakeDig()}, {17, 3, 0, 0});
   // Opponent heavy robot off any factory, no cargo, a transfer queued.
-  sb.AddUnit(1, lux::UnitType::kHeavy, 9, 6, 2999, {},
+  sb.AddUnit(1, lux::UnitType::kHeavy, 9, 6, 2999,
              {lux::MakeTransfer(3, 0, 10)});
   // Opponent light robot standing on its own factory centre, empty queue, only
   // ore.
-  sb.AddUnit(1, lux::UnitType::kLight, 12, 12, 0, {0, 40, 0, 0});
+  sb.AddUnit(1, lux::UnitType::kLight, 12, 12, 0, {}, {0, 40, 0, 0});
   const lux::Game game = sb.Build();
   const Spec spec = MakeSpec(16, AllPlaneNames());
   for (int player = 0; player < 2; ++player) {
@@ -256,14 +201,13 @@ TEST(FeaturesTest, RobotPlanesFromBothPlayersPointsOfView) {
 }
 
 TEST(FeaturesTest, QueueHeadOfOtherActionTypes) {
-  StateBuilder sb(16);
+  StateBuilder sb(16, 0, 2);
   sb.AddFactory(0, 3, 3, {0, 0, 100, 0});
   sb.AddFactory(1, 12, 12, {0, 0, 100, 0});
-  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 1, 100, {}, {lux::MakeRecharge(50)});
-  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 2, 100, {},
-             {lux::MakeSelfDestruct()});
-  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 3, 100, {}, {lux::MakePickup(4, 20)});
-  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 4, 100, {},
+  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 1, 100, {lux::MakeRecharge(50)});
+  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 2, 100, {lux::MakeSelfDestruct()});
+  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 3, 100, {lux::MakePickup(4, 20)});
+  sb.AddUnit(0, lux::UnitType::kHeavy, 8, 4, 100,
              {lux::MakeDig(), lux::MakeMove(1)});
   const lux::Game game = sb.Build();
   const Spec spec = MakeSpec(16, {"queue_head_type", "queue_head_direction"});
@@ -278,7 +222,7 @@ TEST(FeaturesTest, QueueHeadOfOtherActionTypes) {
 // ---- Factories.
 
 TEST(FeaturesTest, FactoryPlanesCoverTheThreeByThree) {
-  StateBuilder sb(16, 2, /*turn=*/900);
+  StateBuilder sb(16, /*turn=*/900, 2);
   sb.AddFactory(0, 3, 10,
                 {45, 0, 100, 7});  // water 100 == 100 turns left: survives
   sb.AddFactory(1, 11, 2, {0, 12, 99, 0});  // 99 < 100: does not
@@ -330,7 +274,7 @@ TEST(FeaturesTest, WillSurviveCountsTheUpkeepOfEveryRemainingTurn) {
   // At turn t, turns t..999 remain; a factory needs that much water (no
   // refining counted).
   for (const int turn : {0, 500, 999}) {
-    StateBuilder sb(16, 2, turn);
+    StateBuilder sb(16, turn, 2);
     const int need = 1000 - turn;
     sb.AddFactory(0, 3, 3, {0, 0, need, 0});
     sb.AddFactory(0, 12, 12, {400, 0, need - 1, 0});
@@ -357,7 +301,7 @@ TEST(FeaturesTest, IsDayFollowsTheEnginesClock) {
                         Case{30, 0, 20}, Case{49, 0, 1}, Case{50, 1, 30},
                         Case{79, 1, 1}, Case{80, 0, 20}, Case{999, 0, 1}}) {
     SCOPED_TRACE(c.turn);
-    StateBuilder sb(16, 3, c.turn);
+    StateBuilder sb(16, c.turn, 3);
     sb.AddFactory(0, 3, 3, {0, 0, 100, 0});
     sb.AddFactory(1, 12, 12, {0, 0, 100, 0});
     const lux::Game game = sb.Build();
@@ -378,7 +322,7 @@ TEST(FeaturesTest, IsDayMatchesTheEnginesRobotCharging) {
   // The engine charges robots on day turns only: a turn-29 step charges, a
   // turn-30 step not.
   for (const int turn : {29, 30, 49, 50}) {
-    StateBuilder sb(16, 2, turn);
+    StateBuilder sb(16, turn, 2);
     sb.AddFactory(0, 3, 3, {0, 0, 100, 0});
     sb.AddFactory(1, 12, 12, {0, 0, 100, 0});
     sb.AddUnit(0, lux::UnitType::kLight, 8, 8, 10);
@@ -392,7 +336,7 @@ TEST(FeaturesTest, IsDayMatchesTheEnginesRobotCharging) {
 }
 
 TEST(FeaturesTest, ClockPlanesFollowTheConfig) {
-  StateBuilder sb(16, 2, 37);
+  StateBuilder sb(16, 37, 2);
   sb.state().config.cycle_length = 20;
   sb.state().config.day_length = 12;
   sb.state().config.max_episode_length = 400;
@@ -415,7 +359,7 @@ TEST(FeaturesTest, EarlyPhasesAreWrittenWithoutError) {
   const Spec spec = MakeSpec(16, AllPlaneNames());
   for (const int env_steps : {0, 2}) {
     SCOPED_TRACE(env_steps);
-    StateBuilder sb(16, 2);
+    StateBuilder sb(16, 0, 2);
     sb.state().env_steps = env_steps;
     if (env_steps == 0) {
       sb.state().teams = {};
@@ -437,12 +381,14 @@ TEST(FeaturesTest, EarlyPhasesAreWrittenWithoutError) {
 }
 
 TEST(FeaturesTest, TeamTotalsSumEveryFactoryAndRobot) {
-  StateBuilder sb(24, 3);
+  StateBuilder sb(24, 0, 3);
   sb.AddFactory(0, 3, 3, {0, 0, 500, 20});
   sb.AddFactory(0, 3, 10, {0, 0, 250, 30});
   sb.AddFactory(1, 20, 20, {0, 0, 1000, 5});
-  for (int i = 0; i < 7; ++i) sb.AddUnit(0, lux::UnitType::kLight, 10 + i, 1);
-  for (int i = 0; i < 3; ++i) sb.AddUnit(1, lux::UnitType::kHeavy, 10 + i, 20);
+  for (int i = 0; i < 7; ++i)
+    sb.AddUnit(0, lux::UnitType::kLight, 10 + i, 1, /*power=*/0);
+  for (int i = 0; i < 3; ++i)
+    sb.AddUnit(1, lux::UnitType::kHeavy, 10 + i, 20, /*power=*/0);
   const lux::Game game = sb.Build();
   const Spec spec = MakeSpec(24, {"team_water", "team_metal", "team_units"});
   const View v0(spec, game, 0);
@@ -466,7 +412,7 @@ lux::Game RandomState(std::mt19937_64& rng, int size, int max_units) {
     return lo + static_cast<int>(rng() % static_cast<uint64_t>(hi - lo + 1));
   };
   const int n = uniform(2, 5);
-  StateBuilder sb(size, n, uniform(0, 999));
+  StateBuilder sb(size, uniform(0, 999), n);
   lux::Board& b = sb.board();
   for (int t = 0; t < b.NumCells(); ++t) {
     b.rubble[t] = uniform(0, 3) == 0 ? 0 : uniform(0, 100);
@@ -543,7 +489,7 @@ lux::Game RandomState(std::mt19937_64& rng, int size, int max_units) {
         }
       }
       sb.AddUnit(team, heavy ? lux::UnitType::kHeavy : lux::UnitType::kLight, x,
-                 y, uniform(0, heavy ? 3000 : 150), cargo, std::move(queue));
+                 y, uniform(0, heavy ? 3000 : 150), std::move(queue), cargo);
     }
   }
   return sb.Build();
@@ -690,10 +636,10 @@ TEST(EncodingTest, DecodeReproducesTheFloatsBitForBit) {
 }
 
 TEST(EncodingTest, LargeAndNegativeNumeratorsRoundTrip) {
-  StateBuilder sb(16, 2, 10);
+  StateBuilder sb(16, 10, 2);
   sb.AddFactory(0, 3, 3, {40000, 32767, 1 << 20, 32766});
   sb.AddFactory(1, 12, 12, {32768, 0, 70000, 1});
-  sb.AddUnit(1, lux::UnitType::kHeavy, 8, 8, 32767, {32767, 32768, 0, 0});
+  sb.AddUnit(1, lux::UnitType::kHeavy, 8, 8, 32767, {}, {32767, 32768, 0, 0});
   const lux::Game game = sb.Build();
   const Spec spec = MakeSpec(16, AllPlaneNames());
   for (int player = 0; player < 2; ++player) {
@@ -711,9 +657,9 @@ TEST(EncodingTest, LargeAndNegativeNumeratorsRoundTrip) {
 TEST(EncodingTest, LongZeroRunsAreSplit) {
   // 30 planes of 128x128 with almost nothing in them: zero runs longer than
   // 65535.
-  StateBuilder sb(128, 2, 30);  // night: is_day is all zero
-  sb.AddFactory(0, 3, 3);
-  sb.AddFactory(1, 120, 120);
+  StateBuilder sb(128, 30, 2);  // night: is_day is all zero
+  sb.AddFactory(0, 3, 3, /*cargo=*/{});
+  sb.AddFactory(1, 120, 120, /*cargo=*/{});
   const lux::Game game = sb.Build();
   const Spec spec = MakeSpec(128, AllPlaneNames());
   const View v(spec, game, 0);
