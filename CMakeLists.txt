@@ -64,3 +64,4 @@ enable_testing()
 # Modules.
 # ---------------------------------------------------------------------------
 add_subdirectory(common)
+add_subdirectory(league)
