@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up and builds luxrl (deploy/setup.sh, same options), then runs the main
-# job. For now: check the engine against the recorded conformance traces
-# (lux_trace_check) and benchmark it (bench_engine).
+# job. For now: the map-generation and RL benchmarks, the conformance checks of
+# the map generator and the engine (lux_map --check, lux_trace_check) and the
+# engine benchmark (bench_engine).
 #
 # The shared data folder defaults to <repo>/../shared; override it with the
 # environment variable LUXRL_SHARED_DIR.
@@ -28,11 +29,24 @@ BUILD_DIR="$(luxrl_build_dir "$@")"
 
 SHARED_DIR="${LUXRL_SHARED_DIR:-${REPO_DIR}/../shared}"
 TRACE_DIR="${SHARED_DIR}/conformance/lux/traces"
+MAPS="${SHARED_DIR}/conformance/lux/maps-public.jsonl.gz"
+LUX="${BUILD_DIR}/common/lux"
+
+# Benchmarks that need no recorded data.
+echo "[run_main] map generation: $("${LUX}/lux_map" 42 | head -n 1)"
+"${LUX}/bench_mapgen"
+echo "[run_main] RL interface benchmark"
+LUXRL_SHARED_DIR="${SHARED_DIR}" "${BUILD_DIR}/common/rl/bench_rl"
 
 if [[ ! -d "${SHARED_DIR}" ]]; then
   echo "[run_main] shared folder ${SHARED_DIR} not found (set LUXRL_SHARED_DIR);" \
-       "skipping the trace check and the benchmark"
+       "skipping the conformance checks and the engine benchmark"
   exit 0
+fi
+
+if [[ -f "${MAPS}" ]]; then
+  echo "[run_main] checking map generation against ${MAPS}"
+  "${LUX}/lux_map" --check "${MAPS}"
 fi
 
 shopt -s nullglob
@@ -40,12 +54,12 @@ traces=("${TRACE_DIR}"/*.jsonl.gz)
 shopt -u nullglob
 if [[ ${#traces[@]} -eq 0 ]]; then
   echo "[run_main] no traces (*.jsonl.gz) in ${TRACE_DIR};" \
-       "skipping the trace check and the benchmark"
+       "skipping the trace check and the engine benchmark"
   exit 0
 fi
 
 echo "[run_main] checking ${#traces[@]} traces from ${TRACE_DIR}"
-"${BUILD_DIR}/common/lux/lux_trace_check" "${traces[@]}"
+"${LUX}/lux_trace_check" "${traces[@]}"
 
 echo "[run_main] benchmarking the engine on ${TRACE_DIR}"
-"${BUILD_DIR}/common/lux/bench_engine" "${TRACE_DIR}"
+"${LUX}/bench_engine" "${TRACE_DIR}"
