@@ -24,3 +24,17 @@ luxrl_cc_test(
   SRCS payoff_test.cc sampling_test.cc
   DEPS league_pfsp luxrl_status_matchers
 )
+
+luxrl_cc_library(
+  NAME league_pool
+  SRCS pool.cc sha256.cc
+  HDRS pool.h sha256.h
+  DEPS league_pfsp luxrl_status nlohmann_json::nlohmann_json ZLIB::ZLIB
+       absl::status absl::statusor absl::strings
+)
+
+luxrl_cc_test(
+  NAME league_pool_test
+  SRCS pool_test.cc
+  DEPS league_pool luxrl_status_matchers
+)
