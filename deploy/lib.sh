@@ -27,3 +27,22 @@ luxrl_build_dir() {
   esac
   echo "${build_dir}"
 }
+
+# luxrl_setup WHAT_NEXT ARGS...: for the scripts that build first and then run something.
+# With --help among ARGS, prints setup.sh's help and WHAT_NEXT and exits 0; otherwise runs
+# setup.sh with ARGS (install, configure, build) and sets BUILD_DIR.
+luxrl_setup() {
+  local what_next="$1" repo_dir arg
+  shift
+  repo_dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+  for arg in "$@"; do
+    case "${arg}" in
+      -h|--help)
+        bash "${repo_dir}/deploy/setup.sh" --help
+        echo "${what_next}"
+        exit 0 ;;
+    esac
+  done
+  bash "${repo_dir}/deploy/setup.sh" "$@"
+  BUILD_DIR="$(luxrl_build_dir "$@")"
+}

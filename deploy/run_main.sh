@@ -12,20 +12,9 @@ set -euo pipefail
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-for arg in "$@"; do
-  case "${arg}" in
-    -h|--help)
-      bash "${REPO_DIR}/deploy/setup.sh" --help
-      echo "Then runs lux_trace_check and bench_engine on the conformance traces."
-      exit 0 ;;
-  esac
-done
-
-bash "${REPO_DIR}/deploy/setup.sh" "$@"
-
 # shellcheck source=deploy/lib.sh
 source "${REPO_DIR}/deploy/lib.sh"
-BUILD_DIR="$(luxrl_build_dir "$@")"
+luxrl_setup "Then runs the benchmarks and the conformance checks of the main job." "$@"
 
 SHARED_DIR="${LUXRL_SHARED_DIR:-${REPO_DIR}/../shared}"
 TRACE_DIR="${SHARED_DIR}/conformance/lux/traces"

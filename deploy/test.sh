@@ -7,20 +7,9 @@ set -euo pipefail
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-for arg in "$@"; do
-  case "${arg}" in
-    -h|--help)
-      bash "${REPO_DIR}/deploy/setup.sh" --help
-      echo "Then runs ctest in the build directory."
-      exit 0 ;;
-  esac
-done
-
-bash "${REPO_DIR}/deploy/setup.sh" "$@"
-
 # shellcheck source=deploy/lib.sh
 source "${REPO_DIR}/deploy/lib.sh"
-BUILD_DIR="$(luxrl_build_dir "$@")"
+luxrl_setup "Then runs ctest in the build directory." "$@"
 
 echo "[test] running ctest in ${BUILD_DIR}"
 status=0
