@@ -47,10 +47,9 @@ using Json = nlohmann::json;
 // A fresh, empty folder for this test (and `suffix`).
 std::string NewFolder(const std::string& suffix = "") {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const std::string path =
-      absl::StrCat(::testing::TempDir(), "/league_pool_test_",
-                   info->test_suite_name(), "_", info->name(), suffix, "_",
-                   static_cast<int64_t>(getpid()));
+  const std::string path = absl::StrCat(
+      ::testing::TempDir(), "/league_pool_test_", info->test_suite_name(), "_",
+      info->name(), suffix, "_", static_cast<int64_t>(getpid()));
   fs::remove_all(path);
   return path;
 }
@@ -119,8 +118,45 @@ void EditBody(const std::string& folder,
   WriteText(path, index.dump());
 }
 
+// The real file system; tests override the calls they intercept.
+class ForwardingFs : public FileSystem {
+ public:
+  absl::Status CreateDir(const std::string& path) override {
+    return real_->CreateDir(path);
+  }
+  absl::Status WriteFileAtomic(const std::string& path,
+                               std::string_view data) override {
+    return real_->WriteFileAtomic(path, data);
+  }
+  absl::StatusOr<std::string> ReadFile(const std::string& path) override {
+    return real_->ReadFile(path);
+  }
+  absl::StatusOr<int64_t> FileSize(const std::string& path) override {
+    return real_->FileSize(path);
+  }
+  absl::Status Delete(const std::string& path) override {
+    return real_->Delete(path);
+  }
+  absl::StatusOr<std::vector<std::string>> List(
+      const std::string& dir) override {
+    return real_->List(dir);
+  }
+  absl::StatusOr<std::unique_ptr<FileLock>> Lock(
+      const std::string& path) override {
+    return real_->Lock(path);
+  }
+
+ protected:
+  static bool EndsWith(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() &&
+           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  }
+
+  FileSystem* real_ = PosixFileSystem();
+};
+
 // Wraps the real file system and fails chosen operations.
-class FaultyFs : public FileSystem {
+class FaultyFs : public ForwardingFs {
  public:
   // The next WriteFileAtomic of a path ending in `suffix` fails. With
   // `after_rename`, it first writes the file for real (an error reported
@@ -133,9 +169,6 @@ class FaultyFs : public FileSystem {
   int writes() const { return writes_; }
   int index_writes() const { return index_writes_; }
 
-  absl::Status CreateDir(const std::string& path) override {
-    return real_->CreateDir(path);
-  }
   absl::Status WriteFileAtomic(const std::string& path,
                                std::string_view data) override {
     ++writes_;
@@ -150,32 +183,12 @@ class FaultyFs : public FileSystem {
     }
     return real_->WriteFileAtomic(path, data);
   }
-  absl::StatusOr<std::string> ReadFile(const std::string& path) override {
-    return real_->ReadFile(path);
-  }
-  absl::StatusOr<int64_t> FileSize(const std::string& path) override {
-    return real_->FileSize(path);
-  }
   absl::Status Delete(const std::string& path) override {
     if (fail_deletes_) return absl::PermissionDeniedError("injected");
     return real_->Delete(path);
   }
-  absl::StatusOr<std::vector<std::string>> List(
-      const std::string& dir) override {
-    return real_->List(dir);
-  }
-  absl::StatusOr<std::unique_ptr<FileLock>> Lock(
-      const std::string& path) override {
-    return real_->Lock(path);
-  }
 
  private:
-  static bool EndsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() &&
-           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-  }
-
-  FileSystem* real_ = PosixFileSystem();
   std::string fail_suffix_;
   bool fail_after_rename_ = false;
   bool fail_deletes_ = false;
@@ -1148,44 +1161,24 @@ constexpr int32_t kPausedAfterCommit = -2;   // this op's index written
 // mutating call (WriteFileAtomic or Delete; even = just before call
 // pause_at / 2, odd = just after it) reports on `fd` and waits for the
 // parent's SIGKILL.
-class PausingFs : public FileSystem {
+class PausingFs : public ForwardingFs {
  public:
   PausingFs(int pause_at, int fd) : pause_at_(pause_at), fd_(fd) {}
   void StartOp() { committed_ = false; }
 
-  absl::Status CreateDir(const std::string& path) override {
-    return real_->CreateDir(path);
-  }
   absl::Status WriteFileAtomic(const std::string& path,
                                std::string_view data) override {
     Point();
     absl::Status status = real_->WriteFileAtomic(path, data);
-    if (status.ok() && path.size() >= 11 &&
-        path.compare(path.size() - 11, 11, "/index.json") == 0) {
-      committed_ = true;
-    }
+    if (status.ok() && EndsWith(path, "/index.json")) committed_ = true;
     Point();
     return status;
-  }
-  absl::StatusOr<std::string> ReadFile(const std::string& path) override {
-    return real_->ReadFile(path);
-  }
-  absl::StatusOr<int64_t> FileSize(const std::string& path) override {
-    return real_->FileSize(path);
   }
   absl::Status Delete(const std::string& path) override {
     Point();
     absl::Status status = real_->Delete(path);
     Point();
     return status;
-  }
-  absl::StatusOr<std::vector<std::string>> List(
-      const std::string& dir) override {
-    return real_->List(dir);
-  }
-  absl::StatusOr<std::unique_ptr<FileLock>> Lock(
-      const std::string& path) override {
-    return real_->Lock(path);
   }
 
  private:
@@ -1197,7 +1190,6 @@ class PausingFs : public FileSystem {
     while (true) pause();  // until SIGKILL; not a sleep: no timing involved
   }
 
-  FileSystem* real_ = PosixFileSystem();
   int pause_at_;
   int fd_;
   int points_ = 0;

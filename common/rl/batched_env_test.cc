@@ -121,6 +121,23 @@ std::vector<uint64_t> RunSteps(const BatchedEnvConfig& config,
   return hashes;
 }
 
+// Row `row` of the batched outputs holds exactly what WritePlanes and
+// ComputeMasks give for `player` in `game`.
+void ExpectRowDescribes(const Spec& spec, const BatchedStep& out, int64_t row,
+                        const lux::Game& game, int player) {
+  std::vector<float> planes(spec.obs_floats());
+  WritePlanes(spec, game, player, planes.data());
+  EXPECT_EQ(0,
+            std::memcmp(planes.data(), out.obs.data() + row * spec.obs_floats(),
+                        planes.size() * sizeof(float)));
+  ActionMasks masks;
+  ComputeMasks(spec, game, player, masks);
+  EXPECT_TRUE(std::equal(masks.robot.begin(), masks.robot.end(),
+                         out.robot_mask.begin() + row * spec.num_cells()));
+  EXPECT_TRUE(std::equal(masks.factory.begin(), masks.factory.end(),
+                         out.factory_mask.begin() + row * spec.num_cells()));
+}
+
 TEST(BatchedEnvTest, CreateValidatesTheConfig) {
   BatchedEnvConfig c = SmallConfig(2, 1);
   c.num_envs = 0;
@@ -166,18 +183,7 @@ TEST(BatchedEnvTest, ResetShapesAndContents) {
     EXPECT_EQ(g.state().board.ice, placed.state().board.ice);
     for (int p = 0; p < 2; ++p) {
       const int64_t row = e * 2 + p;
-      std::vector<float> planes(spec.obs_floats());
-      WritePlanes(spec, g, p, planes.data());
-      EXPECT_EQ(0, std::memcmp(planes.data(),
-                               out.obs.data() + row * spec.obs_floats(),
-                               planes.size() * sizeof(float)));
-      ActionMasks masks;
-      ComputeMasks(spec, g, p, masks);
-      EXPECT_TRUE(std::equal(masks.robot.begin(), masks.robot.end(),
-                             out.robot_mask.begin() + row * spec.num_cells()));
-      EXPECT_TRUE(
-          std::equal(masks.factory.begin(), masks.factory.end(),
-                     out.factory_mask.begin() + row * spec.num_cells()));
+      ExpectRowDescribes(spec, out, row, g, p);
     }
   }
 }
@@ -291,19 +297,7 @@ TEST(BatchedEnvTest, OutputsAreWhatTheFeatureAndMaskFunctionsWrite) {
         EXPECT_FLOAT_EQ(out.rewards[row], static_cast<float>(DenseReward(
                                               before[row], g.state().stats[p],
                                               config.curriculum.dense)));
-        std::vector<float> planes(spec.obs_floats());
-        WritePlanes(spec, g, p, planes.data());
-        EXPECT_EQ(0, std::memcmp(planes.data(),
-                                 out.obs.data() + row * spec.obs_floats(),
-                                 planes.size() * sizeof(float)));
-        ActionMasks masks;
-        ComputeMasks(spec, g, p, masks);
-        EXPECT_TRUE(
-            std::equal(masks.robot.begin(), masks.robot.end(),
-                       out.robot_mask.begin() + row * spec.num_cells()));
-        EXPECT_TRUE(
-            std::equal(masks.factory.begin(), masks.factory.end(),
-                       out.factory_mask.begin() + row * spec.num_cells()));
+        ExpectRowDescribes(spec, out, row, g, p);
       }
     }
   }
