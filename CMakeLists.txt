@@ -57,11 +57,14 @@ find_package(absl REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(GTest REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(cppzmq REQUIRED)
 
 enable_testing()
 
 # ---------------------------------------------------------------------------
 # Modules.
 # ---------------------------------------------------------------------------
+add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(league)

@@ -1,3 +1,4 @@
 add_subdirectory(util)
 add_subdirectory(lux)
 add_subdirectory(rl)
+add_subdirectory(net)

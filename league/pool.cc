@@ -26,6 +26,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
+#include "common/util/check.h"
 #include "common/util/status_macros.h"
 #include "league/payoff.h"
 #include "league/sampling.h"
@@ -47,7 +48,19 @@ constexpr char kBlobDir[] = "blobs";
 constexpr char kLockName[] = "LOCK";
 constexpr char kTempSuffix[] = ".tmp";
 constexpr char kFormat[] = "luxrl-league-index";
-constexpr int64_t kFormatVersion = 1;
+// Written; version 1 (no journal) is still read.
+constexpr int64_t kFormatVersion = 2;
+constexpr char kJournalPrefix[] = "journal.";
+// Journal records (see pool.h): the bytes "LXJ1" read as a little-endian
+// u32, then the payload length and the CRC.
+constexpr std::string_view kRecordMagicBytes = "LXJ1";
+constexpr uint32_t kRecordMagic = 0x314a584c;
+static_assert(kRecordMagic == (uint32_t{'L'} | uint32_t{'X'} << 8 |
+                               uint32_t{'J'} << 16 | uint32_t{'1'} << 24));
+constexpr size_t kRecordHeaderBytes = 12;
+constexpr size_t kRecordFixedPayloadBytes = 20;  // two u64 + u32 count
+constexpr size_t kRecordReportBytes = 17;        // i64 a, i64 b, u8 outcome
+constexpr size_t kMaxRecordPayloadBytes = size_t{16} << 20;
 constexpr size_t kMaxPlayerIdBytes = 256;
 constexpr size_t kMaxConfigHashBytes = 256;
 
@@ -100,6 +113,24 @@ class PosixFileLock : public FileLock {
 
  private:
   int fd_;
+};
+
+class PosixAppendFile : public AppendFile {
+ public:
+  PosixAppendFile(int fd, std::string path) : fd_(fd), path_(std::move(path)) {}
+  ~PosixAppendFile() override { close(fd_); }
+
+  absl::Status Append(std::string_view data) override {
+    return WriteAll(fd_, data, path_);
+  }
+  absl::Status Sync() override {
+    if (fdatasync(fd_) != 0) return PosixError("fdatasync", path_, errno);
+    return absl::OkStatus();
+  }
+
+ private:
+  int fd_;
+  std::string path_;
 };
 
 class PosixFs : public FileSystem {
@@ -225,6 +256,37 @@ class PosixFs : public FileSystem {
       return PosixError("flock", path, error_number);
     }
     return std::make_unique<PosixFileLock>(fd);
+  }
+
+  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+      const std::string& path) override {
+    const int fd =
+        open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_APPEND | O_CLOEXEC,
+             0644);
+    if (fd < 0) return PosixError("open", path, errno);
+    auto file = std::make_unique<PosixAppendFile>(fd, path);
+    RETURN_IF_ERROR(SyncDir(Dirname(path)));
+    return file;
+  }
+
+  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+      const std::string& path) override {
+    const int fd = open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+    if (fd < 0) return PosixError("open", path, errno);
+    return std::make_unique<PosixAppendFile>(fd, path);
+  }
+
+  absl::Status Truncate(const std::string& path, int64_t size) override {
+    const int fd = open(path.c_str(), O_WRONLY | O_CLOEXEC);
+    if (fd < 0) return PosixError("open", path, errno);
+    absl::Status status;
+    if (ftruncate(fd, static_cast<off_t>(size)) != 0) {
+      status = PosixError("ftruncate", path, errno);
+    } else if (fsync(fd) != 0) {
+      status = PosixError("fsync", path, errno);
+    }
+    close(fd);
+    return status;
   }
 };
 
@@ -610,6 +672,201 @@ std::string BodyChecksum(std::string_view body) {
   return hex;
 }
 
+// ---------------------------------------------------------------------------
+// Journal records (layout in pool.h).
+// ---------------------------------------------------------------------------
+
+void PutU32(std::string* out, uint32_t value) {
+  for (int i = 0; i < 4; ++i) {
+    out->push_back(static_cast<char>((value >> (8 * i)) & 0xff));
+  }
+}
+
+void PutU64(std::string* out, uint64_t value) {
+  for (int i = 0; i < 8; ++i) {
+    out->push_back(static_cast<char>((value >> (8 * i)) & 0xff));
+  }
+}
+
+// Little-endian integers at `pos`; the caller checks the bounds.
+uint32_t GetU32(std::string_view text, size_t pos) {
+  uint32_t value = 0;
+  for (int i = 0; i < 4; ++i) {
+    value |= static_cast<uint32_t>(static_cast<unsigned char>(text[pos + i]))
+             << (8 * i);
+  }
+  return value;
+}
+
+uint64_t GetU64(std::string_view text, size_t pos) {
+  uint64_t value = 0;
+  for (int i = 0; i < 8; ++i) {
+    value |= static_cast<uint64_t>(static_cast<unsigned char>(text[pos + i]))
+             << (8 * i);
+  }
+  return value;
+}
+
+// The record CRC: zlib's CRC-32 of the 4 length bytes, then the payload
+// (at most kMaxRecordPayloadBytes, so one crc32 call each).
+uint32_t RecordCrc(std::string_view length_bytes, std::string_view payload) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  crc = crc32(crc, reinterpret_cast<const Bytef*>(length_bytes.data()),
+              static_cast<uInt>(length_bytes.size()));
+  crc = crc32(crc, reinterpret_cast<const Bytef*>(payload.data()),
+              static_cast<uInt>(payload.size()));
+  return static_cast<uint32_t>(crc);
+}
+
+uint8_t OutcomeByte(Outcome outcome) {
+  switch (outcome) {
+    case Outcome::kWin:
+      return 0;
+    case Outcome::kDraw:
+      return 1;
+    case Outcome::kLoss:
+      return 2;
+  }
+  LUXRL_CHECK(false);
+  return 0;
+}
+
+std::optional<Outcome> OutcomeFromByte(uint8_t byte) {
+  switch (byte) {
+    case 0:
+      return Outcome::kWin;
+    case 1:
+      return Outcome::kDraw;
+    case 2:
+      return Outcome::kLoss;
+    default:
+      return std::nullopt;
+  }
+}
+
+size_t RecordPayloadBytes(size_t reports) {
+  return kRecordFixedPayloadBytes + kRecordReportBytes * reports;
+}
+
+std::string EncodeRecord(const std::vector<Report>& reports,
+                         const LeagueCounters& counters) {
+  const size_t payload_bytes = RecordPayloadBytes(reports.size());
+  LUXRL_CHECK(!reports.empty() && payload_bytes <= kMaxRecordPayloadBytes);
+  std::string record;
+  record.reserve(kRecordHeaderBytes + payload_bytes);
+  PutU32(&record, kRecordMagic);
+  PutU32(&record, static_cast<uint32_t>(payload_bytes));
+  PutU32(&record, 0);  // the CRC, below
+  PutU64(&record, static_cast<uint64_t>(counters.reports_rejected));
+  PutU64(&record, static_cast<uint64_t>(counters.requests_rejected));
+  PutU32(&record, static_cast<uint32_t>(reports.size()));
+  for (const Report& report : reports) {
+    PutU64(&record, static_cast<uint64_t>(report.a));
+    PutU64(&record, static_cast<uint64_t>(report.b));
+    record.push_back(static_cast<char>(OutcomeByte(report.outcome)));
+  }
+  LUXRL_CHECK(record.size() == kRecordHeaderBytes + payload_bytes);
+  const std::string_view view = record;
+  const uint32_t crc =
+      RecordCrc(view.substr(4, 4), view.substr(kRecordHeaderBytes));
+  for (int i = 0; i < 4; ++i) {
+    record[8 + i] = static_cast<char>((crc >> (8 * i)) & 0xff);
+  }
+  return record;
+}
+
+// Whether an intact record starts at `pos`: a whole header with the magic,
+// a length within the limit, the whole payload, a matching CRC. Then sets
+// `payload` and `end` (the offset after it).
+bool IntactRecordAt(std::string_view text, size_t pos,
+                    std::string_view* payload, size_t* end) {
+  if (pos > text.size() || text.size() - pos < kRecordHeaderBytes) {
+    return false;
+  }
+  if (GetU32(text, pos) != kRecordMagic) return false;
+  const size_t length = GetU32(text, pos + 4);
+  if (length > kMaxRecordPayloadBytes ||
+      text.size() - pos - kRecordHeaderBytes < length) {
+    return false;
+  }
+  const std::string_view body = text.substr(pos + kRecordHeaderBytes, length);
+  if (RecordCrc(text.substr(pos + 4, 4), body) != GetU32(text, pos + 8)) {
+    return false;
+  }
+  *payload = body;
+  *end = pos + kRecordHeaderBytes + length;
+  return true;
+}
+
+struct DecodedRecord {
+  int64_t reports_rejected = 0;
+  int64_t requests_rejected = 0;
+  std::vector<Report> reports;
+};
+
+// The payload of an intact record; DataLoss (without the file and offset)
+// for a layout the writer never produces.
+absl::StatusOr<DecodedRecord> DecodeRecord(std::string_view payload) {
+  if (payload.size() < kRecordFixedPayloadBytes) {
+    return absl::DataLossError(
+        absl::StrCat("record payload of ", payload.size(),
+                     " bytes is shorter than its fixed part"));
+  }
+  const uint64_t reports_rejected = GetU64(payload, 0);
+  const uint64_t requests_rejected = GetU64(payload, 8);
+  const size_t count = GetU32(payload, 16);
+  if (count == 0) return absl::DataLossError("record without reports");
+  if (payload.size() != RecordPayloadBytes(count)) {
+    return absl::DataLossError(
+        absl::StrCat("record payload of ", payload.size(), " bytes for ", count,
+                     " reports (expected ", RecordPayloadBytes(count), ")"));
+  }
+  constexpr uint64_t kMax = std::numeric_limits<int64_t>::max();
+  if (reports_rejected > kMax || requests_rejected > kMax) {
+    return absl::DataLossError("record counter out of range");
+  }
+  DecodedRecord record;
+  record.reports_rejected = static_cast<int64_t>(reports_rejected);
+  record.requests_rejected = static_cast<int64_t>(requests_rejected);
+  record.reports.reserve(count);
+  for (size_t i = 0; i < count; ++i) {
+    const size_t pos = kRecordFixedPayloadBytes + kRecordReportBytes * i;
+    const uint8_t byte = static_cast<uint8_t>(payload[pos + 16]);
+    const std::optional<Outcome> outcome = OutcomeFromByte(byte);
+    if (!outcome.has_value()) {
+      return absl::DataLossError(absl::StrCat("report ", i,
+                                              " has an unknown outcome byte ",
+                                              static_cast<int>(byte)));
+    }
+    record.reports.push_back(
+        Report{static_cast<int64_t>(GetU64(payload, pos)),
+               static_cast<int64_t>(GetU64(payload, pos + 8)), *outcome});
+  }
+  return record;
+}
+
+// The generation of a file named journal.<G> (decimal, no leading zeros);
+// nullopt for other names.
+std::optional<int64_t> JournalGenerationOf(std::string_view name) {
+  const std::string_view prefix = kJournalPrefix;
+  if (name.substr(0, prefix.size()) != prefix) return std::nullopt;
+  const std::string_view digits = name.substr(prefix.size());
+  if (digits.empty() || digits.size() > 18 ||
+      (digits.size() > 1 && digits[0] == '0')) {
+    return std::nullopt;
+  }
+  int64_t value = 0;
+  for (char c : digits) {
+    if (c < '0' || c > '9') return std::nullopt;
+    value = value * 10 + (c - '0');
+  }
+  return value;
+}
+
+std::string JournalPathFor(const std::string& folder, int64_t generation) {
+  return absl::StrCat(folder, "/", kJournalPrefix, generation);
+}
+
 std::string DescribeConfigDifference(const LeagueConfig& stored,
                                      const LeagueConfig& wanted) {
   std::string out;
@@ -709,11 +966,12 @@ bool LeagueCounters::operator==(const LeagueCounters& other) const {
 // ---------------------------------------------------------------------------
 
 League::League(std::string folder, const LeagueConfig& config,
-               int64_t max_blob_bytes, FileSystem* fs,
-               std::unique_ptr<FileLock> lock, State state)
+               int64_t max_blob_bytes, int64_t journal_compact_bytes,
+               FileSystem* fs, std::unique_ptr<FileLock> lock, State state)
     : folder_(std::move(folder)),
       config_(config),
       max_blob_bytes_(max_blob_bytes),
+      journal_compact_bytes_(journal_compact_bytes),
       fs_(fs),
       lock_(std::move(lock)),
       state_(std::move(state)) {}
@@ -728,7 +986,12 @@ std::string League::IndexPath() const {
   return absl::StrCat(folder_, "/", kIndexName);
 }
 
-std::string League::Serialize(const LeagueConfig& config, const State& state) {
+std::string League::JournalPath() const {
+  return JournalPathFor(folder_, generation_);
+}
+
+std::string League::Serialize(const LeagueConfig& config, const State& state,
+                              int64_t generation) {
   std::string body;
   body.reserve(256 + 320 * state.entries.size() +
                80 * state.payoff.num_pairs());
@@ -746,6 +1009,7 @@ std::string League::Serialize(const LeagueConfig& config, const State& state) {
     AppendEntry(&body, entry);
   }
   body.push_back(']');
+  AppendIntField(&body, "journal_generation", generation);
   AppendIntField(&body, "next_id", state.next_id);
   AppendKey(&body, "payoff");
   AppendPayoff(&body, state.payoff);
@@ -757,7 +1021,7 @@ std::string League::Serialize(const LeagueConfig& config, const State& state) {
 }
 
 std::string League::SerializeIndex() const {
-  return Serialize(config_, state_);
+  return Serialize(config_, state_, generation_);
 }
 
 absl::StatusOr<std::unique_ptr<League>> League::Open(
@@ -776,6 +1040,10 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
   if (options.max_blob_bytes < 0) {
     return absl::InvalidArgumentError("max_blob_bytes must be >= 0");
   }
+  if (options.journal_compact_bytes < 0) {
+    return absl::InvalidArgumentError(
+        "journal_compact_bytes must be >= 0 (0 = no journal)");
+  }
   FileSystem* fs = options.fs != nullptr ? options.fs : PosixFileSystem();
   const std::string index_path = absl::StrCat(folder, "/", kIndexName);
   const std::string blob_dir = absl::StrCat(folder, "/", kBlobDir);
@@ -793,13 +1061,28 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
                    fs->Lock(absl::StrCat(folder, "/", kLockName)));
   RETURN_IF_ERROR(fs->CreateDir(blob_dir));
   ASSIGN_OR_RETURN(std::vector<std::string> blob_names, fs->List(blob_dir));
+  // Journals by generation.
+  std::map<int64_t, std::string> journals;
+  {
+    ASSIGN_OR_RETURN(std::vector<std::string> names, fs->List(folder));
+    for (const std::string& name : names) {
+      if (std::optional<int64_t> g = JournalGenerationOf(name)) {
+        journals.emplace(*g, name);
+      }
+    }
+  }
 
   absl::StatusOr<std::string> text = fs->ReadFile(index_path);
   if (!text.ok() && !absl::IsNotFound(text.status())) return text.status();
   LeagueConfig config = options.config;
   State state;
+  int64_t generation = 0;
+  bool journal_exists = false;
+  int64_t journal_bytes = 0;
+  bool journal_restart = false;
   if (!text.ok()) {
-    // A new league. Never over blobs: they mean the index was lost.
+    // A new league. Never over blobs or journals: they mean the index was
+    // lost.
     size_t blobs = 0;
     for (const std::string& name : blob_names) blobs += IsSha256Hex(name);
     if (blobs > 0) {
@@ -807,22 +1090,33 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
           index_path, " is missing but ", blob_dir, " holds ", blobs,
           " blob(s); refusing to start an empty league over them"));
     }
+    if (!journals.empty()) {
+      return absl::DataLossError(absl::StrCat(
+          index_path, " is missing but ", folder, " holds ", journals.size(),
+          " journal file(s) (", journals.begin()->second,
+          "...); refusing to start an empty league over them"));
+    }
     if (absl::Status s = config.Validate(); !s.ok()) {  // use_stored_config
       return absl::InvalidArgumentError(
           absl::StrCat("league config: ", s.message()));
     }
     ASSIGN_OR_RETURN(state.payoff, PayoffTable::Create(config.payoff_decay));
-    RETURN_IF_ERROR(fs->WriteFileAtomic(index_path, Serialize(config, state)));
+    RETURN_IF_ERROR(
+        fs->WriteFileAtomic(index_path, Serialize(config, state, generation)));
   } else {
-    ASSIGN_OR_RETURN(auto loaded, ParseIndex(*text));
+    ASSIGN_OR_RETURN(LoadedIndex loaded, ParseIndex(*text));
     if (options.use_stored_config) {
-      config = loaded.first;
-    } else if (loaded.first != options.config) {
+      config = loaded.config;
+    } else if (loaded.config != options.config) {
       return absl::FailedPreconditionError(absl::StrCat(
           "league config in ", index_path, " differs from the options: ",
-          DescribeConfigDifference(loaded.first, options.config)));
+          DescribeConfigDifference(loaded.config, options.config)));
     }
-    state = std::move(loaded.second);
+    state = std::move(loaded.state);
+    generation = loaded.generation;
+    // A version 1 index is upgraded by the first mutation's full write
+    // before any journal follows it.
+    journal_restart = loaded.version < 2;
     // Every blob must be there with its size.
     std::map<std::string, int64_t> sizes;
     for (const auto& [id, entry] : state.entries) {
@@ -849,10 +1143,33 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
             entry.blob_size, ": ", path));
       }
     }
+    // The reports acknowledged since the index was written.
+    if (auto it = journals.find(generation); it != journals.end()) {
+      const std::string path = JournalPathFor(folder, generation);
+      ASSIGN_OR_RETURN(std::string journal, fs->ReadFile(path));
+      ASSIGN_OR_RETURN(const size_t intact,
+                       ReplayJournal(config, path, journal, state));
+      journal_exists = true;
+      journal_bytes = static_cast<int64_t>(intact);
+      if (intact < journal.size()) {
+        // A torn, unacknowledged write: cut it off. If that fails, never
+        // append after it: the next mutation starts a new generation.
+        if (!fs->Truncate(path, journal_bytes).ok()) journal_restart = true;
+      }
+    }
   }
 
-  // Leftovers of interrupted writes and orphans of dropped entries. Failures
-  // here are harmless (the next Open tries again).
+  // Leftovers of interrupted writes, orphans of dropped entries, journals of
+  // other generations (a crash between an index write and the deletion of
+  // the old journal). Failures here are harmless (the next Open tries
+  // again; generations are never reused).
+  int64_t max_generation = generation;
+  for (const auto& [g, name] : journals) {
+    max_generation = std::max(max_generation, g);
+    if (g != generation) {
+      fs->Delete(absl::StrCat(folder, "/", name)).IgnoreError();
+    }
+  }
   std::set<std::string> referenced;
   for (const auto& [id, entry] : state.entries) {
     referenced.insert(entry.blob_sha256);
@@ -865,12 +1182,18 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
   }
   fs->Delete(index_path + kTempSuffix).IgnoreError();
 
-  return std::unique_ptr<League>(new League(std::move(folder), config,
-                                            options.max_blob_bytes, fs,
-                                            std::move(lock), std::move(state)));
+  std::unique_ptr<League> league(new League(
+      std::move(folder), config, options.max_blob_bytes,
+      options.journal_compact_bytes, fs, std::move(lock), std::move(state)));
+  league->generation_ = generation;
+  league->next_generation_ = max_generation + 1;
+  league->journal_exists_ = journal_exists;
+  league->journal_bytes_ = journal_bytes;
+  league->journal_restart_ = journal_restart;
+  return league;
 }
 
-absl::StatusOr<std::pair<LeagueConfig, League::State>> League::ParseIndex(
+absl::StatusOr<League::LoadedIndex> League::ParseIndex(
     const std::string& text) {
   // The accessors check types before every get<>(), so nothing below should
   // throw; the catch is a last line of defence against a corrupt file.
@@ -882,7 +1205,7 @@ absl::StatusOr<std::pair<LeagueConfig, League::State>> League::ParseIndex(
   }
 }
 
-absl::StatusOr<std::pair<LeagueConfig, League::State>> League::ParseIndexJson(
+absl::StatusOr<League::LoadedIndex> League::ParseIndexJson(
     const std::string& text) {
   Json index;
   try {
@@ -898,10 +1221,10 @@ absl::StatusOr<std::pair<LeagueConfig, League::State>> League::ParseIndexJson(
                                               "\", got \"", format, "\""));
   }
   ASSIGN_OR_RETURN(int64_t version, GetInt(index, "version", "top", 0));
-  if (version != kFormatVersion) {
+  if (version != 1 && version != kFormatVersion) {
     return absl::FailedPreconditionError(
         absl::StrCat(kIndexName, " has format version ", version,
-                     "; this build reads version ", kFormatVersion));
+                     "; this build reads versions 1 and ", kFormatVersion));
   }
   ASSIGN_OR_RETURN(std::string checksum, GetString(index, "body_crc32", "top"));
   ASSIGN_OR_RETURN(const Json* body, Member(index, "body", "top"));
@@ -921,6 +1244,14 @@ absl::StatusOr<std::pair<LeagueConfig, League::State>> League::ParseIndexJson(
                    "or was edited by hand");
   }
 
+  LoadedIndex loaded;
+  loaded.version = version;
+  if (version >= 2) {
+    ASSIGN_OR_RETURN(loaded.generation,
+                     GetInt(*body, "journal_generation", "body", 0));
+  } else if (body->contains("journal_generation")) {
+    return Corrupt("body.journal_generation", "not part of format version 1");
+  }
   ASSIGN_OR_RETURN(LeagueConfig config, ParseConfig(*body));
   State state;
   ASSIGN_OR_RETURN(state.next_id, GetInt(*body, "next_id", "body", 0));
@@ -975,7 +1306,9 @@ absl::StatusOr<std::pair<LeagueConfig, League::State>> League::ParseIndexJson(
   absl::StatusOr<PayoffTable> payoff = PayoffTable::FromSnapshot(snapshot);
   if (!payoff.ok()) return AsCorrupt("body.payoff", payoff.status());
   state.payoff = *std::move(payoff);
-  return std::make_pair(config, std::move(state));
+  loaded.config = config;
+  loaded.state = std::move(state);
+  return loaded;
 }
 
 bool League::BlobReferenced(const State& state, const std::string& sha) {
@@ -985,8 +1318,32 @@ bool League::BlobReferenced(const State& state, const std::string& sha) {
   return false;
 }
 
+absl::Status League::WriteIndex(const State& state) {
+  // Never reused, also when this write fails (it may have reached the disk).
+  const int64_t generation = next_generation_++;
+  // The old journal is never appended to again: after the rename the new
+  // index supersedes it, and after a failure the next write starts over.
+  journal_.reset();
+  if (absl::Status status = fs_->WriteFileAtomic(
+          IndexPath(), Serialize(config_, state, generation));
+      !status.ok()) {
+    journal_restart_ = true;
+    return status;
+  }
+  const std::string old_journal = JournalPath();
+  const bool had_journal = journal_exists_;
+  generation_ = generation;
+  journal_exists_ = false;
+  journal_bytes_ = 0;
+  journal_restart_ = false;
+  // Its reports are in the new index; an orphan left by a failure here is
+  // deleted by the next Open.
+  if (had_journal) fs_->Delete(old_journal).IgnoreError();
+  return absl::OkStatus();
+}
+
 absl::Status League::Commit(State next, const std::vector<Entry>& dropped) {
-  RETURN_IF_ERROR(fs_->WriteFileAtomic(IndexPath(), Serialize(config_, next)));
+  RETURN_IF_ERROR(WriteIndex(next));
   state_ = std::move(next);
   std::set<std::string> deleted;
   for (const Entry& entry : dropped) {
@@ -998,6 +1355,95 @@ absl::Status League::Commit(State next, const std::vector<Entry>& dropped) {
     fs_->Delete(BlobPath(entry.blob_sha256)).IgnoreError();
   }
   return absl::OkStatus();
+}
+
+absl::Status League::Compact() { return WriteIndex(state_); }
+
+absl::Status League::AppendToJournal(std::string_view record) {
+  LUXRL_CHECK(!journal_restart_);
+  absl::Status status;
+  if (journal_ == nullptr) {
+    const std::string path = JournalPath();
+    const bool existed = journal_exists_;
+    journal_exists_ = true;  // possibly, also if the creation fails
+    absl::StatusOr<std::unique_ptr<AppendFile>> file =
+        existed ? fs_->OpenAppendFile(path) : fs_->NewAppendFile(path);
+    if (file.ok()) {
+      journal_ = *std::move(file);
+    } else {
+      status = file.status();
+    }
+  }
+  if (status.ok()) status = journal_->Append(record);
+  if (status.ok()) status = journal_->Sync();
+  if (!status.ok()) {
+    // The file may end in a partial record: never append after it.
+    journal_.reset();
+    journal_restart_ = true;
+    return status;
+  }
+  journal_bytes_ += static_cast<int64_t>(record.size());
+  return absl::OkStatus();
+}
+
+absl::StatusOr<size_t> League::ReplayJournal(const LeagueConfig& config,
+                                             const std::string& path,
+                                             std::string_view text,
+                                             State& state) {
+  const std::string_view magic = kRecordMagicBytes;
+  size_t pos = 0;
+  while (pos < text.size()) {
+    std::string_view payload;
+    size_t end = 0;
+    if (!IntactRecordAt(text, pos, &payload, &end)) {
+      // Torn (the last write, never acknowledged) unless an intact record
+      // follows.
+      for (size_t later = text.find(magic, pos + 1);
+           later != std::string_view::npos;
+           later = text.find(magic, later + 1)) {
+        std::string_view unused_payload;
+        size_t unused_end = 0;
+        if (IntactRecordAt(text, later, &unused_payload, &unused_end)) {
+          return absl::DataLossError(absl::StrCat(
+              path, " at offset ", pos,
+              ": corrupt record (bad magic, length or CRC-32) followed by an "
+              "intact record at offset ",
+              later));
+        }
+      }
+      return pos;
+    }
+    auto fail = [&](std::string_view what) {
+      return absl::DataLossError(
+          absl::StrCat(path, " at offset ", pos, ": ", Sv(what)));
+    };
+    absl::StatusOr<DecodedRecord> record = DecodeRecord(payload);
+    if (!record.ok()) return fail(std::string(record.status().message()));
+    if (record->reports_rejected < state.counters.reports_rejected ||
+        record->requests_rejected < state.counters.requests_rejected) {
+      return fail(absl::StrCat(
+          "rejection counters go backwards (reports_rejected ",
+          state.counters.reports_rejected, " -> ", record->reports_rejected,
+          ", requests_rejected ", state.counters.requests_rejected, " -> ",
+          record->requests_rejected, ")"));
+    }
+    Overlay overlay;
+    for (size_t i = 0; i < record->reports.size(); ++i) {
+      const Report& report = record->reports[i];
+      if (absl::Status s = RateReport(config, state.entries, overlay, report);
+          !s.ok()) {
+        return fail(absl::StrCat("report ", i, " (", report.a, " ",
+                                 Sv(OutcomeName(report.outcome)), " against ",
+                                 report.b, ") does not replay: ", s.message()));
+      }
+    }
+    LeagueCounters counters = state.counters;
+    counters.reports_rejected = record->reports_rejected;
+    counters.requests_rejected = record->requests_rejected;
+    ApplyRated(overlay, record->reports, counters, state);
+    pos = end;
+  }
+  return pos;
 }
 
 absl::StatusOr<int64_t> League::AddEntry(const CheckpointInfo& info,
@@ -1108,27 +1554,33 @@ absl::Status League::Remove(int64_t id) {
   return Commit(std::move(next), dropped);
 }
 
-absl::Status League::ApplyReport(const LeagueConfig& config, State& state,
-                                 const Report& report) {
+absl::Status League::RateReport(const LeagueConfig& config,
+                                const std::map<int64_t, Entry>& entries,
+                                Overlay& overlay, const Report& report) {
   if (report.a == report.b) {
     return absl::InvalidArgumentError(
         absl::StrCat("report of entry ", report.a, " against itself"));
   }
-  auto a = state.entries.find(report.a);
-  auto b = state.entries.find(report.b);
-  for (const auto& [it, id] :
-       {std::pair{a, report.a}, std::pair{b, report.b}}) {
-    if (it == state.entries.end()) {
+  // The entries as the batch left them so far.
+  auto lookup = [&](int64_t id) -> std::optional<RatedEntry> {
+    if (auto it = overlay.find(id); it != overlay.end()) return it->second;
+    auto it = entries.find(id);
+    if (it == entries.end()) return std::nullopt;
+    return RatedEntry{it->second.rating, it->second.games, it->second.anchor};
+  };
+  std::optional<RatedEntry> ea = lookup(report.a);
+  std::optional<RatedEntry> eb = lookup(report.b);
+  for (const auto& [entry, id] :
+       {std::pair{&ea, report.a}, std::pair{&eb, report.b}}) {
+    if (!entry->has_value()) {
       return absl::NotFoundError(absl::StrCat("no pool entry with id ", id));
     }
   }
-  Entry& ea = a->second;
-  Entry& eb = b->second;
-  if (!(ea.anchor && eb.anchor)) {
+  if (!(ea->anchor && eb->anchor)) {
     const bool a_first = report.outcome != Outcome::kLoss;
     absl::StatusOr<std::pair<Rating, Rating>> rated = Rate1vs1(
-        config.trueskill, a_first ? ea.rating : eb.rating,
-        a_first ? eb.rating : ea.rating, report.outcome == Outcome::kDraw);
+        config.trueskill, a_first ? ea->rating : eb->rating,
+        a_first ? eb->rating : ea->rating, report.outcome == Outcome::kDraw);
     if (!rated.ok()) {
       return absl::Status(
           rated.status().code(),
@@ -1138,36 +1590,72 @@ absl::Status League::ApplyReport(const LeagueConfig& config, State& state,
     }
     const Rating& new_a = a_first ? rated->first : rated->second;
     const Rating& new_b = a_first ? rated->second : rated->first;
-    if (!ea.anchor) ea.rating = new_a;
-    if (!eb.anchor) eb.rating = new_b;
+    if (!ea->anchor) ea->rating = new_a;
+    if (!eb->anchor) eb->rating = new_b;
   }
-  RETURN_IF_ERROR(state.payoff.Update(report.a, report.b, report.outcome));
-  ++ea.games;
-  ++eb.games;
-  ++state.counters.games_reported;
+  ++ea->games;
+  ++eb->games;
+  overlay[report.a] = *ea;
+  overlay[report.b] = *eb;
   return absl::OkStatus();
+}
+
+void League::ApplyRated(const Overlay& overlay,
+                        const std::vector<Report>& accepted,
+                        const LeagueCounters& counters, State& state) {
+  for (const auto& [id, rated] : overlay) {
+    auto it = state.entries.find(id);
+    LUXRL_CHECK(it != state.entries.end());
+    it->second.rating = rated.rating;
+    it->second.games = rated.games;
+  }
+  for (const Report& report : accepted) {
+    // Only a self pair fails, and RateReport rejected those.
+    const absl::Status status =
+        state.payoff.Update(report.a, report.b, report.outcome);
+    LUXRL_CHECK(status.ok());
+  }
+  state.counters.games_reported += static_cast<int64_t>(accepted.size());
+  state.counters.reports_rejected = counters.reports_rejected;
+  state.counters.requests_rejected = counters.requests_rejected;
 }
 
 absl::StatusOr<std::vector<absl::Status>> League::ReportResults(
     const std::vector<Report>& reports) {
-  State next = state_;
+  // Rate the batch without touching the state.
+  Overlay overlay;
+  std::vector<Report> accepted;
   std::vector<absl::Status> statuses;
   statuses.reserve(reports.size());
-  size_t applied = 0;
+  LeagueCounters counters = state_.counters;
   for (const Report& report : reports) {
-    absl::Status status = ApplyReport(config_, next, report);
+    absl::Status status = RateReport(config_, state_.entries, overlay, report);
     if (status.ok()) {
-      ++applied;
+      accepted.push_back(report);
     } else {
-      ++next.counters.reports_rejected;
+      ++counters.reports_rejected;
     }
     statuses.push_back(std::move(status));
   }
-  if (applied == 0) {
+  if (accepted.empty()) {
     // Nothing to store: only the rejection counter moves (in memory).
-    state_.counters.reports_rejected = next.counters.reports_rejected;
-  } else {
+    state_.counters.reports_rejected = counters.reports_rejected;
+    return statuses;
+  }
+  if (journal_compact_bytes_ == 0 || journal_restart_ ||
+      RecordPayloadBytes(accepted.size()) > kMaxRecordPayloadBytes) {
+    // A full write.
+    State next = state_;
+    ApplyRated(overlay, accepted, counters, next);
     RETURN_IF_ERROR(Commit(std::move(next), {}));
+    return statuses;
+  }
+  RETURN_IF_ERROR(AppendToJournal(EncodeRecord(accepted, counters)));
+  ApplyRated(overlay, accepted, counters, state_);
+  if (journal_bytes_ >= journal_compact_bytes_) {
+    // The batch is durable in the journal whatever happens here; a failure
+    // only means that the next mutation does a full write.
+    WriteIndex(state_).IgnoreError();
   }
   return statuses;
 }

@@ -14,9 +14,11 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -28,6 +30,7 @@
 #include "league/payoff.h"
 #include "league/sampling.h"
 #include "league/sha256.h"
+#include "league/testing/league_test_util.h"
 #include "league/trueskill.h"
 #include "nlohmann/json.hpp"
 #include "zlib.h"
@@ -36,6 +39,7 @@ namespace luxrl::league {
 namespace {
 
 namespace fs = std::filesystem;
+using ::luxrl::league::testing::ForwardingFs;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
@@ -46,12 +50,7 @@ using Json = nlohmann::json;
 
 // A fresh, empty folder for this test (and `suffix`).
 std::string NewFolder(const std::string& suffix = "") {
-  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const std::string path = absl::StrCat(
-      ::testing::TempDir(), "/league_pool_test_", info->test_suite_name(), "_",
-      info->name(), suffix, "_", static_cast<int64_t>(getpid()));
-  fs::remove_all(path);
-  return path;
+  return testing::NewTestFolder("league_pool_test", suffix);
 }
 
 std::string ReadText(const std::string& path) {
@@ -118,46 +117,83 @@ void EditBody(const std::string& folder,
   WriteText(path, index.dump());
 }
 
-// The real file system; tests override the calls they intercept.
-class ForwardingFs : public FileSystem {
- public:
-  absl::Status CreateDir(const std::string& path) override {
-    return real_->CreateDir(path);
-  }
-  absl::Status WriteFileAtomic(const std::string& path,
-                               std::string_view data) override {
-    return real_->WriteFileAtomic(path, data);
-  }
-  absl::StatusOr<std::string> ReadFile(const std::string& path) override {
-    return real_->ReadFile(path);
-  }
-  absl::StatusOr<int64_t> FileSize(const std::string& path) override {
-    return real_->FileSize(path);
-  }
-  absl::Status Delete(const std::string& path) override {
-    return real_->Delete(path);
-  }
-  absl::StatusOr<std::vector<std::string>> List(
-      const std::string& dir) override {
-    return real_->List(dir);
-  }
-  absl::StatusOr<std::unique_ptr<FileLock>> Lock(
-      const std::string& path) override {
-    return real_->Lock(path);
-  }
+// The index text without body.journal_generation and the checksum: equal
+// for leagues with the same state whatever their journal generations.
+std::string StateOf(const std::string& index) {
+  Json parsed = Json::parse(index);
+  parsed["body"].erase("journal_generation");
+  parsed.erase("body_crc32");
+  return parsed.dump();
+}
 
- protected:
-  static bool EndsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() &&
-           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-  }
+// Rewrites index.json with the given format version (for version 1 without
+// journal_generation) and a valid checksum.
+void SetIndexVersion(const std::string& folder, int version) {
+  const std::string path = folder + "/index.json";
+  Json index = Json::parse(ReadText(path));
+  index["version"] = version;
+  WriteText(path, index.dump());
+  if (version == 1)
+    EditBody(folder, [](Json& b) { b.erase("journal_generation"); });
+}
 
-  FileSystem* real_ = PosixFileSystem();
-};
+void PutLe(std::string* out, uint64_t value, int bytes) {
+  for (int i = 0; i < bytes; ++i) {
+    out->push_back(static_cast<char>((value >> (8 * i)) & 0xff));
+  }
+}
+
+// A journal record as pool.h documents it, built independently of the
+// implementation: (a, b, outcome byte) reports; `count` overrides the
+// stored report count.
+std::string JournalRecord(
+    const std::vector<std::tuple<int64_t, int64_t, uint8_t>>& reports,
+    uint64_t reports_rejected, uint64_t requests_rejected,
+    std::optional<uint32_t> count = std::nullopt) {
+  std::string payload;
+  PutLe(&payload, reports_rejected, 8);
+  PutLe(&payload, requests_rejected, 8);
+  PutLe(&payload, count.value_or(static_cast<uint32_t>(reports.size())), 4);
+  for (const auto& [a, b, outcome] : reports) {
+    PutLe(&payload, static_cast<uint64_t>(a), 8);
+    PutLe(&payload, static_cast<uint64_t>(b), 8);
+    payload.push_back(static_cast<char>(outcome));
+  }
+  std::string length;
+  PutLe(&length, payload.size(), 4);
+  uLong crc = crc32(0, reinterpret_cast<const Bytef*>(length.data()), 4);
+  crc = crc32(crc, reinterpret_cast<const Bytef*>(payload.data()),
+              static_cast<uInt>(payload.size()));
+  std::string record = "LXJ1" + length;
+  PutLe(&record, crc, 4);
+  return record + payload;
+}
+
+// Journal files (journal.*) in the folder, sorted.
+std::vector<std::string> JournalFiles(const std::string& folder) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(folder)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("journal.", 0) == 0) names.push_back(name);
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
 
 // Wraps the real file system and fails chosen operations.
 class FaultyFs : public ForwardingFs {
  public:
+  enum class JournalFault {
+    kNone,
+    kFailOpen,       // creating / opening the journal fails
+    kFailAppend,     // the append fails, nothing written
+    kPartialAppend,  // half of the record is written, then an error
+    kFailSync,       // the whole record is written, fdatasync fails
+  };
+  // The next journal operation of that kind fails.
+  void FailNextJournal(JournalFault fault) { journal_fault_ = fault; }
+  void FailTruncate(bool fail) { fail_truncate_ = fail; }
+  int appends() const { return appends_; }
   // The next WriteFileAtomic of a path ending in `suffix` fails. With
   // `after_rename`, it first writes the file for real (an error reported
   // after the rename, e.g. by the folder fsync).
@@ -187,8 +223,72 @@ class FaultyFs : public ForwardingFs {
     if (fail_deletes_) return absl::PermissionDeniedError("injected");
     return real_->Delete(path);
   }
+  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+      const std::string& path) override {
+    return Wrap(real_->NewAppendFile(path));
+  }
+  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+      const std::string& path) override {
+    return Wrap(real_->OpenAppendFile(path));
+  }
+  absl::Status Truncate(const std::string& path, int64_t size) override {
+    if (fail_truncate_) return absl::PermissionDeniedError("injected");
+    return real_->Truncate(path, size);
+  }
 
  private:
+  class File : public AppendFile {
+   public:
+    File(FaultyFs* fs, std::unique_ptr<AppendFile> real)
+        : fs_(fs), real_(std::move(real)) {}
+    absl::Status Append(std::string_view data) override {
+      ++fs_->appends_;
+      switch (fs_->Take(
+          {JournalFault::kFailAppend, JournalFault::kPartialAppend})) {
+        case JournalFault::kFailAppend:
+          return absl::ResourceExhaustedError("injected: disk full");
+        case JournalFault::kPartialAppend:
+          EXPECT_OK(real_->Append(data.substr(0, data.size() / 2)));
+          return absl::ResourceExhaustedError("injected: short write");
+        default:
+          return real_->Append(data);
+      }
+    }
+    absl::Status Sync() override {
+      if (fs_->Take({JournalFault::kFailSync}) == JournalFault::kFailSync) {
+        return absl::UnavailableError("injected: fdatasync failed");
+      }
+      return real_->Sync();
+    }
+
+   private:
+    FaultyFs* fs_;
+    std::unique_ptr<AppendFile> real_;
+  };
+
+  // The pending fault if it is one of `kinds` (then cleared), else kNone.
+  JournalFault Take(std::initializer_list<JournalFault> kinds) {
+    for (JournalFault kind : kinds) {
+      if (journal_fault_ == kind) {
+        journal_fault_ = JournalFault::kNone;
+        return kind;
+      }
+    }
+    return JournalFault::kNone;
+  }
+  absl::StatusOr<std::unique_ptr<AppendFile>> Wrap(
+      absl::StatusOr<std::unique_ptr<AppendFile>> file) {
+    if (Take({JournalFault::kFailOpen}) == JournalFault::kFailOpen) {
+      return absl::PermissionDeniedError("injected: cannot open the journal");
+    }
+    if (!file.ok()) return file.status();
+    return std::unique_ptr<AppendFile>(
+        std::make_unique<File>(this, *std::move(file)));
+  }
+
+  JournalFault journal_fault_ = JournalFault::kNone;
+  bool fail_truncate_ = false;
+  int appends_ = 0;
   std::string fail_suffix_;
   bool fail_after_rename_ = false;
   bool fail_deletes_ = false;
@@ -292,8 +392,8 @@ TEST(LeagueTest, RegisterGetAndBlobRoundTripWithDedup) {
   EXPECT_EQ(blob_b, same);
   EXPECT_EQ(blob_c, other);
   // Identical content is stored once.
-  EXPECT_THAT(BlobFiles(folder),
-              testing::UnorderedElementsAre(Sha256Hex(same), Sha256Hex(other)));
+  EXPECT_THAT(BlobFiles(folder), ::testing::UnorderedElementsAre(
+                                     Sha256Hex(same), Sha256Hex(other)));
   EXPECT_OK(league->VerifyBlobs());
   EXPECT_THAT(Ids(league->List()), ElementsAre(0, 1, 2));
 
@@ -367,6 +467,11 @@ TEST(LeagueTest, BadOptions) {
       StatusIs(absl::StatusCode::kInvalidArgument, HasSubstr("TrueSkill")));
   EXPECT_THAT(League::Open("", Options()),
               StatusIs(absl::StatusCode::kInvalidArgument));
+  options = Options();
+  options.journal_compact_bytes = -1;
+  EXPECT_THAT(League::Open(NewFolder(), options),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("journal_compact_bytes")));
   EXPECT_EQ(EvictionName(Eviction::kLowestRating), "lowest_rating");
   ASSERT_OK_AND_ASSIGN(Eviction e, ParseEviction("fifo"));
   EXPECT_EQ(e, Eviction::kFifo);
@@ -398,8 +503,8 @@ TEST(LeagueTest, FifoEvictsTheOldestAndCleansPayoffAndBlobs) {
   EXPECT_EQ(league->payoff().Games(0, 1), 0.0);
   EXPECT_GT(league->payoff().Games(1, 2), 0.0);
   EXPECT_THAT(BlobFiles(folder),
-              testing::UnorderedElementsAre(Sha256Hex(BlobFor(1)),
-                                            Sha256Hex(BlobFor(2))));
+              ::testing::UnorderedElementsAre(Sha256Hex(BlobFor(1)),
+                                              Sha256Hex(BlobFor(2))));
 
   // Evicting entry 1 keeps the blob entry 3 still uses.
   ASSERT_OK(league->Register(Info(4), BlobFor(4)).status());
@@ -413,7 +518,7 @@ TEST(LeagueTest, FifoEvictsTheOldestAndCleansPayoffAndBlobs) {
   EXPECT_THAT(Ids(league->List()), ElementsAre(3, 4, 5));
   EXPECT_THAT(
       BlobFiles(folder),
-      testing::UnorderedElementsAre(
+      ::testing::UnorderedElementsAre(
           Sha256Hex(BlobFor(1)), Sha256Hex(BlobFor(4)), Sha256Hex(BlobFor(5))));
   EXPECT_EQ(league->counters().evicted, 3);
   // Ids are never reused.
@@ -531,7 +636,7 @@ TEST(LeagueTest, AnchorsAreNeverEvictedNorReRated) {
   EXPECT_EQ(league->payoff().Games(bot, bot2), 0.0);
   EXPECT_THAT(league->Remove(bot2), StatusIs(absl::StatusCode::kNotFound));
   EXPECT_THAT(BlobFiles(folder),
-              testing::Not(testing::Contains(Sha256Hex("rnd"))));
+              ::testing::Not(::testing::Contains(Sha256Hex("rnd"))));
 }
 
 // ---------------------------------------------------------------------------
@@ -618,18 +723,29 @@ TEST(LeagueTest, RejectedReportsChangeNothing) {
   ExpectSameRating(league->Get(1)->rating, Rating{1000, env.sigma});
   EXPECT_EQ(league->counters().games_reported, 0);
   EXPECT_EQ(league->counters().reports_rejected, 4);
-  // No index write for rejected reports; the count rides along with the
-  // next mutation.
+  // No write at all for rejected reports (no index write, no journal
+  // record); the count rides along with the next mutation.
   EXPECT_EQ(ReadText(folder + "/index.json"), disk);
+  EXPECT_TRUE(JournalFiles(folder).empty());
+  EXPECT_EQ(league->journal_bytes(), 0);
   league->CountRejectedRequest();
   EXPECT_EQ(league->counters().requests_rejected, 1);
   ASSERT_OK(league->Register(Info(2), "c").status());
-  ASSERT_OK(league->ReportResult(2, 0, Outcome::kWin));
   EXPECT_EQ(ReadText(folder + "/index.json"), league->SerializeIndex());
+  // Counted after the last full write: stored in the next journal record.
+  EXPECT_THAT(league->ReportResult(2, 2, Outcome::kWin),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+  league->CountRejectedRequest();
+  ASSERT_OK(league->ReportResult(2, 0, Outcome::kWin));
+  EXPECT_EQ(ReadText(league->JournalPath()),
+            JournalRecord({{2, 0, 0}}, /*reports_rejected=*/5,
+                          /*requests_rejected=*/2));
+  const std::string live = league->SerializeIndex();
   league.reset();
   ASSERT_OK_AND_ASSIGN(league, League::Open(folder, Options()));
-  EXPECT_EQ(league->counters().reports_rejected, 4);
-  EXPECT_EQ(league->counters().requests_rejected, 1);
+  EXPECT_EQ(league->counters().reports_rejected, 5);
+  EXPECT_EQ(league->counters().requests_rejected, 2);
+  EXPECT_EQ(league->SerializeIndex(), live);
 }
 
 TEST(LeagueTest, BatchedReportsApplyInOrderWithOneWrite) {
@@ -647,9 +763,16 @@ TEST(LeagueTest, BatchedReportsApplyInOrderWithOneWrite) {
       {0, 1, Outcome::kWin},  {1, 9, Outcome::kWin},  {1, 2, Outcome::kDraw},
       {2, 2, Outcome::kLoss}, {0, 1, Outcome::kLoss}, {2, 0, Outcome::kWin}};
   const int writes = faulty.index_writes();
+  const int appends = faulty.appends();
   ASSERT_OK_AND_ASSIGN(std::vector<absl::Status> statuses,
                        batched->ReportResults(reports));
-  EXPECT_EQ(faulty.index_writes(), writes + 1);
+  // One journal record for the batch (the accepted reports only), no index
+  // write.
+  EXPECT_EQ(faulty.appends(), appends + 1);
+  EXPECT_EQ(faulty.index_writes(), writes);
+  EXPECT_EQ(ReadText(batched->JournalPath()),
+            JournalRecord({{0, 1, 0}, {1, 2, 1}, {0, 1, 2}, {2, 0, 0}},
+                          /*reports_rejected=*/2, /*requests_rejected=*/0));
   ASSERT_EQ(statuses.size(), reports.size());
   EXPECT_OK(statuses[0]);
   EXPECT_THAT(statuses[1], StatusIs(absl::StatusCode::kNotFound));
@@ -667,7 +790,8 @@ TEST(LeagueTest, BatchedReportsApplyInOrderWithOneWrite) {
   ASSERT_OK_AND_ASSIGN(statuses, batched->ReportResults({}));
   EXPECT_TRUE(statuses.empty());
   ASSERT_OK_AND_ASSIGN(statuses, batched->ReportResults({{5, 6}}));
-  EXPECT_EQ(faulty.index_writes(), writes + 1);
+  EXPECT_EQ(faulty.appends(), appends + 1);
+  EXPECT_EQ(faulty.index_writes(), writes);
 }
 
 // ---------------------------------------------------------------------------
@@ -766,7 +890,9 @@ TEST(LeagueTest, RestartServesTheSamePool) {
     index = league->SerializeIndex();
     entries = league->List();
     payoff = league->payoff().Snapshot();
-    EXPECT_EQ(ReadText(folder + "/index.json"), index);
+    // The last report is in the journal, not (yet) in the index.
+    EXPECT_NE(ReadText(folder + "/index.json"), index);
+    EXPECT_GT(league->journal_bytes(), 0);
     // A second League cannot open the folder while this one has it.
     EXPECT_THAT(
         League::Open(folder, options),
@@ -852,6 +978,8 @@ TEST(LeagueTest, CorruptIndexIsAClearError) {
   {
     ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options(10)));
     Populate(*league);
+    ASSERT_OK(league->Compact());  // the index alone holds the state
+    EXPECT_TRUE(JournalFiles(folder).empty());
   }
   const std::string path = folder + "/index.json";
   const std::string good = ReadText(path);
@@ -922,15 +1050,26 @@ TEST(LeagueTest, CorruptIndexIsAClearError) {
   edit([](Json& b) { b["config"]["pool_limit"] = 2; }, "exceed pool_limit 2");
   edit([](Json& b) { b["counters"]["evicted"] = -3; }, "counters.evicted");
   edit([](Json& b) { b["config"]["trueskill"]["beta"] = -1.0; }, "TrueSkill");
+  edit([](Json& b) { b.erase("journal_generation"); },
+       "body: missing field \"journal_generation\"");
+  edit([](Json& b) { b["journal_generation"] = -1; },
+       "body.journal_generation: must be >= 0");
   edit([](Json& b) { b["entries"][3]["blob_size"] = 1; },
        "blob of entry 3 (main v2) has " + std::to_string(BlobFor(2).size()) +
            " bytes, the index says 1");
 
   // A newer format version.
   Json index = Json::parse(good);
-  index["version"] = 2;
+  index["version"] = 3;
   WriteText(path, index.dump());
-  expect_open(absl::StatusCode::kFailedPrecondition, "format version 2");
+  expect_open(absl::StatusCode::kFailedPrecondition, "format version 3");
+  index["version"] = 0;
+  WriteText(path, index.dump());
+  expect_open(absl::StatusCode::kFailedPrecondition, "format version 0");
+  // Version 1 has no journal generation.
+  SetIndexVersion(folder, 1);
+  EditBody(folder, [](Json& b) { b["journal_generation"] = 0; });
+  expect_open(absl::StatusCode::kDataLoss, "not part of format version 1");
 
   // And the good file still opens.
   ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options(10)));
@@ -1021,6 +1160,9 @@ TEST(LeagueTest, InjectedWriteFailuresLeaveMemoryEqualToDisk) {
   FaultyFs faulty;
   OpenOptions options = Options(3);
   options.fs = &faulty;
+  // No journal: reports rewrite the index too (journal faults: see
+  // JournalFailuresLeaveMemoryUnchanged).
+  options.journal_compact_bytes = 0;
   ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
   Populate(*league);  // full: the next Register evicts
   const std::string index_path = folder + "/index.json";
@@ -1117,10 +1259,565 @@ TEST(LeagueTest, FailedCreationWritesNothing) {
 }
 
 // ---------------------------------------------------------------------------
+// The journal.
+// ---------------------------------------------------------------------------
+
+const int64_t kDefaultCompact = OpenOptions().journal_compact_bytes;
+constexpr int64_t kSmallCompact = 64;
+
+OpenOptions JournalOptions(int64_t journal_compact_bytes,
+                           FileSystem* fs = nullptr) {
+  OpenOptions options = Options();
+  options.journal_compact_bytes = journal_compact_bytes;
+  options.fs = fs;
+  return options;
+}
+
+// Everything a reopened league must reproduce bit for bit.
+struct LeagueSnapshot {
+  std::string index;
+  std::vector<Entry> entries;
+  PayoffSnapshot payoff;
+  LeagueCounters counters;
+  int64_t next_id = 0;
+};
+
+LeagueSnapshot SnapshotOf(const League& league) {
+  return {league.SerializeIndex(), league.List(), league.payoff().Snapshot(),
+          league.counters(), league.next_id()};
+}
+
+void ExpectSameLeague(const League& league, const LeagueSnapshot& want) {
+  EXPECT_EQ(league.SerializeIndex(), want.index);
+  EXPECT_EQ(league.List(), want.entries);
+  EXPECT_EQ(league.counters(), want.counters);
+  EXPECT_EQ(league.next_id(), want.next_id);
+  const PayoffSnapshot got = league.payoff().Snapshot();
+  ASSERT_EQ(got.rows.size(), want.payoff.rows.size());
+  for (size_t i = 0; i < got.rows.size(); ++i) {
+    EXPECT_EQ(got.rows[i].a, want.payoff.rows[i].a);
+    EXPECT_EQ(got.rows[i].b, want.payoff.rows[i].b);
+    EXPECT_EQ(got.rows[i].wins, want.payoff.rows[i].wins);
+    EXPECT_EQ(got.rows[i].draws, want.payoff.rows[i].draws);
+    EXPECT_EQ(got.rows[i].losses, want.payoff.rows[i].losses);
+  }
+}
+
+TEST(LeagueJournalTest, ReportsSurviveReopenWithAndWithoutCompaction) {
+  std::map<int64_t, std::string> states;  // StateOf by compaction setting
+  for (const int64_t compact : {int64_t{0}, int64_t{150}, kDefaultCompact}) {
+    SCOPED_TRACE(absl::StrCat("journal_compact_bytes ", compact));
+    const std::string folder = NewFolder(absl::StrCat("_", compact));
+    FaultyFs counting;  // no faults: counts writes
+    const OpenOptions options = JournalOptions(compact, &counting);
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
+    ASSERT_OK(league->AddAnchor(Info(0, "bot"), "bot", Rating{20, 1}).status());
+    for (int v = 0; v < 6; ++v) {
+      ASSERT_OK(league->Register(Info(v), BlobFor(v)).status());
+    }
+    const int64_t generation = league->journal_generation();
+    const int index_writes = counting.index_writes();
+    const int appends = counting.appends();
+    std::mt19937_64 rng(5);
+    int stored_batches = 0;
+    for (int i = 0; i < 200; ++i) {
+      std::vector<Report> batch;
+      const int n = i % 4 == 0 ? 1 + static_cast<int>(rng() % 5) : 1;
+      for (int k = 0; k < n; ++k) {
+        // Ids 0..7: 7 is unknown, a == b happens: some are rejected.
+        batch.push_back({static_cast<int64_t>(rng() % 8),
+                         static_cast<int64_t>(rng() % 8),
+                         static_cast<Outcome>(rng() % 3)});
+      }
+      if (i % 13 == 0) league->CountRejectedRequest();
+      ASSERT_OK_AND_ASSIGN(std::vector<absl::Status> statuses,
+                           league->ReportResults(batch));
+      bool any = false;
+      for (const absl::Status& status : statuses) any |= status.ok();
+      stored_batches += any;
+    }
+    // Rejections after the last stored batch are only in memory: store
+    // them.
+    ASSERT_OK(league->ReportResult(1, 2, Outcome::kWin));
+    ++stored_batches;
+    EXPECT_GT(league->counters().reports_rejected, 20);
+    EXPECT_GT(league->counters().games_reported, 150);
+    const LeagueSnapshot live = SnapshotOf(*league);
+    if (compact == 0) {
+      // Today's behaviour: an index write per stored batch, no journal.
+      EXPECT_EQ(counting.index_writes(), index_writes + stored_batches);
+      EXPECT_EQ(counting.appends(), appends);
+      EXPECT_TRUE(JournalFiles(folder).empty());
+      EXPECT_EQ(ReadText(folder + "/index.json"), live.index);
+    } else if (compact == kDefaultCompact) {
+      // One append per stored batch, no index write, one generation.
+      EXPECT_EQ(counting.appends(), appends + stored_batches);
+      EXPECT_EQ(counting.index_writes(), index_writes);
+      EXPECT_EQ(league->journal_generation(), generation);
+      EXPECT_EQ(static_cast<int64_t>(fs::file_size(league->JournalPath())),
+                league->journal_bytes());
+    } else {
+      // Compacted many times; only the current journal is left.
+      EXPECT_EQ(counting.appends(), appends + stored_batches);
+      EXPECT_GT(counting.index_writes(), index_writes + 10);
+      EXPECT_GT(league->journal_generation(), generation + 10);
+      EXPECT_LT(league->journal_bytes(), 150);
+      for (const std::string& name : JournalFiles(folder)) {
+        EXPECT_EQ(folder + "/" + name, league->JournalPath());
+      }
+    }
+    league.reset();
+    ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+    ExpectSameLeague(*league, live);
+    EXPECT_OK(league->VerifyBlobs());
+    states[compact] = StateOf(live.index);
+    // It goes on from there, and reopens again.
+    ASSERT_OK(league->ReportResult(1, 2, Outcome::kDraw));
+    const LeagueSnapshot more = SnapshotOf(*league);
+    league.reset();
+    ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+    ExpectSameLeague(*league, more);
+  }
+  // The journal changes how, not what.
+  EXPECT_EQ(states[0], states[150]);
+  EXPECT_EQ(states[0], states[kDefaultCompact]);
+}
+
+TEST(LeagueJournalTest, CompactionStartsANewGenerationAndDeletesTheOldJournal) {
+  const std::string folder = NewFolder();
+  const OpenOptions options = JournalOptions(200);
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
+  EXPECT_EQ(league->journal_generation(), 0);
+  for (int v = 0; v < 3; ++v) {
+    ASSERT_OK(league->Register(Info(v), BlobFor(v)).status());
+  }
+  // Each full write starts a generation; the journal is created lazily.
+  EXPECT_EQ(league->journal_generation(), 3);
+  EXPECT_EQ(league->JournalPath(), folder + "/journal.3");
+  EXPECT_TRUE(JournalFiles(folder).empty());
+  const std::string index = ReadText(folder + "/index.json");
+  EXPECT_EQ(index, league->SerializeIndex());
+  // 49 bytes a report: four stay in the journal...
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_OK(league->ReportResult(i % 3, (i + 1) % 3, Outcome::kWin));
+    EXPECT_EQ(league->journal_bytes(), 49 * (i + 1));
+    EXPECT_EQ(fs::file_size(folder + "/journal.3"), 49u * (i + 1));
+    EXPECT_EQ(ReadText(folder + "/index.json"), index);
+    EXPECT_EQ(league->journal_generation(), 3);
+  }
+  // ... the fifth reaches 200 bytes: the index is rewritten, journal.3 goes.
+  ASSERT_OK(league->ReportResult(2, 0, Outcome::kLoss));
+  EXPECT_EQ(league->journal_generation(), 4);
+  EXPECT_EQ(league->journal_bytes(), 0);
+  EXPECT_TRUE(JournalFiles(folder).empty());
+  EXPECT_EQ(ReadText(folder + "/index.json"), league->SerializeIndex());
+  EXPECT_EQ(Json::parse(
+                ReadText(folder + "/index.json"))["body"]["journal_generation"],
+            4);
+  ASSERT_OK(league->ReportResult(0, 1, Outcome::kDraw));
+  EXPECT_THAT(JournalFiles(folder), ElementsAre("journal.4"));
+  // Compact() by hand.
+  ASSERT_OK(league->Compact());
+  EXPECT_EQ(league->journal_generation(), 5);
+  EXPECT_TRUE(JournalFiles(folder).empty());
+  const std::string compacted = league->SerializeIndex();
+  EXPECT_EQ(ReadText(folder + "/index.json"), compacted);
+  // A Compact() of an empty journal is harmless.
+  ASSERT_OK(league->Compact());
+  EXPECT_EQ(league->journal_generation(), 6);
+  EXPECT_EQ(StateOf(league->SerializeIndex()), StateOf(compacted));
+  ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+  const LeagueSnapshot live = SnapshotOf(*league);
+  league.reset();
+  ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+  ExpectSameLeague(*league, live);
+  EXPECT_EQ(league->journal_generation(), 6);
+  EXPECT_EQ(league->journal_bytes(), 49);
+}
+
+// A league in `folder` with three entries and three journaled reports;
+// `states[i]` is the index after i reports (i = 0..3).
+void JournalFixture(const std::string& folder,
+                    std::vector<std::string>* states) {
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
+  for (int v = 0; v < 3; ++v) {
+    ASSERT_OK(league->Register(Info(v), BlobFor(v)).status());
+  }
+  EXPECT_THAT(league->ReportResult(0, 9, Outcome::kWin),
+              StatusIs(absl::StatusCode::kNotFound));
+  states->push_back(league->SerializeIndex());
+  ASSERT_OK(league->ReportResult(0, 1, Outcome::kWin));
+  states->push_back(league->SerializeIndex());
+  ASSERT_OK(league->ReportResult(1, 2, Outcome::kDraw));
+  states->push_back(league->SerializeIndex());
+  league->CountRejectedRequest();
+  ASSERT_OK(league->ReportResult(2, 0, Outcome::kLoss));
+  states->push_back(league->SerializeIndex());
+  EXPECT_EQ(league->journal_bytes(), 3 * 49);
+  // The documented format, byte for byte.
+  EXPECT_EQ(ReadText(league->JournalPath()),
+            JournalRecord({{0, 1, 0}}, 1, 0) +
+                JournalRecord({{1, 2, 1}}, 1, 0) +
+                JournalRecord({{2, 0, 2}}, 1, 1));
+}
+
+// JournalFixture in a fresh folder, with its journal's path and bytes.
+struct JournalCase {
+  std::string folder;
+  std::vector<std::string> states;
+  std::string path;  // folder + "/journal.3"
+  std::string good;  // its bytes
+};
+
+JournalCase NewJournalCase() {
+  JournalCase c;
+  c.folder = NewFolder();
+  JournalFixture(c.folder, &c.states);
+  if (::testing::Test::HasFatalFailure()) return c;
+  c.path = c.folder + "/journal.3";
+  c.good = ReadText(c.path);
+  return c;
+}
+
+TEST(LeagueJournalTest, TornTailIsTruncated) {
+  const JournalCase j = NewJournalCase();
+  ASSERT_FALSE(HasFatalFailure());
+  ASSERT_EQ(j.good.size(), 3u * 49);
+  const std::string next = JournalRecord({{0, 2, 0}}, 1, 1);  // never acked
+  std::string header_only = JournalRecord({{0, 2, 0}}, 1, 1).substr(0, 12);
+  header_only[4] = '\xe8';  // claims 1000 bytes
+  header_only[5] = '\x03';
+  std::string bad_crc = next;
+  bad_crc[8] ^= 1;
+  const std::vector<std::pair<std::string, std::string>> tails = {
+      {"first half of a record", next.substr(0, 24)},
+      {"all but its last byte", next.substr(0, next.size() - 1)},
+      {"3 bytes of a header", next.substr(0, 3)},
+      {"a header claiming 1000 bytes", header_only + "0123456789"},
+      {"zeros", std::string(60, '\0')},
+      {"garbage", "\x01\x02\x03\x04\x05"},
+      {"a whole record with a bad CRC", bad_crc},
+      {"a bad record, then a half one", bad_crc + next.substr(0, 20)},
+  };
+  for (const auto& [name, tail] : tails) {
+    SCOPED_TRACE(name);
+    WriteText(j.path, j.good + tail);
+    {
+      ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+      EXPECT_EQ(league->SerializeIndex(), j.states[3]);
+      EXPECT_EQ(league->journal_bytes(), static_cast<int64_t>(j.good.size()));
+    }
+    EXPECT_EQ(ReadText(j.path), j.good);  // cut off
+  }
+  // Damage inside the last record alone looks the same: that report is
+  // dropped (documented).
+  std::string last_damaged = j.good;
+  last_damaged[j.good.size() - 3] ^= 0x40;
+  WriteText(j.path, last_damaged);
+  {
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+    EXPECT_EQ(league->SerializeIndex(), j.states[2]);
+  }
+  EXPECT_EQ(ReadText(j.path), j.good.substr(0, 2 * 49));
+  // After a cut the journal goes on.
+  WriteText(j.path, j.good + next.substr(0, 30));
+  LeagueSnapshot live;
+  {
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+    ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+    live = SnapshotOf(*league);
+  }
+  EXPECT_EQ(ReadText(j.path), j.good + next);
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+  ExpectSameLeague(*league, live);
+}
+
+TEST(LeagueJournalTest, TruncateFailureRestartsTheJournal) {
+  const JournalCase j = NewJournalCase();
+  ASSERT_FALSE(HasFatalFailure());
+  WriteText(j.path, j.good + "torn");
+  FaultyFs faulty;
+  faulty.FailTruncate(true);
+  const OpenOptions options = JournalOptions(kDefaultCompact, &faulty);
+  LeagueSnapshot live;
+  {
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, options));
+    EXPECT_EQ(league->SerializeIndex(), j.states[3]);
+    // Never appended after the torn tail: a full write instead.
+    const int index_writes = faulty.index_writes();
+    ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+    EXPECT_EQ(faulty.index_writes(), index_writes + 1);
+    EXPECT_EQ(league->journal_generation(), 4);
+    EXPECT_FALSE(fs::exists(j.path));
+    ASSERT_OK(league->ReportResult(2, 1, Outcome::kWin));
+    EXPECT_EQ(faulty.index_writes(), index_writes + 1);
+    live = SnapshotOf(*league);
+  }
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, options));
+  ExpectSameLeague(*league, live);
+}
+
+TEST(LeagueJournalTest, CorruptJournalIsDataLoss) {
+  const JournalCase j = NewJournalCase();
+  ASSERT_FALSE(HasFatalFailure());
+  auto expect_open = [&](const std::string& journal,
+                         const std::vector<std::string>& substrs) {
+    WriteText(j.path, journal);
+    absl::StatusOr<std::unique_ptr<League>> league =
+        League::Open(j.folder, Options());
+    EXPECT_THAT(league,
+                StatusIs(absl::StatusCode::kDataLoss, HasSubstr(j.path)));
+    for (const std::string& substr : substrs) {
+      EXPECT_THAT(league.status().message(), HasSubstr(substr));
+    }
+    EXPECT_EQ(ReadText(j.path), journal);  // left as it is
+  };
+  // A damaged record in the middle: not a torn write.
+  std::string flipped = j.good;
+  flipped[49 + 20] ^= 1;
+  expect_open(flipped, {"at offset 49", "intact record at offset 98"});
+  std::string length = j.good;
+  length[4] = '\x7f';  // the first record's length now runs past the end
+  expect_open(length, {"at offset 0", "intact record at offset 49"});
+  std::string magic = j.good;
+  magic[0] = 'X';
+  expect_open(magic, {"at offset 0"});
+  // Intact records that do not replay.
+  const std::string at_end = absl::StrCat("at offset ", j.good.size());
+  expect_open(j.good + JournalRecord({{0, 999, 0}}, 1, 1),
+              {at_end, "no pool entry with id 999"});
+  expect_open(j.good + JournalRecord({{1, 1, 0}}, 1, 1),
+              {at_end, "against itself"});
+  expect_open(j.good + JournalRecord({{0, 1, 7}}, 1, 1),
+              {at_end, "unknown outcome byte 7"});
+  expect_open(j.good + JournalRecord({{0, 1, 0}}, 0, 1),
+              {at_end, "counters go backwards"});
+  expect_open(j.good + JournalRecord({{0, 1, 0}}, 1, 1, /*count=*/2),
+              {at_end, "expected"});
+  expect_open(j.good + JournalRecord({}, 1, 1), {at_end, "without reports"});
+  // A record replays in full or not at all: the second report fails.
+  expect_open(j.good + JournalRecord({{0, 1, 0}, {0, 5, 0}}, 1, 1),
+              {at_end, "report 1 (0 win against 5)"});
+  // And the good journal still opens.
+  WriteText(j.path, j.good);
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+  EXPECT_EQ(league->SerializeIndex(), j.states[3]);
+}
+
+TEST(LeagueJournalTest, OrphanJournalsAreDeletedAndGenerationsNeverReused) {
+  const JournalCase j = NewJournalCase();
+  ASSERT_FALSE(HasFatalFailure());
+  // An older generation (a crash between the index rename and the delete)
+  // and a newer one (a failed delete of a failed generation): neither is
+  // replayed; both are deleted. Other names are left alone.
+  WriteText(j.folder + "/journal.2", j.good);
+  WriteText(j.folder + "/journal.8", j.good);
+  WriteText(j.folder + "/journal.007", "not ours");
+  WriteText(j.folder + "/journal.x", "not ours");
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+  EXPECT_EQ(league->SerializeIndex(), j.states[3]);
+  EXPECT_THAT(JournalFiles(j.folder),
+              ElementsAre("journal.007", "journal.3", "journal.x"));
+  // The next generation skips the numbers seen.
+  ASSERT_OK(league->Compact());
+  EXPECT_EQ(league->journal_generation(), 9);
+  EXPECT_THAT(JournalFiles(j.folder), ElementsAre("journal.007", "journal.x"));
+  league.reset();
+
+  // A journal without an index: the index was lost.
+  const std::string lost = NewFolder("_lost");
+  fs::create_directories(lost);
+  WriteText(lost + "/journal.0", j.good);
+  EXPECT_THAT(League::Open(lost, Options()),
+              StatusIs(absl::StatusCode::kDataLoss,
+                       AllOf(HasSubstr("journal.0"),
+                             HasSubstr("refusing to start an empty league"))));
+  EXPECT_EQ(ReadText(lost + "/journal.0"), j.good);
+}
+
+TEST(LeagueJournalTest, VersionOneIndexOpensAsGenerationZero) {
+  const std::string folder = NewFolder();
+  std::string index;
+  {
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
+    Populate(*league);
+    ASSERT_OK(league->Compact());
+    index = league->SerializeIndex();
+  }
+  SetIndexVersion(folder, 1);
+  FaultyFs counting;
+  const OpenOptions options = JournalOptions(kDefaultCompact, &counting);
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
+  EXPECT_EQ(league->journal_generation(), 0);
+  EXPECT_EQ(StateOf(league->SerializeIndex()), StateOf(index));
+  // The first report upgrades the index to version 2 with a full write
+  // before any journal follows it.
+  const int index_writes = counting.index_writes();
+  ASSERT_OK(league->ReportResult(1, 2, Outcome::kWin));
+  EXPECT_EQ(counting.index_writes(), index_writes + 1);
+  EXPECT_EQ(league->journal_generation(), 1);
+  EXPECT_EQ(Json::parse(ReadText(folder + "/index.json"))["version"], 2);
+  EXPECT_TRUE(JournalFiles(folder).empty());
+  ASSERT_OK(league->ReportResult(2, 1, Outcome::kWin));
+  EXPECT_EQ(counting.index_writes(), index_writes + 1);
+  EXPECT_THAT(JournalFiles(folder), ElementsAre("journal.1"));
+  const LeagueSnapshot live = SnapshotOf(*league);
+  league.reset();
+  ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+  ExpectSameLeague(*league, live);
+}
+
+TEST(LeagueJournalTest, JournalFailuresLeaveMemoryUnchanged) {
+  using Fault = FaultyFs::JournalFault;
+  for (const Fault fault : {Fault::kFailOpen, Fault::kFailAppend,
+                            Fault::kPartialAppend, Fault::kFailSync}) {
+    for (const bool crash : {false, true}) {
+      SCOPED_TRACE(absl::StrCat("fault ", static_cast<int>(fault),
+                                crash ? ", then a crash" : ""));
+      const std::string folder =
+          NewFolder(absl::StrCat("_", static_cast<int>(fault), "_", crash));
+      FaultyFs faulty;
+      const OpenOptions options = JournalOptions(kDefaultCompact, &faulty);
+      ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
+      for (int v = 0; v < 3; ++v) {
+        ASSERT_OK(league->Register(Info(v), BlobFor(v)).status());
+      }
+      ASSERT_OK(league->ReportResult(0, 1, Outcome::kWin));
+      ASSERT_OK(league->ReportResult(1, 2, Outcome::kDraw));
+      // kFailOpen: on the first append of a new generation.
+      if (fault == Fault::kFailOpen) {
+        ASSERT_OK(league->Compact());
+      }
+      const LeagueSnapshot before = SnapshotOf(*league);
+      const std::string journal = league->JournalPath();
+      const int64_t generation = league->journal_generation();
+
+      faulty.FailNextJournal(fault);
+      const std::vector<Report> batch = {{2, 0, Outcome::kWin},
+                                         {0, 0, Outcome::kWin}};
+      absl::StatusOr<std::vector<absl::Status>> failed =
+          league->ReportResults(batch);
+      EXPECT_THAT(failed.status(),
+                  StatusIs(::testing::_, HasSubstr("injected")));
+      // Nothing applied, not even the rejection count.
+      ExpectSameLeague(*league, before);
+
+      if (crash) {
+        // A crash right after the failure: the batch is there only if its
+        // whole record reached the file ("outcome unknown").
+        league.reset();
+        ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+        if (fault == Fault::kFailSync) {
+          EXPECT_EQ(league->counters().games_reported,
+                    before.counters.games_reported + 1);
+          EXPECT_EQ(league->counters().reports_rejected,
+                    before.counters.reports_rejected + 1);
+        } else {
+          ExpectSameLeague(*league, before);
+        }
+        // And it goes on through the journal.
+        const int appends = faulty.appends();
+        ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+        EXPECT_EQ(faulty.appends(), appends + 1);
+        const LeagueSnapshot live = SnapshotOf(*league);
+        league.reset();
+        ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+        ExpectSameLeague(*league, live);
+        continue;
+      }
+      // The next report never appends after possible garbage: a full write
+      // with a new generation, and the old journal goes.
+      const int index_writes = faulty.index_writes();
+      const int appends = faulty.appends();
+      ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+      EXPECT_EQ(faulty.index_writes(), index_writes + 1);
+      EXPECT_EQ(faulty.appends(), appends);
+      EXPECT_GT(league->journal_generation(), generation);
+      EXPECT_FALSE(fs::exists(journal));
+      EXPECT_EQ(ReadText(folder + "/index.json"), league->SerializeIndex());
+      // Then the journal again.
+      ASSERT_OK(league->ReportResult(2, 1, Outcome::kLoss));
+      EXPECT_EQ(faulty.index_writes(), index_writes + 1);
+      EXPECT_EQ(faulty.appends(), appends + 1);
+      // Exactly the acknowledged reports come back.
+      const LeagueSnapshot live = SnapshotOf(*league);
+      EXPECT_EQ(live.counters.games_reported,
+                before.counters.games_reported + 2);
+      league.reset();
+      ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+      ExpectSameLeague(*league, live);
+    }
+  }
+}
+
+TEST(LeagueJournalTest, FailedIndexWritesRestartTheJournal) {
+  const std::string folder = NewFolder();
+  FaultyFs faulty;
+  const OpenOptions options = JournalOptions(150, &faulty);
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
+  for (int v = 0; v < 3; ++v) {
+    ASSERT_OK(league->Register(Info(v), BlobFor(v)).status());
+  }
+  ASSERT_OK(league->ReportResult(0, 1, Outcome::kWin));
+  // A Register whose index write fails after the rename: the disk may hold
+  // the new index (of a new generation) while memory keeps the old state.
+  // A report appended to the old journal would be lost with that index.
+  const LeagueSnapshot before = SnapshotOf(*league);
+  faulty.FailNextWrite("index.json", /*after_rename=*/true);
+  EXPECT_THAT(league->Register(Info(9), BlobFor(9)).status(),
+              StatusIs(absl::StatusCode::kUnavailable));
+  ExpectSameLeague(*league, before);
+  int index_writes = faulty.index_writes();
+  ASSERT_OK(league->ReportResult(1, 2, Outcome::kWin));
+  EXPECT_EQ(faulty.index_writes(), index_writes + 1);
+  LeagueSnapshot live = SnapshotOf(*league);
+  EXPECT_EQ(ReadText(folder + "/index.json"), live.index);
+  league.reset();
+  ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+  ExpectSameLeague(*league, live);
+
+  // A failed compaction does not fail the report (its record is durable);
+  // the next report does a full write.
+  ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+  ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+  ASSERT_OK(league->ReportResult(0, 2, Outcome::kWin));
+  EXPECT_EQ(league->journal_bytes(), 3 * 49);
+  faulty.FailNextWrite("index.json");
+  index_writes = faulty.index_writes();
+  const int64_t generation = league->journal_generation();
+  ASSERT_OK(league->ReportResult(0, 2, Outcome::kLoss));  // 147 -> 196 bytes
+  EXPECT_EQ(faulty.index_writes(), index_writes + 1);
+  EXPECT_EQ(league->journal_generation(), generation);
+  live = SnapshotOf(*league);
+  {
+    // A crash now: the journal has it.
+    league.reset();
+    ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+    ExpectSameLeague(*league, live);
+  }
+  faulty.FailNextWrite("index.json");
+  ASSERT_OK(league->ReportResult(0, 1, Outcome::kLoss));
+  const int appends = faulty.appends();
+  ASSERT_OK(league->ReportResult(1, 0, Outcome::kLoss));
+  EXPECT_EQ(faulty.appends(), appends);  // a full write
+  EXPECT_GT(league->journal_generation(), generation);
+  live = SnapshotOf(*league);
+  league.reset();
+  ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+  ExpectSameLeague(*league, live);
+}
+
+// ---------------------------------------------------------------------------
 // kill -9.
 // ---------------------------------------------------------------------------
 
-OpenOptions KillOptions() { return Options(5, Eviction::kLowestRating); }
+// journal_compact_bytes: the default, or 64 so that the workload compacts
+// often (a single report's record is 49 bytes, a batch of two 66).
+OpenOptions KillOptions(int64_t journal_compact_bytes) {
+  OpenOptions options = Options(5, Eviction::kLowestRating);
+  options.journal_compact_bytes = journal_compact_bytes;
+  return options;
+}
 
 // The i-th operation of the kill tests' workload: deterministic given the
 // league's state and `rng`, so a replay reaches the same states. Mixes
@@ -1153,14 +1850,19 @@ absl::Status WorkloadOp(League& league, int i, std::mt19937_64& rng) {
 constexpr uint64_t kWorkloadSeed = 123;
 
 // Messages from the child on the pipe: an op index >= 0 after each
-// acknowledged op, or one of these before it stops to be killed.
-constexpr int32_t kPausedBeforeCommit = -1;  // this op's index not written
-constexpr int32_t kPausedAfterCommit = -2;   // this op's index written
+// acknowledged op, or one of these before it stops to be killed. "Written"
+// means written for a kill -9 (page cache): the index renamed, or the
+// journal record appended (before its fdatasync).
+constexpr int32_t kPausedBeforeCommit = -1;  // this op is not written
+constexpr int32_t kPausedAfterCommit = -2;   // this op is written
+// The same, at a journal call (create, append, fdatasync).
+constexpr int32_t kPausedInJournalBeforeCommit = -3;
+constexpr int32_t kPausedInJournalAfterCommit = -4;
 
 // In the child: the real file system, except that the `pause_at`-th
-// mutating call (WriteFileAtomic or Delete; even = just before call
-// pause_at / 2, odd = just after it) reports on `fd` and waits for the
-// parent's SIGKILL.
+// mutating call (WriteFileAtomic, Delete, NewAppendFile, OpenAppendFile,
+// Append, Sync; even = just before call pause_at / 2, odd = just after it)
+// reports on `fd` and waits for the parent's SIGKILL.
 class PausingFs : public ForwardingFs {
  public:
   PausingFs(int pause_at, int fd) : pause_at_(pause_at), fd_(fd) {}
@@ -1168,24 +1870,70 @@ class PausingFs : public ForwardingFs {
 
   absl::Status WriteFileAtomic(const std::string& path,
                                std::string_view data) override {
-    Point();
+    Point(false);
     absl::Status status = real_->WriteFileAtomic(path, data);
     if (status.ok() && EndsWith(path, "/index.json")) committed_ = true;
-    Point();
+    Point(false);
     return status;
   }
   absl::Status Delete(const std::string& path) override {
-    Point();
+    Point(false);
     absl::Status status = real_->Delete(path);
-    Point();
+    Point(false);
     return status;
+  }
+  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+      const std::string& path) override {
+    Point(true);
+    absl::StatusOr<std::unique_ptr<AppendFile>> file =
+        Wrap(real_->NewAppendFile(path));
+    Point(true);
+    return file;
+  }
+  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+      const std::string& path) override {
+    Point(true);
+    absl::StatusOr<std::unique_ptr<AppendFile>> file =
+        Wrap(real_->OpenAppendFile(path));
+    Point(true);
+    return file;
   }
 
  private:
-  void Point() {
+  class File : public AppendFile {
+   public:
+    File(PausingFs* fs, std::unique_ptr<AppendFile> real)
+        : fs_(fs), real_(std::move(real)) {}
+    absl::Status Append(std::string_view data) override {
+      fs_->Point(true);
+      absl::Status status = real_->Append(data);
+      if (status.ok()) fs_->committed_ = true;
+      fs_->Point(true);
+      return status;
+    }
+    absl::Status Sync() override {
+      fs_->Point(true);
+      absl::Status status = real_->Sync();
+      fs_->Point(true);
+      return status;
+    }
+
+   private:
+    PausingFs* fs_;
+    std::unique_ptr<AppendFile> real_;
+  };
+
+  absl::StatusOr<std::unique_ptr<AppendFile>> Wrap(
+      absl::StatusOr<std::unique_ptr<AppendFile>> file) {
+    if (!file.ok()) return file.status();
+    return std::unique_ptr<AppendFile>(
+        std::make_unique<File>(this, *std::move(file)));
+  }
+
+  void Point(bool journal) {
     if (points_++ != pause_at_) return;
-    const int32_t message =
-        committed_ ? kPausedAfterCommit : kPausedBeforeCommit;
+    int32_t message = committed_ ? kPausedAfterCommit : kPausedBeforeCommit;
+    if (journal) message -= 2;
     if (write(fd_, &message, sizeof(message)) != sizeof(message)) _exit(5);
     while (true) pause();  // until SIGKILL; not a sleep: no timing involved
   }
@@ -1200,9 +1948,10 @@ class PausingFs : public ForwardingFs {
 // index of each acknowledged op to `fd`; with pause_at >= 0 it stops at that
 // file system call (PausingFs; the calls of Open itself do not count).
 // Never returns.
-[[noreturn]] void RunChild(const std::string& folder, int fd, int pause_at) {
+[[noreturn]] void RunChild(const std::string& folder, int fd, int pause_at,
+                           int64_t journal_compact_bytes) {
   PausingFs pausing(/*pause_at=*/-1, fd);
-  OpenOptions options = KillOptions();
+  OpenOptions options = KillOptions(journal_compact_bytes);
   options.fs = &pausing;
   absl::StatusOr<std::unique_ptr<League>> league =
       League::Open(folder, options);
@@ -1220,9 +1969,9 @@ class PausingFs : public ForwardingFs {
 // The workload replayed in-process: index(i) is the index after op i.
 class Replay {
  public:
-  explicit Replay(const std::string& folder) {
+  Replay(const std::string& folder, int64_t journal_compact_bytes) {
     absl::StatusOr<std::unique_ptr<League>> league =
-        League::Open(folder, KillOptions());
+        League::Open(folder, KillOptions(journal_compact_bytes));
     EXPECT_OK(league.status());
     if (league.ok()) league_ = *std::move(league);
   }
@@ -1244,6 +1993,7 @@ struct KillResult {
   int32_t last_ack = -1;      // the last acknowledged op
   int32_t pause_message = 0;  // kPaused... if the child paused, else 0
   int temp_files = 0;         // *.tmp left behind before the reopen
+  int64_t journal_bytes = 0;  // in journal files before the reopen
   std::string index;          // of the reopened league
 };
 
@@ -1251,14 +2001,14 @@ struct KillResult {
 // pause_at >= 0, everything up to the pause message), kills it with SIGKILL,
 // collects the acks it still sent, reopens the folder and checks it.
 void KillChild(const std::string& folder, int acks, int pause_at,
-               KillResult* result) {
+               int64_t journal_compact_bytes, KillResult* result) {
   int fds[2];
   ASSERT_EQ(pipe(fds), 0);
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
     close(fds[0]);
-    RunChild(folder, fds[1], pause_at);
+    RunChild(folder, fds[1], pause_at, journal_compact_bytes);
   }
   close(fds[1]);
   int32_t& last = result->last_ack;
@@ -1295,7 +2045,11 @@ void KillChild(const std::string& folder, int acks, int pause_at,
     if (!IsSha256Hex(name)) ++result->temp_files;
   }
   result->temp_files += fs::exists(folder + "/index.json.tmp");
-  OpenOptions options = KillOptions();
+  for (const std::string& name : JournalFiles(folder)) {
+    result->journal_bytes +=
+        static_cast<int64_t>(fs::file_size(folder + "/" + name));
+  }
+  OpenOptions options = KillOptions(journal_compact_bytes);
   options.create_if_missing = false;
   ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
   result->index = league->SerializeIndex();
@@ -1304,61 +2058,104 @@ void KillChild(const std::string& folder, int acks, int pause_at,
     EXPECT_TRUE(IsSha256Hex(name)) << name;  // temp files are gone
   }
   EXPECT_FALSE(fs::exists(folder + "/index.json.tmp"));
-  // And the league goes on.
-  ASSERT_OK(league->Register(Info(1000000), "after the crash").status());
+  // At most the journal of the current generation is left.
+  for (const std::string& name : JournalFiles(folder)) {
+    EXPECT_EQ(folder + "/" + name, league->JournalPath());
+  }
+  // And the league goes on, reports included.
+  ASSERT_OK_AND_ASSIGN(const int64_t id,
+                       league->Register(Info(1000000), "after the crash"));
+  if (league->size() > 1) {
+    ASSERT_OK(
+        league->ReportResult(id, league->List().front().id, Outcome::kWin));
+  }
+  const std::string after = league->SerializeIndex();
+  league.reset();
+  ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+  EXPECT_EQ(league->SerializeIndex(), after);
 }
 
 TEST(LeagueKillTest, KillAtRandomMomentsLosesNothingAcknowledged) {
-  Replay replay(NewFolder("_replay"));
-  // How the kills fell (varies from run to run; recorded, not checked).
-  int in_flight_persisted = 0;
-  int temp_files = 0;
-  for (int acks : {1, 2, 3, 5, 8, 13, 21, 34, 55, 89}) {
-    SCOPED_TRACE(absl::StrCat("kill after ", acks, " acks"));
-    KillResult result;
-    KillChild(NewFolder(absl::StrCat("_", acks)), acks, /*pause_at=*/-1,
-              &result);
-    ASSERT_FALSE(HasFatalFailure());
-    ASSERT_GE(result.last_ack, acks - 1);
-    // Every acknowledged op is there; at most the op in flight on top.
-    const int32_t last = result.last_ack;
-    EXPECT_TRUE(result.index == replay.index(last) ||
-                result.index == replay.index(last + 1))
-        << "last ack " << last;
-    in_flight_persisted += result.index != replay.index(last);
-    temp_files += result.temp_files;
+  for (const int64_t compact : {kDefaultCompact, kSmallCompact}) {
+    SCOPED_TRACE(absl::StrCat("journal_compact_bytes ", compact));
+    Replay replay(NewFolder(absl::StrCat("_replay_", compact)), compact);
+    // How the kills fell (varies from run to run; recorded, not checked).
+    int in_flight_persisted = 0;
+    int temp_files = 0;
+    int64_t journal_bytes = 0;
+    for (int acks : {1, 2, 3, 5, 8, 13, 21, 34, 55, 89}) {
+      SCOPED_TRACE(absl::StrCat("kill after ", acks, " acks"));
+      KillResult result;
+      KillChild(NewFolder(absl::StrCat("_", compact, "_", acks)), acks,
+                /*pause_at=*/-1, compact, &result);
+      ASSERT_FALSE(HasFatalFailure());
+      ASSERT_GE(result.last_ack, acks - 1);
+      // Every acknowledged op is there (reports through the journal too);
+      // at most the op in flight on top. (The generation may differ when
+      // the kill fell into a compaction.)
+      const int32_t last = result.last_ack;
+      const std::string state = StateOf(result.index);
+      EXPECT_TRUE(state == StateOf(replay.index(last)) ||
+                  state == StateOf(replay.index(last + 1)))
+          << "last ack " << last;
+      in_flight_persisted += state != StateOf(replay.index(last));
+      temp_files += result.temp_files;
+      journal_bytes += result.journal_bytes;
+    }
+    RecordProperty(absl::StrCat("in_flight_persisted_", compact),
+                   in_flight_persisted);
+    RecordProperty(absl::StrCat("temp_files_", compact), temp_files);
+    RecordProperty(absl::StrCat("journal_bytes_", compact),
+                   static_cast<int>(journal_bytes));
   }
-  RecordProperty("in_flight_persisted", in_flight_persisted);
-  RecordProperty("temp_files", temp_files);
 }
 
 TEST(LeagueKillTest, KillAtEveryWriteBoundaryLosesNothingAcknowledged) {
-  Replay replay(NewFolder("_replay"));
-  // Just before and just after each of the first 24 blob / index writes and
-  // blob deletes: ops 0..~14 (registrations with evictions, reports, a
-  // batch).
+  // Just before and just after each of the first 60 blob / index writes,
+  // deletes and journal calls (create, append, fdatasync): ops 0..~20
+  // (registrations with evictions, reports, batches, compactions).
+  Replay replay(NewFolder("_replay"), kSmallCompact);
+  const std::string empty =
+      League::Open(NewFolder("_empty"), KillOptions(kSmallCompact))
+          .value()
+          ->SerializeIndex();
   int after_commit = 0;
-  for (int pause_at = 0; pause_at < 48; ++pause_at) {
+  int in_journal = 0;
+  int journal_after_commit = 0;
+  int last_op = 0;  // the op of the last pause
+  for (int pause_at = 0; pause_at < 120; ++pause_at) {
     SCOPED_TRACE(absl::StrCat("kill at point ", pause_at));
     KillResult result;
-    KillChild(NewFolder(absl::StrCat("_", pause_at)), 0, pause_at, &result);
+    KillChild(NewFolder(absl::StrCat("_", pause_at)), 0, pause_at,
+              kSmallCompact, &result);
     ASSERT_FALSE(HasFatalFailure());
     ASSERT_NE(result.pause_message, 0);
     const int32_t last = result.last_ack;
-    if (result.pause_message == kPausedAfterCommit) {
+    last_op = last + 1;
+    const bool journal = result.pause_message == kPausedInJournalBeforeCommit ||
+                         result.pause_message == kPausedInJournalAfterCommit;
+    in_journal += journal;
+    // The generation may differ when the kill fell into a compaction (the
+    // report is in the journal, the new index not yet written).
+    const std::string state = StateOf(result.index);
+    if (result.pause_message == kPausedAfterCommit ||
+        result.pause_message == kPausedInJournalAfterCommit) {
       // Written but not yet acknowledged: the op is kept.
       ++after_commit;
-      EXPECT_EQ(result.index, replay.index(last + 1)) << "last ack " << last;
+      journal_after_commit += journal;
+      EXPECT_EQ(state, StateOf(replay.index(last + 1))) << "last ack " << last;
     } else {
-      EXPECT_EQ(result.index,
-                last < 0 ? League::Open(NewFolder("_empty"), KillOptions())
-                               .value()
-                               ->SerializeIndex()
-                         : replay.index(last))
+      EXPECT_EQ(state, StateOf(last < 0 ? empty : replay.index(last)))
           << "last ack " << last;
     }
   }
-  EXPECT_GE(after_commit, 10);
+  RecordProperty("after_commit", after_commit);
+  RecordProperty("in_journal", in_journal);
+  RecordProperty("journal_after_commit", journal_after_commit);
+  RecordProperty("last_op", last_op);
+  EXPECT_GE(after_commit, 20);
+  EXPECT_GE(in_journal, 20);
+  EXPECT_GE(journal_after_commit, 10);
 }
 
 }  // namespace

@@ -6,7 +6,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
 #include <map>
 #include <random>
 #include <string>
@@ -17,11 +16,16 @@
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "league/testing/league_test_util.h"
 #include "nlohmann/json.hpp"
 
 namespace luxrl::league {
 namespace {
 
+using ::luxrl::league::testing::EnvOf;
+using ::luxrl::league::testing::RatingOf;
+using ::luxrl::league::testing::TrueSkillCases;
+using ::luxrl::league::testing::TrueSkillCasesOfKind;
 using ::testing::AllOf;
 using ::testing::HasSubstr;
 
@@ -30,62 +34,8 @@ constexpr double kRtolP0Draw = 1e-5;  // README: delicate p = 0 draws
 constexpr double kAbsFloor = 1e-300;  // probabilities that underflow to 0
 
 // ---------------------------------------------------------------------------
-// Reference vectors
+// Reference vectors (league/testing/league_test_util.h)
 // ---------------------------------------------------------------------------
-
-std::string VectorPath() {
-  const char* dir = std::getenv("LUXRL_SHARED_DIR");
-  std::string base = (dir != nullptr && *dir != '\0')
-                         ? std::string(dir)
-                         : LUXRL_SHARED_DIR_DEFAULT;
-  return base + "/conformance/trueskill/trueskill-public.jsonl";
-}
-
-// All cases, or an empty vector when the file is absent.
-const std::vector<nlohmann::json>& AllCases() {
-  static const std::vector<nlohmann::json>* cases = [] {
-    auto* v = new std::vector<nlohmann::json>();
-    std::ifstream in(VectorPath());
-    std::string line;
-    while (std::getline(in, line)) {
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-      v->push_back(nlohmann::json::parse(line));
-    }
-    return v;
-  }();
-  return *cases;
-}
-
-std::vector<const nlohmann::json*> CasesOfKind(const std::string& kind) {
-  std::vector<const nlohmann::json*> out;
-  for (const auto& c : AllCases()) {
-    if (c.at("kind").get<std::string>() == kind) out.push_back(&c);
-  }
-  return out;
-}
-
-#define SKIP_IF_NO_VECTORS()                                          \
-  do {                                                                \
-    if (AllCases().empty()) {                                         \
-      GTEST_SKIP() << "TrueSkill reference vectors not found at "     \
-                   << VectorPath()                                    \
-                   << " (set LUXRL_SHARED_DIR to the shared folder)"; \
-    }                                                                 \
-  } while (0)
-
-TrueSkillEnv EnvOf(const nlohmann::json& j) {
-  TrueSkillEnv env;
-  env.mu = j.at("mu").get<double>();
-  env.sigma = j.at("sigma").get<double>();
-  env.beta = j.at("beta").get<double>();
-  env.tau = j.at("tau").get<double>();
-  env.draw_probability = j.at("draw_probability").get<double>();
-  return env;
-}
-
-Rating RatingOf(const nlohmann::json& j) {
-  return {j.at("mu").get<double>(), j.at("sigma").get<double>()};
-}
 
 bool SameDouble(double a, double b) {
   if (std::isnan(a) || std::isnan(b)) return std::isnan(a) && std::isnan(b);
@@ -146,22 +96,23 @@ std::string RaiseType(const nlohmann::json& c) {
 // ---------------------------------------------------------------------------
 
 TEST(TrueSkillVectors, FileHasEveryKind) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   std::map<std::string, int> counts;
-  for (const auto& c : AllCases()) ++counts[c.at("kind").get<std::string>()];
+  for (const auto& c : TrueSkillCases())
+    ++counts[c.at("kind").get<std::string>()];
   for (const char* kind :
        {"rate_1vs1", "rate_1vs1_raises", "sequence_1vs1", "quality_1vs1",
         "win_probability", "expose", "draw_margin", "vw", "backend_fn"}) {
     EXPECT_GT(counts[kind], 0) << kind;
   }
-  EXPECT_EQ(AllCases().size(), 326u);
+  EXPECT_EQ(TrueSkillCases().size(), 326u);
 }
 
 // backend_fn: the library's cdf / pdf / ppf, bit for bit.
 TEST(TrueSkillVectors, BackendFunctionsAreBitIdentical) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"backend_fn"};
-  for (const auto* c : CasesOfKind("backend_fn")) {
+  for (const auto* c : TrueSkillCasesOfKind("backend_fn")) {
     const std::string fn = c->at("fn").get<std::string>();
     const double x = c->at("x").get<double>();
     const double want = c->at("out").get<double>();
@@ -187,9 +138,9 @@ TEST(TrueSkillVectors, BackendFunctionsAreBitIdentical) {
 
 // draw_margin: calc_draw_margin(p, size=2), bit for bit.
 TEST(TrueSkillVectors, DrawMarginsAreBitIdentical) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"draw_margin"};
-  for (const auto* c : CasesOfKind("draw_margin")) {
+  for (const auto* c : TrueSkillCasesOfKind("draw_margin")) {
     ASSERT_EQ(c->at("size").get<int>(), 2) << c->at("id");
     const TrueSkillEnv env = EnvOf(c->at("env"));
     const double want = c->at("out").get<double>();
@@ -204,10 +155,10 @@ TEST(TrueSkillVectors, DrawMarginsAreBitIdentical) {
 
 // vw: v_win, w_win, v_draw, w_draw bit for bit, or the library's raise.
 TEST(TrueSkillVectors, VAndWAreBitIdenticalOrRaise) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"vw"};
   int raises = 0;
-  for (const auto* c : CasesOfKind("vw")) {
+  for (const auto* c : TrueSkillCasesOfKind("vw")) {
     const double t = c->at("t").get<double>();
     const double eps = c->at("eps").get<double>();
     const std::string id = c->at("id").get<std::string>();
@@ -251,10 +202,10 @@ TEST(TrueSkillVectors, VAndWAreBitIdenticalOrRaise) {
 // (p = 0 draws at 1e-5, as the README recommends; subnormal-zone and
 // ill-conditioned ones at 1e-9 since this port replays the library's graph).
 TEST(TrueSkillVectors, Rate1vs1MatchesTheLibrary) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally plain{"rate_1vs1"};
   Tally delicate{"rate_1vs1/delicate"};
-  for (const auto* c : CasesOfKind("rate_1vs1")) {
+  for (const auto* c : TrueSkillCasesOfKind("rate_1vs1")) {
     const std::string id = c->at("id").get<std::string>();
     const TrueSkillEnv env = EnvOf(c->at("env"));
     const bool drawn = c->at("drawn").get<bool>();
@@ -291,9 +242,9 @@ TEST(TrueSkillVectors, Rate1vs1MatchesTheLibrary) {
 // rate_1vs1_raises: an error exactly where the library raises, naming the
 // same exception.
 TEST(TrueSkillVectors, Rate1vs1RaisesWhereTheLibraryRaises) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"rate_1vs1_raises"};
-  for (const auto* c : CasesOfKind("rate_1vs1_raises")) {
+  for (const auto* c : TrueSkillCasesOfKind("rate_1vs1_raises")) {
     const std::string id = c->at("id").get<std::string>();
     const TrueSkillEnv env = EnvOf(c->at("env"));
     const auto got =
@@ -313,9 +264,9 @@ TEST(TrueSkillVectors, Rate1vs1RaisesWhereTheLibraryRaises) {
 // sequence_1vs1: 50 games in order; every intermediate rating and the final
 // ones at rtol 1e-9.
 TEST(TrueSkillVectors, SequencesMatchTheLibrary) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"sequence_1vs1"};
-  for (const auto* c : CasesOfKind("sequence_1vs1")) {
+  for (const auto* c : TrueSkillCasesOfKind("sequence_1vs1")) {
     const std::string id = c->at("id").get<std::string>();
     const TrueSkillEnv env = EnvOf(c->at("env"));
     std::vector<Rating> players;
@@ -355,9 +306,9 @@ TEST(TrueSkillVectors, SequencesMatchTheLibrary) {
 }
 
 TEST(TrueSkillVectors, QualityMatchesTheLibrary) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"quality_1vs1"};
-  for (const auto* c : CasesOfKind("quality_1vs1")) {
+  for (const auto* c : TrueSkillCasesOfKind("quality_1vs1")) {
     const TrueSkillEnv env = EnvOf(c->at("env"));
     const double want = c->at("out").get<double>();
     const double got =
@@ -371,9 +322,9 @@ TEST(TrueSkillVectors, QualityMatchesTheLibrary) {
 }
 
 TEST(TrueSkillVectors, WinProbabilityMatchesTheDocumentation) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"win_probability"};
-  for (const auto* c : CasesOfKind("win_probability")) {
+  for (const auto* c : TrueSkillCasesOfKind("win_probability")) {
     const TrueSkillEnv env = EnvOf(c->at("env"));
     const double want = c->at("out").get<double>();
     const double got =
@@ -387,9 +338,9 @@ TEST(TrueSkillVectors, WinProbabilityMatchesTheDocumentation) {
 }
 
 TEST(TrueSkillVectors, ExposeMatchesTheLibrary) {
-  SKIP_IF_NO_VECTORS();
+  LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS();
   Tally tally{"expose"};
-  for (const auto* c : CasesOfKind("expose")) {
+  for (const auto* c : TrueSkillCasesOfKind("expose")) {
     const TrueSkillEnv env = EnvOf(c->at("env"));
     EXPECT_EQ(env.mu / env.sigma, c->at("k").get<double>()) << c->at("id");
     const double want = c->at("out").get<double>();

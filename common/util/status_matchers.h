@@ -152,6 +152,17 @@ StatusIs(CodeMatcher&& code) {
   return StatusIs(std::forward<CodeMatcher>(code), ::testing::_);
 }
 
+// Matches an OK absl::StatusOr<T> whose value matches `value_matcher`.
+MATCHER_P(IsOkAndHolds, value_matcher,
+          negation ? "is not OK or holds another value"
+                   : "is OK and holds a matching value") {
+  if (!arg.ok()) {
+    *result_listener << "which has status " << arg.status();
+    return false;
+  }
+  return ::testing::ExplainMatchResult(value_matcher, *arg, result_listener);
+}
+
 }  // namespace luxrl
 
 #define EXPECT_OK(expr) EXPECT_THAT(expr, ::luxrl::IsOk())

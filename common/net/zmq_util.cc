@@ -1,0 +1,260 @@
+#include "common/net/zmq_util.h"
+
+#include <poll.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <utility>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+
+namespace luxrl::net {
+namespace {
+
+absl::Status ZmqError(std::string_view what, const zmq::error_t& error) {
+  const std::string message =
+      absl::StrCat(std::string(what), ": ", error.what());
+  switch (error.num()) {
+    case EADDRINUSE:
+    case EADDRNOTAVAIL:
+      return absl::UnavailableError(message);
+    case EINVAL:
+    case EPROTONOSUPPORT:
+    case ENODEV:
+      return absl::InvalidArgumentError(message);
+    case EAGAIN:
+      return absl::DeadlineExceededError(message);
+    default:
+      return absl::InternalError(message);
+  }
+}
+
+}  // namespace
+
+absl::StatusOr<Endpoint> ParseEndpoint(std::string_view endpoint) {
+  const size_t sep = endpoint.find("://");
+  const std::string quoted =
+      absl::StrCat("endpoint \"", std::string(endpoint), "\"");
+  if (sep == std::string_view::npos) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(quoted,
+                     " has no transport (want tcp://HOST:PORT, "
+                     "ipc://PATH or inproc://NAME)"));
+  }
+  Endpoint out;
+  out.transport = std::string(endpoint.substr(0, sep));
+  out.address = std::string(endpoint.substr(sep + 3));
+  if (out.address.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(quoted, " has no address"));
+  }
+  if (out.transport == "inproc" || out.transport == "ipc") return out;
+  if (out.transport != "tcp") {
+    return absl::InvalidArgumentError(
+        absl::StrCat(quoted, ": unknown transport \"", out.transport,
+                     "\" (want tcp, ipc or inproc)"));
+  }
+  const size_t colon = out.address.rfind(':');
+  if (colon == std::string::npos || colon == 0 ||
+      colon + 1 == out.address.size()) {
+    return absl::InvalidArgumentError(absl::StrCat(quoted, " needs HOST:PORT"));
+  }
+  out.host = out.address.substr(0, colon);
+  out.port = out.address.substr(colon + 1);
+  if (out.port != "*") {
+    int port = -1;
+    if (!absl::SimpleAtoi(out.port, &port) || port < 0 || port > 65535) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          quoted, ": port \"", out.port, "\" is not a number in 0..65535"));
+    }
+  }
+  return out;
+}
+
+bool IsLoopback(const Endpoint& endpoint) {
+  if (endpoint.transport != "tcp") return true;
+  const std::string host = absl::AsciiStrToLower(endpoint.host);
+  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" ||
+         host == "::1";
+}
+
+absl::Status CheckBindEndpoint(std::string_view endpoint, bool allow_public) {
+  absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
+  if (!parsed.ok()) return parsed.status();
+  if (!allow_public && !IsLoopback(*parsed)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "refusing to bind \"", std::string(endpoint),
+        "\": it is not a loopback address; pass --allow_public_bind to serve "
+        "other machines"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Socket> Socket::Create(zmq::context_t& context,
+                                      zmq::socket_type type,
+                                      const SocketOptions& options) {
+  try {
+    auto socket = std::make_unique<zmq::socket_t>(context, type);
+    socket->set(zmq::sockopt::linger, options.linger_ms);
+    socket->set(zmq::sockopt::maxmsgsize, options.max_message_bytes);
+    socket->set(zmq::sockopt::sndhwm, options.send_high_water_mark);
+    socket->set(zmq::sockopt::rcvhwm, options.receive_high_water_mark);
+    return Socket(std::move(socket));
+  } catch (const zmq::error_t& error) {
+    return ZmqError("creating a socket", error);
+  }
+}
+
+absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
+  absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
+  if (!parsed.ok()) return parsed.status();
+  try {
+    socket_->bind(endpoint);
+    return socket_->get(zmq::sockopt::last_endpoint);
+  } catch (const zmq::error_t& error) {
+    return ZmqError(absl::StrCat("binding ", endpoint), error);
+  }
+}
+
+absl::Status Socket::Connect(const std::string& endpoint) {
+  absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
+  if (!parsed.ok()) return parsed.status();
+  try {
+    socket_->connect(endpoint);
+    return absl::OkStatus();
+  } catch (const zmq::error_t& error) {
+    return ZmqError(absl::StrCat("connecting to ", endpoint), error);
+  }
+}
+
+absl::Status Socket::Send(Frames& frames, int timeout_ms) {
+  try {
+    socket_->set(zmq::sockopt::sndtimeo, timeout_ms);
+    for (size_t i = 0; i < frames.size(); ++i) {
+      const zmq::send_flags flags = i + 1 < frames.size()
+                                        ? zmq::send_flags::sndmore
+                                        : zmq::send_flags::none;
+      if (!socket_->send(frames[i], flags).has_value()) {
+        // Only the first frame can time out: later parts of a message are
+        // queued together with it.
+        return absl::DeadlineExceededError(
+            absl::StrCat("send timed out after ", timeout_ms, " ms"));
+      }
+    }
+    return absl::OkStatus();
+  } catch (const zmq::error_t& error) {
+    return ZmqError("send", error);
+  }
+}
+
+absl::Status Socket::SendStrings(const std::vector<std::string_view>& frames,
+                                 int timeout_ms) {
+  Frames messages;
+  messages.reserve(frames.size());
+  for (std::string_view frame : frames) {
+    messages.emplace_back(frame.data(), frame.size());
+  }
+  return Send(messages, timeout_ms);
+}
+
+absl::StatusOr<Frames> Socket::Receive(int timeout_ms) {
+  try {
+    socket_->set(zmq::sockopt::rcvtimeo, timeout_ms);
+    Frames frames;
+    while (true) {
+      zmq::message_t frame;
+      if (!socket_->recv(frame, zmq::recv_flags::none).has_value()) {
+        if (frames.empty()) {
+          return absl::DeadlineExceededError(
+              absl::StrCat("no message within ", timeout_ms, " ms"));
+        }
+        // The rest of a multipart message arrives atomically with its first
+        // part, so this does not happen; keep going rather than split it.
+        continue;
+      }
+      const bool more = frame.more();
+      frames.push_back(std::move(frame));
+      if (!more) return frames;
+    }
+  } catch (const zmq::error_t& error) {
+    return ZmqError("receive", error);
+  }
+}
+
+absl::StatusOr<PollResult> PollSocketAndFd(Socket& socket, int fd,
+                                           int timeout_ms) {
+  zmq::pollitem_t items[2] = {
+      {socket.raw().handle(), 0, ZMQ_POLLIN, 0},
+      {nullptr, fd, ZMQ_POLLIN, 0},
+  };
+  try {
+    zmq::poll(items, fd >= 0 ? 2 : 1, std::chrono::milliseconds(timeout_ms));
+  } catch (const zmq::error_t& error) {
+    if (error.num() == EINTR) return PollResult{};
+    return ZmqError("poll", error);
+  }
+  PollResult result;
+  result.socket_readable = (items[0].revents & ZMQ_POLLIN) != 0;
+  result.fd_readable = fd >= 0 && (items[1].revents & ZMQ_POLLIN) != 0;
+  return result;
+}
+
+absl::StatusOr<std::unique_ptr<DealerClient>> DealerClient::Create(
+    zmq::context_t& context, const Options& options) {
+  if (options.timeout_ms <= 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("timeout must be > 0 ms, got ", options.timeout_ms));
+  }
+  if (options.max_reply_bytes == 0 || options.max_reply_bytes < -1) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "max_reply_bytes must be > 0 or -1, got ", options.max_reply_bytes));
+  }
+  absl::StatusOr<Endpoint> parsed = ParseEndpoint(options.endpoint);
+  if (!parsed.ok()) return parsed.status();
+  SocketOptions socket_options;
+  socket_options.max_message_bytes = options.max_reply_bytes;
+  absl::StatusOr<Socket> socket =
+      Socket::Create(context, zmq::socket_type::dealer, socket_options);
+  if (!socket.ok()) return socket.status();
+  if (absl::Status s = socket->Connect(options.endpoint); !s.ok()) return s;
+  return std::unique_ptr<DealerClient>(
+      new DealerClient(context, options, *std::move(socket)));
+}
+
+absl::Status DealerClient::Reconnect() {
+  SocketOptions socket_options;
+  socket_options.max_message_bytes = options_.max_reply_bytes;
+  absl::StatusOr<Socket> socket =
+      Socket::Create(*context_, zmq::socket_type::dealer, socket_options);
+  if (!socket.ok()) return socket.status();
+  if (absl::Status s = socket->Connect(options_.endpoint); !s.ok()) return s;
+  socket_ = *std::move(socket);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> DealerClient::Call(std::string_view request) {
+  const std::string_view empty;
+  absl::Status sent =
+      socket_.SendStrings({empty, request}, options_.timeout_ms);
+  absl::StatusOr<Frames> reply = sent.ok()
+                                     ? socket_.Receive(options_.timeout_ms)
+                                     : absl::StatusOr<Frames>(sent);
+  if (!reply.ok()) {
+    if (absl::Status s = Reconnect(); !s.ok()) return s;
+    if (absl::IsDeadlineExceeded(reply.status())) {
+      return absl::DeadlineExceededError(
+          absl::StrCat("no reply from ", options_.endpoint, " within ",
+                       options_.timeout_ms, " ms (is the server running?)"));
+    }
+    return reply.status();
+  }
+  if (reply->size() != 2 || reply->front().size() != 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("malformed reply from ", options_.endpoint, ": ",
+                     reply->size(), " frames, want [empty, payload]"));
+  }
+  return std::string(FrameView(reply->back()));
+}
+
+}  // namespace luxrl::net
