@@ -59,6 +59,8 @@ find_package(ZLIB REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(cppzmq REQUIRED)
+# LibTorch (Debian's libtorch-dev, CPU). Only common/nn and learner/ link it.
+find_package(Torch REQUIRED)
 
 enable_testing()
 
@@ -68,3 +70,4 @@ enable_testing()
 add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(league)
+add_subdirectory(learner)

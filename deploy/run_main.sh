@@ -1,54 +1,42 @@
 #!/usr/bin/env bash
 # Sets up and builds luxrl (deploy/setup.sh, same options), then runs the main
-# job. For now: the map-generation and RL benchmarks, the conformance checks of
-# the map generator and the engine (lux_map --check, lux_trace_check) and the
-# engine benchmark (bench_engine).
+# job: a short local self-play PPO run (train_local) with the small CPU model
+# (deploy/configs/small.textproto: 8 games, 12 updates, about 5 minutes on 2
+# cores), printing one progress line per update. The run folder is
+# runs/main-<date> (metrics.csv, checkpoints/, league/, config.textproto).
 #
-# The shared data folder defaults to <repo>/../shared; override it with the
-# environment variable LUXRL_SHARED_DIR.
+# Extra train_local arguments go after "--", e.g.
+#   deploy/run_main.sh -- --set max_minutes=30 --set max_updates=0
 #
-# Usage: deploy/run_main.sh [--build-dir DIR] [--sanitize] [--no-install] [--help]
+# Usage: deploy/run_main.sh [--build-dir DIR] [--sanitize] [--no-install]
+#                           [--help] [-- TRAIN_LOCAL_ARGS...]
 set -euo pipefail
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
+setup_args=()
+train_args=()
+while [[ $# -gt 0 ]]; do
+  if [[ "$1" == "--" ]]; then
+    shift
+    train_args=("$@")
+    break
+  fi
+  setup_args+=("$1")
+  shift
+done
+
 # shellcheck source=deploy/lib.sh
 source "${REPO_DIR}/deploy/lib.sh"
-luxrl_setup "Then runs the benchmarks and the conformance checks of the main job." "$@"
+luxrl_setup "Then runs a short train_local with deploy/configs/small.textproto." \
+  "${setup_args[@]+"${setup_args[@]}"}"
 
-SHARED_DIR="${LUXRL_SHARED_DIR:-${REPO_DIR}/../shared}"
-TRACE_DIR="${SHARED_DIR}/conformance/lux/traces"
-MAPS="${SHARED_DIR}/conformance/lux/maps-public.jsonl.gz"
-LUX="${BUILD_DIR}/common/lux"
-
-# Benchmarks that need no recorded data.
-echo "[run_main] map generation: $("${LUX}/lux_map" 42 | head -n 1)"
-"${LUX}/bench_mapgen"
-echo "[run_main] RL interface benchmark"
-LUXRL_SHARED_DIR="${SHARED_DIR}" "${BUILD_DIR}/common/rl/bench_rl"
-
-if [[ ! -d "${SHARED_DIR}" ]]; then
-  echo "[run_main] shared folder ${SHARED_DIR} not found (set LUXRL_SHARED_DIR);" \
-       "skipping the conformance checks and the engine benchmark"
-  exit 0
-fi
-
-if [[ -f "${MAPS}" ]]; then
-  echo "[run_main] checking map generation against ${MAPS}"
-  "${LUX}/lux_map" --check "${MAPS}"
-fi
-
-shopt -s nullglob
-traces=("${TRACE_DIR}"/*.jsonl.gz)
-shopt -u nullglob
-if [[ ${#traces[@]} -eq 0 ]]; then
-  echo "[run_main] no traces (*.jsonl.gz) in ${TRACE_DIR};" \
-       "skipping the trace check and the engine benchmark"
-  exit 0
-fi
-
-echo "[run_main] checking ${#traces[@]} traces from ${TRACE_DIR}"
-"${LUX}/lux_trace_check" "${traces[@]}"
-
-echo "[run_main] benchmarking the engine on ${TRACE_DIR}"
-"${LUX}/bench_engine" "${TRACE_DIR}"
+RUN_DIR="${REPO_DIR}/runs/main-$(date +%Y%m%d-%H%M%S)"
+echo "[run_main] training into ${RUN_DIR}"
+"${BUILD_DIR}/learner/train_local" \
+  --config "${REPO_DIR}/deploy/configs/small.textproto" \
+  --set "logging.run_dir=${RUN_DIR}" \
+  "${train_args[@]+"${train_args[@]}"}"
+echo "[run_main] metrics: ${RUN_DIR}/metrics.csv; resume with:"
+echo "  ${BUILD_DIR}/learner/train_local --config deploy/configs/small.textproto" \
+     "--set logging.run_dir=${RUN_DIR} --resume --set max_updates=24"

@@ -314,6 +314,7 @@ struct BatchedEnv::Impl {
                  : result.rewards[1] > result.rewards[0] ? 1
                                                          : -1;
       f.length = std::max(0, game.state().real_env_steps());
+      f.stats = {game.state().stats[0], game.state().stats[1]};
       slot.finished = f;
       slot.status = StartNextGame(e);
       if (!slot.status.ok()) return;

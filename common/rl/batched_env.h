@@ -45,6 +45,8 @@ struct FinishedGame {
   std::array<int64_t, 2> final_rewards = {};
   int winner = -1;  // 0, 1, or -1 for a draw
   int length = 0;   // main-phase turns played
+  // Each player's statistics at the end (ice dug, water made, ...).
+  std::array<lux::Stats, 2> stats = {};
 };
 
 // Per-step outputs, for envs e and players p, flattened as [e][p][...].

@@ -1,0 +1,404 @@
+#include "common/nn/policy_net.h"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "caffe2/serialize/inline_container.h"
+#include "common/rl/spec.h"
+#include "common/util/check.h"
+#include "torch/csrc/jit/serialization/pickle.h"
+#include "torch/csrc/jit/serialization/pickler.h"
+#include "zlib.h"
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+namespace luxrl::nn {
+namespace {
+
+const double kHiddenGain = std::sqrt(2.0);
+constexpr double kPolicyGain = 0.01;
+constexpr double kValueGain = 1.0;
+
+torch::nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel,
+                           double gain) {
+  torch::nn::Conv2d conv(
+      torch::nn::Conv2dOptions(in, out, kernel).padding(kernel / 2).bias(true));
+  torch::NoGradGuard no_grad;
+  torch::nn::init::orthogonal_(conv->weight, gain);
+  torch::nn::init::zeros_(conv->bias);
+  return conv;
+}
+
+torch::nn::Linear MakeLinear(int64_t in, int64_t out, double gain) {
+  torch::nn::Linear linear(torch::nn::LinearOptions(in, out).bias(true));
+  torch::NoGradGuard no_grad;
+  torch::nn::init::orthogonal_(linear->weight, gain);
+  torch::nn::init::zeros_(linear->bias);
+  return linear;
+}
+
+// x + SE(conv3x3(ReLU(conv3x3(ReLU(x))))), SE = channel scale by
+// sigmoid(Linear(ReLU(Linear(avgpool(y))))).
+class SeBlockImpl : public torch::nn::Module {
+ public:
+  SeBlockImpl(int64_t channels, int64_t se_hidden)
+      : conv1_(register_module("conv1",
+                               MakeConv(channels, channels, 3, kHiddenGain))),
+        conv2_(register_module("conv2",
+                               MakeConv(channels, channels, 3, kHiddenGain))),
+        se_fc1_(register_module("se_fc1",
+                                MakeLinear(channels, se_hidden, kHiddenGain))),
+        se_fc2_(
+            register_module("se_fc2", MakeLinear(se_hidden, channels, 1.0))) {}
+
+  torch::Tensor forward(const torch::Tensor& x) {
+    torch::Tensor y = conv1_->forward(torch::relu(x));
+    y = conv2_->forward(y.relu_());
+    torch::Tensor scale = se_fc1_->forward(y.mean({2, 3})).relu_();
+    scale = torch::sigmoid(se_fc2_->forward(scale));
+    return x + y * scale.unsqueeze(-1).unsqueeze(-1);
+  }
+
+ private:
+  torch::nn::Conv2d conv1_;
+  torch::nn::Conv2d conv2_;
+  torch::nn::Linear se_fc1_;
+  torch::nn::Linear se_fc2_;
+};
+TORCH_MODULE(SeBlock);
+
+// 3x3 conv (in -> out channels), then `blocks` SE residual blocks.
+class StageImpl : public torch::nn::Module {
+ public:
+  StageImpl(int64_t in, int64_t out, int blocks, int64_t se_hidden)
+      : conv_(register_module("conv", MakeConv(in, out, 3, kHiddenGain))),
+        blocks_(register_module("blocks", torch::nn::ModuleList())) {
+    for (int i = 0; i < blocks; ++i) {
+      SeBlock block(out, se_hidden);
+      blocks_->push_back(block);
+      block_list_.push_back(block);
+    }
+  }
+
+  torch::Tensor forward(const torch::Tensor& x) {
+    torch::Tensor y = conv_->forward(x);
+    for (SeBlock& block : block_list_) y = block->forward(y);
+    return y;
+  }
+
+ private:
+  torch::nn::Conv2d conv_;
+  torch::nn::ModuleList blocks_;
+  std::vector<SeBlock> block_list_;  // the same modules, typed
+};
+TORCH_MODULE(Stage);
+
+bool ShapeIsValid(const ModelShape& s) {
+  if (s.in_channels < 1 || s.height < 1 || s.width < 1) return false;
+  if (s.stage_channels.empty() || s.blocks_per_stage < 0) return false;
+  for (int c : s.stage_channels) {
+    if (c < 1) return false;
+  }
+  return s.se_reduction >= 1 && s.head_hidden >= 1 && s.critic_hidden >= 1;
+}
+
+// The archive's extra record: the CRC-32 (decimal) of data.pkl, then the
+// tensor records data/0, data/1, ... in order. libtorch's zip reader does not
+// check the zip's own CRCs, so without it a flipped bit in a tensor would load
+// silently. torch.load ignores the record; archives without it (saved from
+// Python) load unchecked.
+constexpr char kChecksumRecord[] = "luxrl_crc32";
+
+uint32_t Crc32(uint32_t crc, const void* data, size_t size) {
+  const auto* bytes = static_cast<const Bytef*>(data);
+  while (size > 0) {
+    const uInt chunk = static_cast<uInt>(std::min<size_t>(size, 1u << 30));
+    crc = static_cast<uint32_t>(crc32(crc, bytes, chunk));
+    bytes += chunk;
+    size -= chunk;
+  }
+  return crc;
+}
+
+// The weights as name -> cpu contiguous tensor, parameters then buffers.
+c10::Dict<std::string, at::Tensor> StateDict(PolicyNet& net) {
+  c10::Dict<std::string, at::Tensor> dict;
+  for (const auto& item : net->named_parameters(/*recurse=*/true)) {
+    dict.insert(item.key(), item.value().detach().to(torch::kCPU).contiguous());
+  }
+  for (const auto& item : net->named_buffers(/*recurse=*/true)) {
+    dict.insert(item.key(), item.value().detach().to(torch::kCPU).contiguous());
+  }
+  return dict;
+}
+
+// torch::pickle_save without the TorchScript type tag on the dict
+// (torch.jit._pickle.restore_type_tag), which Python's torch.load with
+// weights_only=True (its default since 2.6) refuses; the zip container layout
+// is that of torch.save / torch::pickle_save.
+std::string PickleSave(const c10::Dict<std::string, at::Tensor>& dict) {
+  std::vector<char> pickle_data;
+  torch::jit::Pickler pickler(
+      [&](const char* buf, size_t size) {
+        pickle_data.insert(pickle_data.end(), buf, buf + size);
+      },
+      /*tensor_table=*/nullptr, /*type_renamer=*/nullptr,
+      /*memoized_class_types=*/nullptr, /*get_tensor_id=*/nullptr,
+      /*tag_aggregates=*/false);
+  pickler.protocol();
+  pickler.pushIValue(c10::IValue(dict));
+  pickler.stop();
+
+  std::string out;
+  out.reserve(pickle_data.size() + 1024);
+  {
+    caffe2::serialize::PyTorchStreamWriter writer(
+        [&](const void* bytes, size_t len) -> size_t {
+          out.append(static_cast<const char*>(bytes), len);
+          return len;
+        });
+    uint32_t crc = Crc32(0, pickle_data.data(), pickle_data.size());
+    size_t i = 0;
+    for (const at::Tensor& tensor : pickler.tensorData()) {
+      torch::jit::WriteableTensorData data =
+          torch::jit::getWriteableTensorData(tensor);
+      writer.writeRecord(absl::StrCat("data/", i++), data.data(),
+                         data.sizeInBytes());
+      crc = Crc32(crc, data.data(), data.sizeInBytes());
+    }
+    writer.writeRecord("data.pkl", pickle_data.data(), pickle_data.size());
+    const std::string crc_text = absl::StrCat(crc);
+    writer.writeRecord(kChecksumRecord, crc_text.data(), crc_text.size());
+    writer.writeEndOfFile();
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<std::pair<std::string, at::Tensor>>> PickleLoad(
+    const std::string& bytes) {
+  c10::IValue value;
+  try {
+    {
+      std::istringstream stream(bytes);
+      caffe2::serialize::PyTorchStreamReader reader(&stream);
+      if (reader.hasRecord(kChecksumRecord)) {
+        auto [want_data, want_size] = reader.getRecord(kChecksumRecord);
+        const std::string want(static_cast<const char*>(want_data.get()),
+                               want_size);
+        auto [pkl, pkl_size] = reader.getRecord("data.pkl");
+        uint32_t crc = Crc32(0, pkl.get(), pkl_size);
+        for (int i = 0;; ++i) {
+          const std::string name = absl::StrCat("data/", i);
+          if (!reader.hasRecord(name)) break;
+          auto [data, size] = reader.getRecord(name);
+          crc = Crc32(crc, data.get(), size);
+        }
+        if (absl::StrCat(crc) != want) {
+          return absl::DataLossError(
+              absl::StrCat("weights archive checksum mismatch: CRC-32 ", crc,
+                           ", recorded ", want));
+        }
+      }
+    }
+    value = torch::pickle_load(std::vector<char>(bytes.begin(), bytes.end()));
+  } catch (const c10::Error& e) {
+    return absl::DataLossError(
+        absl::StrCat("cannot read weights: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::DataLossError(absl::StrCat("cannot read weights: ", e.what()));
+  }
+  if (!value.isGenericDict()) {
+    return absl::DataLossError(absl::StrCat(
+        "weights file holds a ", value.tagKind(), ", not a dict of tensors"));
+  }
+  std::vector<std::pair<std::string, at::Tensor>> entries;
+  for (const auto& item : value.toGenericDict()) {
+    if (!item.key().isString() || !item.value().isTensor()) {
+      return absl::DataLossError(
+          "weights file holds a dict that is not {name: tensor}");
+    }
+    entries.emplace_back(item.key().toStringRef(), item.value().toTensor());
+  }
+  return entries;
+}
+
+std::string ShapeString(at::IntArrayRef sizes) {
+  return absl::StrCat("[", absl::StrJoin(sizes, ", "), "]");
+}
+
+}  // namespace
+
+PolicyNetImpl::PolicyNetImpl(const ModelShape& shape) : shape_(shape) {
+  LUXRL_CHECK(ShapeIsValid(shape));
+  encoder_ = register_module("encoder", torch::nn::Sequential());
+  int64_t prev = shape.in_channels;
+  for (int c : shape.stage_channels) {
+    const int64_t se_hidden = std::max(1, c / shape.se_reduction);
+    encoder_->push_back(Stage(prev, c, shape.blocks_per_stage, se_hidden));
+    prev = c;
+  }
+  robot_head_ = register_module(
+      "robot_head",
+      torch::nn::Sequential(
+          MakeConv(prev, shape.head_hidden, 1, kHiddenGain), torch::nn::ReLU(),
+          MakeConv(shape.head_hidden, rl::kRobotLogits, 1, kPolicyGain)));
+  factory_head_ = register_module(
+      "factory_head",
+      torch::nn::Sequential(
+          MakeConv(prev, shape.head_hidden, 1, kHiddenGain), torch::nn::ReLU(),
+          MakeConv(shape.head_hidden, rl::kFactoryLogits, 1, kPolicyGain)));
+  critic_hidden_ = register_module(
+      "critic_hidden", MakeLinear(prev, shape.critic_hidden, kHiddenGain));
+  critic_out_ = register_module("critic_out",
+                                MakeLinear(shape.critic_hidden, 1, kValueGain));
+}
+
+PolicyOutput PolicyNetImpl::forward(const torch::Tensor& obs) {
+  LUXRL_CHECK(obs.dim() == 4 && obs.size(1) == shape_.in_channels);
+  torch::Tensor x = encoder_->forward(obs);
+  PolicyOutput out;
+  out.robot_logits = robot_head_->forward(x);
+  out.factory_logits = factory_head_->forward(x);
+  torch::Tensor pooled = x.mean({2, 3});
+  out.value = critic_out_->forward(torch::relu(critic_hidden_->forward(pooled)))
+                  .squeeze(-1);
+  return out;
+}
+
+int64_t PolicyNetImpl::NumParameters() const {
+  int64_t n = 0;
+  for (const torch::Tensor& p : parameters(/*recurse=*/true)) n += p.numel();
+  return n;
+}
+
+std::string SerializeWeights(PolicyNet& net) {
+  return PickleSave(StateDict(net));
+}
+
+absl::Status DeserializeWeights(PolicyNet& net, const std::string& bytes) {
+  absl::StatusOr<std::vector<std::pair<std::string, at::Tensor>>> loaded =
+      PickleLoad(bytes);
+  if (!loaded.ok()) return loaded.status();
+
+  // Module tensors by name (parameters, then buffers).
+  std::vector<std::pair<std::string, torch::Tensor>> targets;
+  for (const auto& item : net->named_parameters(/*recurse=*/true)) {
+    targets.emplace_back(item.key(), item.value());
+  }
+  for (const auto& item : net->named_buffers(/*recurse=*/true)) {
+    targets.emplace_back(item.key(), item.value());
+  }
+  std::unordered_map<std::string, const at::Tensor*> by_name;
+  for (const auto& [name, tensor] : *loaded) {
+    if (!by_name.emplace(name, &tensor).second) {
+      return absl::DataLossError(
+          absl::StrCat("weights hold \"", name, "\" twice"));
+    }
+  }
+  // Check everything before changing anything.
+  std::vector<std::pair<torch::Tensor, const at::Tensor*>> copies;
+  for (const auto& [name, target] : targets) {
+    auto it = by_name.find(name);
+    if (it == by_name.end()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "weights lack \"", name, "\" ", ShapeString(target.sizes()),
+          " of model ", net->shape().ToString()));
+    }
+    const at::Tensor& source = *it->second;
+    if (source.sizes() != target.sizes()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "weights \"", name, "\" has shape ", ShapeString(source.sizes()),
+          ", model ", net->shape().ToString(), " wants ",
+          ShapeString(target.sizes())));
+    }
+    if (source.scalar_type() != target.scalar_type()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("weights \"", name, "\" has dtype ",
+                       c10::toString(source.scalar_type()), ", model wants ",
+                       c10::toString(target.scalar_type())));
+    }
+    copies.emplace_back(target, &source);
+    by_name.erase(it);
+  }
+  if (!by_name.empty()) {
+    std::vector<std::string> extra;
+    for (const auto& [name, tensor] : *loaded) {
+      if (by_name.count(name) > 0) extra.push_back(name);
+    }
+    return absl::InvalidArgumentError(
+        absl::StrCat("weights hold \"", extra.front(), "\" (", extra.size(),
+                     " extra tensors), which model ", net->shape().ToString(),
+                     " does not have"));
+  }
+  torch::NoGradGuard no_grad;
+  for (auto& [target, source] : copies) target.copy_(*source);
+  return absl::OkStatus();
+}
+
+absl::Status SaveWeights(PolicyNet& net, const std::string& path) {
+  const std::string bytes = SerializeWeights(net);
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) {
+      return absl::UnavailableError(
+          absl::StrCat("cannot open \"", tmp, "\" for writing"));
+    }
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.flush();
+    if (!out) {
+      std::remove(tmp.c_str());
+      return absl::UnavailableError(absl::StrCat("cannot write \"", tmp, "\""));
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    return absl::UnavailableError(
+        absl::StrCat("cannot rename \"", tmp, "\" to \"", path, "\""));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status LoadWeights(PolicyNet& net, const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return absl::NotFoundError(absl::StrCat("cannot open \"", path, "\""));
+  }
+  std::string bytes((std::istreambuf_iterator<char>(in)),
+                    std::istreambuf_iterator<char>());
+  if (in.bad()) {
+    return absl::DataLossError(absl::StrCat("cannot read \"", path, "\""));
+  }
+  absl::Status status = DeserializeWeights(net, bytes);
+  if (!status.ok()) {
+    return absl::Status(status.code(),
+                        absl::StrCat(path, ": ", status.message()));
+  }
+  return status;
+}
+
+bool RetainFreedCpuMemory() {
+#if defined(__GLIBC__)
+  const bool no_mmap = mallopt(M_MMAP_MAX, 0) == 1;
+  const bool no_trim = mallopt(M_TRIM_THRESHOLD, INT_MAX) == 1;
+  return no_mmap && no_trim;
+#else
+  return false;
+#endif
+}
+
+}  // namespace luxrl::nn

@@ -1,0 +1,190 @@
+#include "learner/checkpoint.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+#include <system_error>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/strip.h"
+#include "common/util/status_macros.h"
+#include "league/pool.h"
+#include "nlohmann/json.hpp"
+
+namespace luxrl::learner {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kLatest = "LATEST";
+
+std::string CheckpointName(int64_t update) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "ckpt-%08lld",
+                static_cast<long long>(update));
+  return name;
+}
+
+absl::StatusOr<std::string> SerializeOptimizer(
+    torch::optim::Optimizer& optimizer) {
+  try {
+    torch::serialize::OutputArchive archive;
+    optimizer.save(archive);
+    std::ostringstream out;
+    archive.save_to(out);
+    return out.str();
+  } catch (const c10::Error& error) {
+    return absl::InternalError(
+        absl::StrCat("saving the optimizer: ", error.what_without_backtrace()));
+  }
+}
+
+absl::Status DeserializeOptimizer(torch::optim::Optimizer& optimizer,
+                                  const std::string& bytes,
+                                  const std::string& path) {
+  try {
+    torch::serialize::InputArchive archive;
+    std::istringstream in(bytes);
+    archive.load_from(in);
+    optimizer.load(archive);
+    return absl::OkStatus();
+  } catch (const c10::Error& error) {
+    return absl::DataLossError(absl::StrCat("reading optimizer state ", path,
+                                            ": ",
+                                            error.what_without_backtrace()));
+  }
+}
+
+std::string StateToJson(const TrainerState& state) {
+  nlohmann::json j;
+  j["format"] = "luxrl-trainer-state";
+  j["version"] = 1;
+  j["update"] = state.update;
+  j["env_steps"] = state.env_steps;
+  j["episodes"] = state.episodes;
+  j["latest_snapshot_id"] = state.latest_snapshot_id;
+  j["snapshots"] = state.snapshots;
+  j["model_fingerprint"] = state.model_fingerprint;
+  j["config_hash"] = state.config_hash;
+  return j.dump(2) + "\n";
+}
+
+absl::StatusOr<TrainerState> StateFromJson(const std::string& text,
+                                           const std::string& path) {
+  try {
+    const nlohmann::json j = nlohmann::json::parse(text);
+    if (j.at("format").get<std::string>() != "luxrl-trainer-state" ||
+        j.at("version").get<int>() != 1) {
+      return absl::DataLossError(
+          absl::StrCat(path, " is not a version-1 luxrl trainer state"));
+    }
+    TrainerState state;
+    state.update = j.at("update").get<int64_t>();
+    state.env_steps = j.at("env_steps").get<int64_t>();
+    state.episodes = j.at("episodes").get<int64_t>();
+    state.latest_snapshot_id = j.at("latest_snapshot_id").get<int64_t>();
+    state.snapshots = j.at("snapshots").get<int64_t>();
+    state.model_fingerprint = j.at("model_fingerprint").get<std::string>();
+    state.config_hash = j.at("config_hash").get<std::string>();
+    if (state.update < 0 || state.env_steps < 0 || state.episodes < 0) {
+      return absl::DataLossError(absl::StrCat(path, ": negative counters"));
+    }
+    return state;
+  } catch (const nlohmann::json::exception& error) {
+    return absl::DataLossError(
+        absl::StrCat("reading trainer state ", path, ": ", error.what()));
+  }
+}
+
+}  // namespace
+
+bool TrainerState::operator==(const TrainerState& o) const {
+  return update == o.update && env_steps == o.env_steps &&
+         episodes == o.episodes && latest_snapshot_id == o.latest_snapshot_id &&
+         snapshots == o.snapshots && model_fingerprint == o.model_fingerprint &&
+         config_hash == o.config_hash;
+}
+
+absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
+                             torch::optim::Optimizer& optimizer,
+                             const TrainerState& state, int keep) {
+  league::FileSystem* files = league::PosixFileSystem();
+  RETURN_IF_ERROR(files->CreateDir(dir));
+  const std::string name = CheckpointName(state.update);
+  const std::string final_path = dir + "/" + name;
+  const std::string temp_path = final_path + ".tmp";
+  std::error_code error;
+  fs::remove_all(temp_path, error);
+  RETURN_IF_ERROR(files->CreateDir(temp_path));
+  ASSIGN_OR_RETURN(std::string optimizer_bytes, SerializeOptimizer(optimizer));
+  // Each file is written with fsync; the folder rename publishes them.
+  RETURN_IF_ERROR(files->WriteFileAtomic(temp_path + "/model.pt",
+                                         nn::SerializeWeights(net)));
+  RETURN_IF_ERROR(
+      files->WriteFileAtomic(temp_path + "/optimizer.pt", optimizer_bytes));
+  RETURN_IF_ERROR(
+      files->WriteFileAtomic(temp_path + "/state.json", StateToJson(state)));
+  fs::remove_all(final_path, error);
+  fs::rename(temp_path, final_path, error);
+  if (error) {
+    return absl::InternalError(absl::StrCat("renaming ", temp_path, " to ",
+                                            final_path, ": ", error.message()));
+  }
+  RETURN_IF_ERROR(files->WriteFileAtomic(dir + "/" + kLatest, name + "\n"));
+
+  // Older checkpoints beyond `keep`.
+  ASSIGN_OR_RETURN(std::vector<std::string> names, files->List(dir));
+  std::vector<std::string> checkpoints;
+  for (const std::string& n : names) {
+    if (absl::StartsWith(n, "ckpt-") && !absl::EndsWith(n, ".tmp")) {
+      checkpoints.push_back(n);
+    }
+  }
+  std::sort(checkpoints.begin(), checkpoints.end());
+  const int excess = static_cast<int>(checkpoints.size()) - std::max(1, keep);
+  for (int i = 0; i < excess; ++i) {
+    if (checkpoints[i] == name) continue;
+    fs::remove_all(dir + "/" + checkpoints[i], error);
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<TrainerState> ReadLatestCheckpoint(
+    const std::string& dir, nn::PolicyNet& net,
+    torch::optim::Optimizer& optimizer,
+    const std::string& expected_fingerprint) {
+  league::FileSystem* files = league::PosixFileSystem();
+  absl::StatusOr<std::string> latest = files->ReadFile(dir + "/" + kLatest);
+  if (absl::IsNotFound(latest.status())) {
+    return absl::NotFoundError(
+        absl::StrCat("no checkpoint in ", dir, " (no ", kLatest, " file)"));
+  }
+  if (!latest.ok()) return latest.status();
+  const std::string name(absl::StripAsciiWhitespace(*latest));
+  if (!absl::StartsWith(name, "ckpt-") || name.find('/') != std::string::npos) {
+    return absl::DataLossError(
+        absl::StrCat(dir, "/", kLatest, " names \"", name, "\""));
+  }
+  const std::string path = dir + "/" + name;
+  ASSIGN_OR_RETURN(std::string state_text,
+                   files->ReadFile(path + "/state.json"));
+  ASSIGN_OR_RETURN(TrainerState state,
+                   StateFromJson(state_text, path + "/state.json"));
+  if (state.model_fingerprint != expected_fingerprint) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "checkpoint ", path, " holds another model: it was trained with\n  ",
+        state.model_fingerprint, "\nbut the config asks for\n  ",
+        expected_fingerprint));
+  }
+  ASSIGN_OR_RETURN(std::string model_bytes,
+                   files->ReadFile(path + "/model.pt"));
+  RETURN_IF_ERROR(nn::DeserializeWeights(net, model_bytes));
+  ASSIGN_OR_RETURN(std::string optimizer_bytes,
+                   files->ReadFile(path + "/optimizer.pt"));
+  RETURN_IF_ERROR(
+      DeserializeOptimizer(optimizer, optimizer_bytes, path + "/optimizer.pt"));
+  return state;
+}
+
+}  // namespace luxrl::learner

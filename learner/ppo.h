@@ -1,0 +1,151 @@
+// PPO for the Gridnet policy (paper-design section 6), independent of where
+// the data came from: rollout storage filled step by step, GAE with episode
+// ends and truncations, the clipped surrogate / clipped value / entropy
+// losses, and an update (epochs x shuffled minibatches, advantage
+// normalisation per minibatch, gradient-norm clipping, Adam) that takes a
+// batch and a model. The distributed learner will run the same update.
+//
+// Thread-safety: none; one thread owns a storage, a model and its optimizer.
+#ifndef LUXRL_LEARNER_PPO_H_
+#define LUXRL_LEARNER_PPO_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "common/nn/distributions.h"
+#include "common/nn/policy_net.h"
+#include "proto/config.pb.h"
+#include "torch/torch.h"
+
+namespace luxrl::learner {
+
+// GAE(gamma, lambda) over T steps of N parallel episodes, all [T, N] float:
+//   rewards[t]     reward after the action at t
+//   values[t]      V(s_t) at collection
+//   dones[t]       1 when the episode ended by the rules after step t (no
+//                  bootstrap: the future is worth 0)
+//   truncated[t]   1 when the episode was cut after step t without ending
+//                  (bootstrap with truncation_values[t] = V(s_{t+1}) of the
+//                  cut episode's last observation); may be undefined = none
+//   next_value     [N] V(s_T) for the step after the rollout (bootstrap of
+//                  the unfinished episodes)
+// Advantages never flow across an episode boundary. Returns = advantages +
+// values. Computed on the CPU in double, returned as float.
+struct GaeResult {
+  torch::Tensor advantages;  // [T, N]
+  torch::Tensor returns;     // [T, N]
+};
+GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
+                     const torch::Tensor& dones, const torch::Tensor& truncated,
+                     const torch::Tensor& truncation_values,
+                     const torch::Tensor& next_value, double gamma,
+                     double lambda);
+
+// One rollout: T steps x N learner-controlled games, preallocated on the CPU.
+// Planes are float [T, N, C, H, W]. Masks [T, N, H*W] and actions
+// [T, N, H*W, 5] / [T, N, H*W] are stored in narrow integer types to save
+// memory (11 instead of 64 bytes a cell; the 17 float planes take 68): robot
+// mask bits int32 (22 bits), factory mask bits uint8 (4 bits), action indices
+// int8 (all < 6). Insert takes any integer dtype (int64 as
+// nn::SampleActions gives) and any device; the per-step float inputs may be
+// float or bool. log_probs ... truncation_values are float [T, N].
+inline constexpr torch::ScalarType kRobotMaskDtype = torch::kInt32;
+inline constexpr torch::ScalarType kFactoryMaskDtype = torch::kUInt8;
+inline constexpr torch::ScalarType kActionDtype = torch::kInt8;
+class RolloutStorage {
+ public:
+  RolloutStorage(int64_t num_steps, int64_t num_envs, int64_t channels,
+                 int64_t height, int64_t width);
+
+  // Writes step t (0 <= t < num_steps) for all N games. obs [N, C, H, W],
+  // masks [N, H*W], actions [N, H*W, 5] / [N, H*W], log_prob/value/reward/
+  // done/truncated/truncation_value [N].
+  void Insert(int64_t t, const torch::Tensor& obs,
+              const torch::Tensor& robot_mask,
+              const torch::Tensor& factory_mask,
+              const nn::SampledActions& actions, const torch::Tensor& log_prob,
+              const torch::Tensor& value, const torch::Tensor& reward,
+              const torch::Tensor& done, const torch::Tensor& truncated,
+              const torch::Tensor& truncation_value);
+
+  int64_t num_steps() const { return num_steps_; }
+  int64_t num_envs() const { return num_envs_; }
+
+  torch::Tensor obs, robot_mask, factory_mask, robot_actions, factory_actions,
+      log_probs, values, rewards, dones, truncated, truncation_values;
+
+ private:
+  int64_t num_steps_;
+  int64_t num_envs_;
+};
+
+// A flat batch of B samples for the update (after GAE). Masks and actions
+// keep the storage's narrow integer dtypes (see RolloutStorage); PpoUpdate
+// converts each minibatch to int64 (and moves it to the model's device), so
+// call .to(torch::kLong) before handing them to nn:: functions yourself.
+struct PpoBatch {
+  torch::Tensor obs;            // [B, C, H, W] float
+  torch::Tensor robot_mask;     // [B, N] integer bits
+  torch::Tensor factory_mask;   // [B, N] integer bits
+  nn::SampledActions actions;   // [B, N, 5], [B, N] integer
+  torch::Tensor old_log_probs;  // [B]
+  torch::Tensor old_values;     // [B]
+  torch::Tensor advantages;     // [B]
+  torch::Tensor returns;        // [B]
+};
+// Flattens [T, N] into B = T * N samples: step t of game n is row t * N + n.
+// The tensors are views of the storage (no copy), so refilling the storage
+// changes the batch.
+PpoBatch MakeBatch(const RolloutStorage& storage, const GaeResult& gae);
+
+// The loss of one minibatch and its parts (scalars). With norm_adv the
+// advantages are normalised over the minibatch: (A - mean) / (std + 1e-8),
+// std unbiased as torch's (a one-sample minibatch is left unnormalised).
+// Gradients flow through new_log_probs, entropy and new_values only.
+//   ratio = exp(new_log_prob - old_log_prob)
+//   policy_loss = mean(max(-A ratio, -A clamp(ratio, 1 - c, 1 + c)))
+//   value_loss = 0.5 mean(max((V - R)^2, (old_V + clamp(V - old_V, -c, c)
+//                 - R)^2)) with clip_value_loss, else 0.5 mean((V - R)^2)
+//   total = policy_loss - ent_coef mean(entropy) + vf_coef value_loss
+//   approx_kl = mean((ratio - 1) - log ratio); clip_fraction = mean(|ratio -
+//   1| > c)
+struct PpoLoss {
+  torch::Tensor total, policy_loss, value_loss, entropy, approx_kl,
+      clip_fraction;
+};
+PpoLoss ComputePpoLoss(
+    const torch::Tensor& new_log_probs, const torch::Tensor& entropy,
+    const torch::Tensor& new_values, const torch::Tensor& old_log_probs,
+    const torch::Tensor& old_values, const torch::Tensor& advantages,
+    const torch::Tensor& returns, const proto::PpoConfig& config);
+
+// Averages over the minibatches of an update.
+struct UpdateStats {
+  double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0,
+         clip_fraction = 0, total_loss = 0, grad_norm = 0;
+  // 1 - Var[returns - old_values] / Var[returns] over the whole batch (the
+  // collection-time values, as CleanRL); NaN when Var[returns] == 0.
+  double explained_variance = 0;
+  // grad_norm is the mean of the total gradient norms before clipping.
+  int64_t minibatches = 0;
+};
+
+// The learning rate after `env_steps` with the linear anneal:
+// learning_rate * max(0, 1 - env_steps / anneal_env_steps), the constant
+// learning_rate when anneal_env_steps <= 0 (negative env_steps count as 0).
+double AnnealedLearningRate(const proto::PpoConfig& config, int64_t env_steps);
+
+// update_epochs passes over the batch in shuffled minibatches of
+// minibatch_size (the last partial one included), each: forward, loss,
+// backward, clip grad norm to max_grad_norm, optimizer step. The caller sets
+// the optimizer's learning rate (AnnealedLearningRate). `generator` (a CPU
+// generator) shuffles: torch::randperm per epoch. The batch may live on any
+// device; minibatches are gathered there and moved to the device of the
+// net's parameters. Puts the net in train mode.
+UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
+                      const PpoBatch& batch, const proto::PpoConfig& config,
+                      at::Generator& generator);
+
+}  // namespace luxrl::learner
+
+#endif  // LUXRL_LEARNER_PPO_H_

@@ -1,0 +1,321 @@
+#include "learner/run_config.h"
+
+#include <cinttypes>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "common/rl/spec.h"
+#include "learner/proto_config.h"
+
+namespace luxrl::learner {
+namespace {
+
+// The maps of a run (the engine's default).
+constexpr int kMapSize = 48;
+
+// Collects "field: problem" messages.
+class Errors {
+ public:
+  void Add(std::string message) { errors_.push_back(std::move(message)); }
+
+  // `field` must be in [lo, hi].
+  void IntRange(const char* field, int64_t value, int64_t lo, int64_t hi) {
+    if (value < lo || value > hi) {
+      Add(absl::StrCat(field, " must be in ", lo, "..", hi, ", got ", value));
+    }
+  }
+  void IntAtLeast(const char* field, int64_t value, int64_t lo) {
+    if (value < lo) {
+      Add(absl::StrCat(field, " must be >= ", lo, ", got ", value));
+    }
+  }
+  void Finite(const char* field, double value) {
+    if (!std::isfinite(value)) {
+      Add(absl::StrCat(field, " must be finite, got ", value));
+    }
+  }
+  void UnitInterval(const char* field, double value) {
+    if (!(value >= 0.0 && value <= 1.0)) {
+      Add(absl::StrCat(field, " must be in [0, 1], got ", value));
+    }
+  }
+  void NonNegative(const char* field, double value) {
+    if (!(std::isfinite(value) && value >= 0.0)) {
+      Add(absl::StrCat(field, " must be finite and >= 0, got ", value));
+    }
+  }
+  void Positive(const char* field, double value) {
+    if (!(std::isfinite(value) && value > 0.0)) {
+      Add(absl::StrCat(field, " must be finite and > 0, got ", value));
+    }
+  }
+
+  absl::Status ToStatus() const {
+    if (errors_.empty()) return absl::OkStatus();
+    return absl::InvalidArgumentError(absl::StrJoin(errors_, "; "));
+  }
+
+ private:
+  std::vector<std::string> errors_;
+};
+
+absl::StatusOr<rl::PlacementPolicy> ParsePlacement(const std::string& name) {
+  if (name == "published") return rl::PlacementPolicy::kPublished;
+  if (name == "improved") return rl::PlacementPolicy::kImproved;
+  return absl::InvalidArgumentError(
+      absl::StrCat("env.placement: unknown placement policy '", name,
+                   "'; known: published, improved"));
+}
+
+void CheckEnv(const proto::EnvConfig& env, Errors& errors) {
+  errors.IntRange("env.num_envs", env.num_envs(), 1, 4096);
+  errors.IntRange("env.num_threads", env.num_threads(), 1, 256);
+  absl::StatusOr<rl::PlacementPolicy> placement =
+      ParsePlacement(env.placement());
+  if (!placement.ok()) errors.Add(std::string(placement.status().message()));
+}
+
+void CheckFeatures(const proto::RunConfig& config, Errors& errors) {
+  absl::StatusOr<rl::Spec> spec =
+      rl::Spec::Create(kMapSize, FeatureNames(config));
+  if (!spec.ok()) {
+    errors.Add(absl::StrCat("features.planes: ", spec.status().message()));
+  }
+}
+
+void CheckModel(const proto::RunConfig& config, Errors& errors) {
+  absl::StatusOr<nn::ModelShape> shape = nn::ResolveModelShape(
+      config.model(), static_cast<int>(FeatureNames(config).size()), kMapSize,
+      kMapSize);
+  if (!shape.ok()) {
+    errors.Add(absl::StrCat("model: ", shape.status().message()));
+  }
+}
+
+void CheckReward(const proto::RewardConfig& r, Errors& errors) {
+  errors.IntAtLeast("reward.dense_until_env_steps", r.dense_until_env_steps(),
+                    0);
+  errors.Finite("reward.lichen_scale", r.lichen_scale());
+  errors.Finite("reward.ice_dug", r.ice_dug());
+  errors.Finite("reward.water_produced", r.water_produced());
+  errors.Finite("reward.ore_dug", r.ore_dug());
+  errors.Finite("reward.metal_produced", r.metal_produced());
+  errors.Finite("reward.lights_built", r.lights_built());
+  errors.Finite("reward.heavies_built", r.heavies_built());
+  errors.Finite("reward.lights_lost", r.lights_lost());
+  errors.Finite("reward.heavies_lost", r.heavies_lost());
+  errors.Finite("reward.lichen", r.lichen());
+  errors.Finite("reward.factories_lost", r.factories_lost());
+}
+
+// The parts of ppo that the env's curriculum reads.
+void CheckDiscount(const proto::PpoConfig& p, Errors& errors) {
+  errors.UnitInterval("ppo.gamma", p.gamma());
+  errors.UnitInterval("ppo.gae_lambda", p.gae_lambda());
+}
+
+void CheckPpo(const proto::PpoConfig& p, Errors& errors) {
+  errors.NonNegative("ppo.learning_rate", p.learning_rate());
+  errors.IntAtLeast("ppo.anneal_env_steps", p.anneal_env_steps(), 0);
+  CheckDiscount(p, errors);
+  errors.Positive("ppo.clip_coef", p.clip_coef());
+  errors.IntAtLeast("ppo.update_epochs", p.update_epochs(), 1);
+  errors.IntAtLeast("ppo.minibatch_size", p.minibatch_size(), 1);
+  errors.IntAtLeast("ppo.num_steps", p.num_steps(), 1);
+  errors.Finite("ppo.ent_coef", p.ent_coef());
+  errors.Finite("ppo.vf_coef", p.vf_coef());
+  errors.Positive("ppo.max_grad_norm", p.max_grad_norm());
+  errors.Positive("ppo.adam_eps", p.adam_eps());
+}
+
+void CheckLeague(const proto::SelfPlayConfig& s, Errors& errors) {
+  errors.IntAtLeast("self_play.pool_size", s.pool_size(), 1);
+  absl::StatusOr<league::Eviction> eviction =
+      league::ParseEviction(s.eviction());
+  if (!eviction.ok()) {
+    errors.Add(
+        absl::StrCat("self_play.eviction: ", eviction.status().message()));
+  }
+}
+
+absl::StatusOr<league::SamplerConfig> MakeSamplerConfig(
+    const proto::SelfPlayConfig& s) {
+  absl::StatusOr<std::vector<league::MixtureComponent>> mixture =
+      league::ParseMixture(s.mixture());
+  if (!mixture.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("self_play.mixture: ", mixture.status().message()));
+  }
+  league::SamplerConfig sampler;
+  sampler.mixture = *std::move(mixture);
+  absl::Status valid = league::ValidateSamplerConfig(sampler);
+  if (!valid.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("self_play.mixture: ", valid.message()));
+  }
+  return sampler;
+}
+
+void CheckSelfPlay(const proto::SelfPlayConfig& s, Errors& errors) {
+  absl::StatusOr<league::SamplerConfig> sampler = MakeSamplerConfig(s);
+  if (!sampler.ok()) errors.Add(std::string(sampler.status().message()));
+  errors.IntAtLeast("self_play.snapshot_every_updates",
+                    s.snapshot_every_updates(), 1);
+  CheckLeague(s, errors);
+}
+
+void CheckLogging(const proto::LoggingConfig& l, Errors& errors) {
+  if (l.run_dir().empty()) errors.Add("logging.run_dir must not be empty");
+  errors.IntAtLeast("logging.checkpoint_every_updates",
+                    l.checkpoint_every_updates(), 1);
+  errors.IntAtLeast("logging.log_every_updates", l.log_every_updates(), 1);
+}
+
+void CheckLimits(const proto::RunConfig& c, Errors& errors) {
+  errors.IntAtLeast("total_env_steps", c.total_env_steps(), 0);
+  errors.IntAtLeast("max_updates", c.max_updates(), 0);
+  errors.NonNegative("max_minutes", c.max_minutes());
+  errors.IntAtLeast("torch_threads", c.torch_threads(), 0);
+}
+
+}  // namespace
+
+absl::StatusOr<proto::RunConfig> LoadRunConfig(
+    const std::string& path, const std::vector<std::string>& overrides) {
+  proto::RunConfig config;
+  if (!path.empty()) {
+    absl::Status read = config::ReadTextConfig(path, config);
+    if (!read.ok()) return read;
+  }
+  absl::Status applied = config::ApplyOverrides(overrides, config);
+  if (!applied.ok()) return applied;
+  absl::Status valid = ValidateRunConfig(config);
+  if (!valid.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "run config ", path.empty() ? "(defaults)" : path,
+        overrides.empty() ? "" : " with overrides", ": ", valid.message()));
+  }
+  return config;
+}
+
+absl::Status ValidateRunConfig(const proto::RunConfig& config) {
+  Errors errors;
+  CheckEnv(config.env(), errors);
+  CheckFeatures(config, errors);
+  CheckModel(config, errors);
+  CheckReward(config.reward(), errors);
+  CheckPpo(config.ppo(), errors);
+  CheckSelfPlay(config.self_play(), errors);
+  CheckLogging(config.logging(), errors);
+  CheckLimits(config, errors);
+  return errors.ToStatus();
+}
+
+std::vector<std::string> FeatureNames(const proto::RunConfig& config) {
+  if (config.features().planes().empty()) return rl::DefaultFeatureNames();
+  return {config.features().planes().begin(), config.features().planes().end()};
+}
+
+absl::StatusOr<nn::ModelShape> ModelShapeOf(const proto::RunConfig& config) {
+  Errors errors;
+  CheckFeatures(config, errors);
+  if (absl::Status s = errors.ToStatus(); !s.ok()) return s;
+  absl::StatusOr<nn::ModelShape> shape = nn::ResolveModelShape(
+      config.model(), static_cast<int>(FeatureNames(config).size()), kMapSize,
+      kMapSize);
+  if (!shape.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("model: ", shape.status().message()));
+  }
+  return shape;
+}
+
+absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
+    const proto::RunConfig& config) {
+  Errors errors;
+  CheckEnv(config.env(), errors);
+  CheckFeatures(config, errors);
+  CheckReward(config.reward(), errors);
+  CheckDiscount(config.ppo(), errors);
+  if (absl::Status s = errors.ToStatus(); !s.ok()) return s;
+
+  const proto::EnvConfig& env = config.env();
+  const proto::RewardConfig& reward = config.reward();
+  rl::BatchedEnvConfig out;
+  out.num_envs = env.num_envs();
+  out.num_threads = env.num_threads();
+  out.env.map_size = kMapSize;
+  out.features = FeatureNames(config);
+  out.placement.policy = *ParsePlacement(env.placement());
+  out.decode.skip_unchanged_queue = env.skip_unchanged_queue();
+  out.seed = env.seed();
+
+  rl::CurriculumConfig& curriculum = out.curriculum;
+  curriculum.dense_until_env_steps = reward.dense_until_env_steps();
+  curriculum.dense_gamma = config.ppo().gamma();
+  curriculum.dense_lambda = config.ppo().gae_lambda();
+  curriculum.lichen_scale = reward.lichen_scale();
+  rl::DenseRewardCoefficients& dense = curriculum.dense;
+  dense.ice_dug = reward.ice_dug();
+  dense.water_produced = reward.water_produced();
+  dense.ore_dug = reward.ore_dug();
+  dense.metal_produced = reward.metal_produced();
+  dense.lights_built = reward.lights_built();
+  dense.heavies_built = reward.heavies_built();
+  dense.lights_lost = reward.lights_lost();
+  dense.heavies_lost = reward.heavies_lost();
+  dense.lichen = reward.lichen();
+  dense.factories_lost = reward.factories_lost();
+  return out;
+}
+
+absl::StatusOr<league::LeagueConfig> LeagueConfigOf(
+    const proto::RunConfig& config) {
+  Errors errors;
+  CheckLeague(config.self_play(), errors);
+  if (absl::Status s = errors.ToStatus(); !s.ok()) return s;
+  league::LeagueConfig out;
+  out.pool_limit = config.self_play().pool_size();
+  out.eviction = *league::ParseEviction(config.self_play().eviction());
+  if (absl::Status s = out.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("self_play: ", s.message()));
+  }
+  return out;
+}
+
+absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
+    const proto::RunConfig& config) {
+  return MakeSamplerConfig(config.self_play());
+}
+
+std::string ModelFingerprint(const proto::RunConfig& config) {
+  absl::StatusOr<nn::ModelShape> shape = ModelShapeOf(config);
+  const std::string shape_text =
+      shape.ok() ? shape->ToString()
+                 : absl::StrCat("invalid(", shape.status().message(), ")");
+  return absl::StrCat("shape:", shape_text,
+                      ";features:", absl::StrJoin(FeatureNames(config), ","));
+}
+
+std::string ConfigHash(const proto::RunConfig& config) {
+  proto::RunConfig effective = config;
+  config::MaterializeDefaults(effective);
+  const std::string text = config::ToTextConfig(effective);
+  uint64_t hash = 14695981039346656037ull;  // FNV-1a 64 offset basis
+  for (unsigned char c : text) {
+    hash ^= c;
+    hash *= 1099511628211ull;  // FNV prime
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016" PRIx64, hash);
+  return std::string(hex, 16);
+}
+
+}  // namespace luxrl::learner

@@ -1,0 +1,69 @@
+// The run configuration (proto/config.proto) checked and turned into the
+// settings of the modules that use it. Torch-free.
+#ifndef LUXRL_LEARNER_RUN_CONFIG_H_
+#define LUXRL_LEARNER_RUN_CONFIG_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "common/nn/model_shape.h"
+#include "common/rl/batched_env.h"
+#include "league/pool.h"
+#include "league/sampling.h"
+#include "proto/config.pb.h"
+
+namespace luxrl::learner {
+
+// Reads a text-format RunConfig from `path` (empty path = all defaults) and
+// applies the "path=value" overrides in order, then validates.
+absl::StatusOr<proto::RunConfig> LoadRunConfig(
+    const std::string& path, const std::vector<std::string>& overrides);
+
+// InvalidArgument naming the field for anything out of range: num_envs
+// 1..4096, num_threads 1..256, unknown placement/feature plane (or one listed
+// twice)/preset/eviction, a model shape field out of range, a bad mixture,
+// learning rate < 0 or not finite, gamma/lambda outside [0, 1], clip <= 0,
+// epochs/minibatch/num_steps < 1, coefficients (reward, ent, vf) not finite,
+// max_grad_norm <= 0, adam_eps <= 0, pool_size < 1, snapshot/checkpoint/log
+// intervals < 1, empty run_dir, negative limits/anneal/switch steps/
+// torch_threads. Every problem is reported, joined by "; ", each as
+// "<field path> ...", e.g. "ppo.gamma must be in [0, 1], got 1.5".
+absl::Status ValidateRunConfig(const proto::RunConfig& config);
+
+// The feature plane names (the paper's 17 when the list is empty).
+std::vector<std::string> FeatureNames(const proto::RunConfig& config);
+
+// The model shape for this config's feature set (48x48 maps). Checks the
+// feature list and the model section only.
+absl::StatusOr<nn::ModelShape> ModelShapeOf(const proto::RunConfig& config);
+
+// BatchedEnv settings: envs, threads, seed, features, placement, decode
+// options and the curriculum (dense coefficients, switch step, gamma/lambda
+// of the dense phase from ppo). Checks only the fields it reads.
+absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
+    const proto::RunConfig& config);
+
+// The league config of the in-process opponent pool (pool_size, eviction;
+// TrueSkill defaults) and the sampler config (mixture, validated;
+// exclude_requester stays at its default). Each checks only its fields.
+absl::StatusOr<league::LeagueConfig> LeagueConfigOf(
+    const proto::RunConfig& config);
+absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
+    const proto::RunConfig& config);
+
+// A stable fingerprint of what fixes the network's inputs and shape (the
+// resolved ModelShape and the feature names), e.g. "shape:<...>;features:
+// <...>"; checkpoints store it and refuse to load into another. A config
+// whose shape does not resolve gets "shape:invalid(<why>)" (validate first).
+std::string ModelFingerprint(const proto::RunConfig& config);
+// A short hex hash (FNV-1a 64, 16 lower-case hex digits) of the whole
+// config's text form with every default spelled out
+// (config::MaterializeDefaults), so a field set to its default hashes like
+// an unset one; stored as the league entries' config_hash.
+std::string ConfigHash(const proto::RunConfig& config);
+
+}  // namespace luxrl::learner
+
+#endif  // LUXRL_LEARNER_RUN_CONFIG_H_

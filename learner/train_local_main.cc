@@ -1,0 +1,138 @@
+// train_local: self-play PPO in one process (learner/trainer.h).
+//
+//   train_local [--config FILE.textproto] [--set FIELD=VALUE]... [--resume]
+//               [--random_policy] [--print_config]
+//
+// --set overrides one field of the run config (proto/config.proto), e.g.
+// --set ppo.learning_rate=3e-4 --set model.stage_channels=32,64
+// --set logging.run_dir=runs/try2 --set max_minutes=10. Ctrl-C stops after
+// the update in progress and writes a checkpoint; --resume continues.
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "common/nn/policy_net.h"
+#include "learner/proto_config.h"
+#include "learner/run_config.h"
+#include "learner/trainer.h"
+
+namespace {
+
+luxrl::learner::Trainer* g_trainer = nullptr;
+
+void HandleSignal(int) {
+  if (g_trainer != nullptr) g_trainer->Stop();
+}
+
+void Usage(std::FILE* out) {
+  std::fputs(
+      "Usage: train_local [--config FILE.textproto] [--set FIELD=VALUE]...\n"
+      "                   [--resume] [--random_policy] [--print_config]\n"
+      "  --config FILE     run config in protobuf text format "
+      "(deploy/configs/)\n"
+      "  --set F=V         override one config field, e.g. "
+      "ppo.learning_rate=3e-4\n"
+      "  --resume          continue the run in logging.run_dir from its "
+      "newest checkpoint\n"
+      "  --random_policy   baseline: uniformly random masked actions, no "
+      "learning\n"
+      "  --print_config    print the resolved config and exit\n",
+      out);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string config_path;
+  std::vector<std::string> overrides;
+  luxrl::learner::TrainerOptions options;
+  bool print_config = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&](const char* name) -> std::string {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "train_local: %s needs a value\n", name);
+        Usage(stderr);
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (arg == "--config") {
+      config_path = value("--config");
+    } else if (arg.rfind("--config=", 0) == 0) {
+      config_path = arg.substr(9);
+    } else if (arg == "--set") {
+      overrides.push_back(value("--set"));
+    } else if (arg.rfind("--set=", 0) == 0) {
+      overrides.push_back(arg.substr(6));
+    } else if (arg == "--resume") {
+      options.resume = true;
+    } else if (arg == "--random_policy") {
+      options.random_policy = true;
+    } else if (arg == "--print_config") {
+      print_config = true;
+    } else if (arg == "-h" || arg == "--help") {
+      Usage(stdout);
+      return 0;
+    } else {
+      std::fprintf(stderr, "train_local: unknown argument \"%s\"\n",
+                   arg.c_str());
+      Usage(stderr);
+      return 2;
+    }
+  }
+  absl::StatusOr<luxrl::proto::RunConfig> config =
+      luxrl::learner::LoadRunConfig(config_path, overrides);
+  if (!config.ok()) {
+    std::fprintf(stderr, "train_local: %s\n",
+                 config.status().ToString().c_str());
+    return 2;
+  }
+  if (print_config) {
+    std::cout << luxrl::config::ToTextConfig(*config);
+    return 0;
+  }
+  options.config = *config;
+  options.console = &std::cout;
+  // Keeps freed tensor memory in the process: fresh large tensors otherwise
+  // cost more in page faults than in arithmetic on this kind of VM.
+  luxrl::nn::RetainFreedCpuMemory();
+  absl::StatusOr<luxrl::nn::ModelShape> shape =
+      luxrl::learner::ModelShapeOf(*config);
+  if (shape.ok()) {
+    std::printf("train_local: model %s, %lld parameters, %.3f GMAC/forward\n",
+                shape->ToString().c_str(),
+                static_cast<long long>(luxrl::nn::ParameterCount(*shape)),
+                luxrl::nn::MacsPerForward(*shape) / 1e9);
+  }
+  absl::StatusOr<std::unique_ptr<luxrl::learner::Trainer>> trainer =
+      luxrl::learner::Trainer::Create(options);
+  if (!trainer.ok()) {
+    std::fprintf(stderr, "train_local: %s\n",
+                 trainer.status().ToString().c_str());
+    return 1;
+  }
+  std::printf("train_local: run folder %s, %d games, %d steps per update%s\n",
+              config->logging().run_dir().c_str(), config->env().num_envs(),
+              config->ppo().num_steps(),
+              options.random_policy ? " (random policy baseline)" : "");
+  std::fflush(stdout);
+  g_trainer = trainer->get();
+  std::signal(SIGINT, HandleSignal);
+  std::signal(SIGTERM, HandleSignal);
+  const absl::Status status = (*trainer)->Run();
+  g_trainer = nullptr;
+  if (!status.ok()) {
+    std::fprintf(stderr, "train_local: %s\n", status.ToString().c_str());
+    return 1;
+  }
+  const luxrl::learner::TrainerState& state = (*trainer)->state();
+  std::printf(
+      "train_local: done: %lld updates, %lld env steps, %lld episodes\n",
+      static_cast<long long>(state.update),
+      static_cast<long long>(state.env_steps),
+      static_cast<long long>(state.episodes));
+  return 0;
+}

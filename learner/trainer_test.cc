@@ -1,0 +1,187 @@
+#include "learner/trainer.h"
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "common/util/status_matchers.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "learner/run_config.h"
+
+namespace luxrl::learner {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+std::string NewRunDir(const std::string& name) {
+  const ::testing::TestInfo* info =
+      ::testing::UnitTest::GetInstance()->current_test_info();
+  const fs::path dir = fs::path(::testing::TempDir()) /
+                       ("trainer_" + std::string(info->name()) + "_" + name);
+  fs::remove_all(dir);
+  return dir.string();
+}
+
+// A run small enough for a test: 2 games, 4 steps per update, a 4-channel
+// one-block net.
+proto::RunConfig TinyConfig(const std::string& run_dir) {
+  absl::StatusOr<proto::RunConfig> config = LoadRunConfig(
+      "", {"env.num_envs=2", "ppo.num_steps=4", "ppo.minibatch_size=4",
+           "ppo.update_epochs=2", "model.stage_channels=4",
+           "model.blocks_per_stage=1", "model.head_hidden=8",
+           "model.critic_hidden=8", "self_play.snapshot_every_updates=1",
+           "logging.checkpoint_every_updates=1", "torch_threads=1",
+           "logging.run_dir=" + run_dir});
+  EXPECT_OK(config.status());
+  return config.value_or(proto::RunConfig());
+}
+
+std::vector<torch::Tensor> Weights(Trainer& trainer) {
+  std::vector<torch::Tensor> weights;
+  for (const torch::Tensor& p : trainer.net()->parameters()) {
+    weights.push_back(p.detach().clone());
+  }
+  return weights;
+}
+
+void ExpectSameWeights(const std::vector<torch::Tensor>& a,
+                       const std::vector<torch::Tensor>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i;
+  }
+}
+
+int CountLines(const std::string& path) {
+  std::ifstream in(path);
+  int lines = 0;
+  for (std::string line; std::getline(in, line);) ++lines;
+  return lines;
+}
+
+TEST(TrainerTest, UpdatesLogSnapshotAndCheckpoint) {
+  const std::string run_dir = NewRunDir("run");
+  TrainerOptions options;
+  options.config = TinyConfig(run_dir);
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  const std::vector<torch::Tensor> before = Weights(*trainer);
+  ASSERT_OK(trainer->RunUpdates(2));
+  EXPECT_EQ(trainer->state().update, 2);
+  EXPECT_EQ(trainer->state().env_steps, 2 * 4 * 2);
+  EXPECT_EQ(trainer->state().snapshots, 3);  // initial + one per update
+  EXPECT_EQ(trainer->league().size(), 3u);
+  ASSERT_EQ(trainer->logs().size(), 2u);
+  EXPECT_GT(trainer->logs()[1].ppo.minibatches, 0);
+  EXPECT_TRUE(std::isfinite(trainer->logs()[1].ppo.value_loss));
+  EXPECT_EQ(CountLines(run_dir + "/metrics.csv"), 3);  // header + 2 rows
+  EXPECT_TRUE(fs::exists(run_dir + "/checkpoints/LATEST"));
+  EXPECT_TRUE(fs::exists(run_dir + "/checkpoints/ckpt-00000002/model.pt"));
+  EXPECT_TRUE(fs::exists(run_dir + "/config.textproto"));
+  // The update changed the weights.
+  const std::vector<torch::Tensor> after = Weights(*trainer);
+  bool changed = false;
+  for (size_t i = 0; i < before.size(); ++i) {
+    changed = changed || !torch::equal(before[i], after[i]);
+  }
+  EXPECT_TRUE(changed);
+}
+
+TEST(TrainerTest, GamesKeepAnOpponentThatWasEvicted) {
+  // Pool of one: every snapshot evicts the previous one while games that
+  // drew it are still being played (games last longer than an update).
+  TrainerOptions options;
+  options.config = TinyConfig(NewRunDir("run"));
+  options.config.mutable_self_play()->set_pool_size(1);
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  ASSERT_OK(trainer->RunUpdates(3));
+  EXPECT_EQ(trainer->league().size(), 1u);
+  EXPECT_EQ(trainer->league().counters().evicted, 3);
+}
+
+TEST(TrainerTest, ResumeContinuesWithIdenticalCountersAndWeights) {
+  const std::string run_dir = NewRunDir("run");
+  TrainerOptions options;
+  options.config = TinyConfig(run_dir);
+  TrainerState stopped;
+  std::vector<torch::Tensor> stopped_weights;
+  {
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(2));
+    stopped = trainer->state();
+    stopped_weights = Weights(*trainer);
+  }
+  // Two copies of the stopped run, each resumed.
+  std::vector<std::vector<torch::Tensor>> continued;
+  for (const std::string copy : {"b", "c"}) {
+    const std::string copy_dir = NewRunDir(copy);
+    fs::copy(run_dir, copy_dir, fs::copy_options::recursive);
+    TrainerOptions resume;
+    resume.config = TinyConfig(copy_dir);
+    resume.resume = true;
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(resume));
+    EXPECT_EQ(trainer->state().update, stopped.update);
+    EXPECT_EQ(trainer->state().env_steps, stopped.env_steps);
+    EXPECT_EQ(trainer->state().episodes, stopped.episodes);
+    EXPECT_EQ(trainer->state().latest_snapshot_id, stopped.latest_snapshot_id);
+    EXPECT_EQ(trainer->state().snapshots, stopped.snapshots);
+    EXPECT_EQ(trainer->league().size(), 3u);
+    ExpectSameWeights(Weights(*trainer), stopped_weights);
+    ASSERT_OK(trainer->RunUpdates(1));
+    EXPECT_EQ(trainer->state().update, 3);
+    continued.push_back(Weights(*trainer));
+  }
+  // A resumed run is a function of the checkpoint and the config.
+  ExpectSameWeights(continued[0], continued[1]);
+}
+
+TEST(TrainerTest, RefusesACheckpointOfAnotherModel) {
+  const std::string run_dir = NewRunDir("run");
+  {
+    TrainerOptions options;
+    options.config = TinyConfig(run_dir);
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(1));
+  }
+  TrainerOptions other;
+  other.config = TinyConfig(run_dir);
+  other.config.mutable_model()->set_head_hidden(16);
+  other.resume = true;
+  EXPECT_THAT(Trainer::Create(other),
+              StatusIs(absl::StatusCode::kFailedPrecondition,
+                       HasSubstr("another model")));
+  // Starting afresh over an existing run is refused too.
+  TrainerOptions fresh;
+  fresh.config = TinyConfig(run_dir);
+  EXPECT_THAT(
+      Trainer::Create(fresh),
+      StatusIs(absl::StatusCode::kFailedPrecondition, HasSubstr("--resume")));
+  // Resuming where there is nothing.
+  TrainerOptions nothing;
+  nothing.config = TinyConfig(NewRunDir("empty"));
+  nothing.resume = true;
+  EXPECT_THAT(Trainer::Create(nothing), StatusIs(absl::StatusCode::kNotFound));
+}
+
+TEST(TrainerTest, RandomPolicyBaselineNeverUpdates) {
+  const std::string run_dir = NewRunDir("run");
+  TrainerOptions options;
+  options.config = TinyConfig(run_dir);
+  options.random_policy = true;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  const std::vector<torch::Tensor> before = Weights(*trainer);
+  ASSERT_OK(trainer->RunUpdates(2));
+  ExpectSameWeights(Weights(*trainer), before);
+  EXPECT_EQ(trainer->state().env_steps, 16);
+  EXPECT_EQ(CountLines(run_dir + "/metrics_random.csv"), 3);
+}
+
+}  // namespace
+}  // namespace luxrl::learner
