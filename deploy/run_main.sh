@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets up and builds luxrl (deploy/setup.sh, same options), then runs the main
 # job: a short local self-play PPO run (train_local) with the small CPU model
-# (deploy/configs/small.textproto: 8 games, 12 updates, about 5 minutes on 2
+# (deploy/configs/small.textproto: 8 games, 60 updates, about 4 minutes on 2
 # cores), printing one progress line per update. The run folder is
 # runs/main-<date> (metrics.csv, checkpoints/, league/, config.textproto).
 #
@@ -39,4 +39,4 @@ echo "[run_main] training into ${RUN_DIR}"
   "${train_args[@]+"${train_args[@]}"}"
 echo "[run_main] metrics: ${RUN_DIR}/metrics.csv; resume with:"
 echo "  ${BUILD_DIR}/learner/train_local --config deploy/configs/small.textproto" \
-     "--set logging.run_dir=${RUN_DIR} --resume --set max_updates=24"
+     "--set logging.run_dir=${RUN_DIR} --resume --set max_updates=120"
