@@ -210,7 +210,7 @@ absl::Status Trainer::Update() {
   std::vector<int8_t> factory(robot.size());
   UpdateLog log;
   double return_sum = 0, length_sum = 0, wins = 0, ice_sum = 0, water_sum = 0;
-  int64_t finished = 0, rated = 0;
+  int64_t finished = 0;
   const torch::Tensor env_index = torch::arange(num_envs);
 
   // Learner-side views of the current step's buffers.
@@ -368,9 +368,7 @@ absl::Status Trainer::Update() {
       if (!reports.empty()) {
         // Rejections (e.g. a rating gap the library refuses) are counted by
         // the league; only an IO error stops training.
-        ASSIGN_OR_RETURN(std::vector<absl::Status> statuses,
-                         league_->ReportResults(reports));
-        for (const absl::Status& s : statuses) rated += s.ok() ? 1 : 0;
+        RETURN_IF_ERROR(league_->ReportResults(reports).status());
       }
     }
   }
@@ -421,7 +419,6 @@ absl::Status Trainer::Update() {
   log.water_made = Mean(water_sum, finished);
   log.pool_size =
       league_ == nullptr ? 0 : static_cast<int64_t>(league_->size());
-  (void)rated;
   logs_.push_back(log);
   WriteLog(log);
   if (!options_.random_policy &&
