@@ -213,23 +213,35 @@ absl::Status Trainer::Update() {
   int64_t finished = 0;
   const torch::Tensor env_index = torch::arange(num_envs);
 
-  // Learner-side views of the current step's buffers.
-  auto learner_views = [&](torch::Tensor& side, torch::Tensor& obs,
-                           torch::Tensor& robot_mask,
-                           torch::Tensor& factory_mask) {
-    side = torch::tensor(
+  // The step buffers of players[k] in games envs[k] (copies).
+  struct PlayerViews {
+    torch::Tensor obs, robot_mask, factory_mask;
+  };
+  auto gather = [&](const torch::Tensor& envs, const torch::Tensor& players) {
+    PlayerViews views;
+    views.obs = torch::from_blob(step_.obs.data(),
+                                 {num_envs, 2, channels_, height_, width_})
+                    .index({envs, players});
+    views.robot_mask = torch::from_blob(step_.robot_mask.data(),
+                                        {num_envs, 2, cells}, torch::kInt32)
+                           .index({envs, players})
+                           .to(torch::kInt64);
+    views.factory_mask = torch::from_blob(step_.factory_mask.data(),
+                                          {num_envs, 2, cells}, torch::kUInt8)
+                             .index({envs, players})
+                             .to(torch::kInt64);
+    return views;
+  };
+  auto learner_sides = [&] {
+    return torch::tensor(
         std::vector<int64_t>(learner_side_.begin(), learner_side_.end()));
-    obs = torch::from_blob(step_.obs.data(),
-                           {num_envs, 2, channels_, height_, width_})
-              .index({env_index, side});
-    robot_mask = torch::from_blob(step_.robot_mask.data(), {num_envs, 2, cells},
-                                  torch::kInt32)
-                     .index({env_index, side})
-                     .to(torch::kInt64);
-    factory_mask = torch::from_blob(step_.factory_mask.data(),
-                                    {num_envs, 2, cells}, torch::kUInt8)
-                       .index({env_index, side})
-                       .to(torch::kInt64);
+  };
+  // The random policy: uniform over the allowed actions of each component.
+  auto uniform_logits = [&](int64_t n) {
+    return nn::PolicyOutput{
+        torch::zeros({n, rl::kRobotLogits, height_, width_}),
+        torch::zeros({n, rl::kFactoryLogits, height_, width_}),
+        torch::zeros({n})};
   };
   auto write_choices = [&](const nn::SampledActions& actions,
                            const std::vector<int64_t>& envs,
@@ -253,21 +265,17 @@ absl::Status Trainer::Update() {
     torch::NoGradGuard no_grad;
     net_->eval();
     for (int64_t t = 0; t < num_steps; ++t) {
-      torch::Tensor side, obs, robot_mask, factory_mask;
-      learner_views(side, obs, robot_mask, factory_mask);
-      torch::Tensor robot_logits, factory_logits, value;
-      if (options_.random_policy) {
-        robot_logits =
-            torch::zeros({num_envs, rl::kRobotLogits, height_, width_});
-        factory_logits =
-            torch::zeros({num_envs, rl::kFactoryLogits, height_, width_});
-        value = torch::zeros({num_envs});
-      } else {
-        nn::PolicyOutput out = net_->forward(obs);
-        robot_logits = out.robot_logits;
-        factory_logits = out.factory_logits;
-        value = out.value;
-      }
+      const torch::Tensor side = learner_sides();
+      const PlayerViews learner = gather(env_index, side);
+      const torch::Tensor& obs = learner.obs;
+      const torch::Tensor& robot_mask = learner.robot_mask;
+      const torch::Tensor& factory_mask = learner.factory_mask;
+      const nn::PolicyOutput out = options_.random_policy
+                                       ? uniform_logits(num_envs)
+                                       : net_->forward(obs);
+      const torch::Tensor& robot_logits = out.robot_logits;
+      const torch::Tensor& factory_logits = out.factory_logits;
+      const torch::Tensor& value = out.value;
       const nn::SampledActions actions =
           nn::SampleActions(robot_logits, factory_logits, robot_mask,
                             factory_mask, false, generator);
@@ -291,36 +299,17 @@ absl::Status Trainer::Update() {
       }
       for (const auto& [id, envs] : groups) {
         const torch::Tensor index = torch::tensor(envs);
-        const torch::Tensor opponent_side = 1 - side.index({index});
-        const torch::Tensor o_obs =
-            torch::from_blob(step_.obs.data(),
-                             {num_envs, 2, channels_, height_, width_})
-                .index({index, opponent_side});
-        const torch::Tensor o_robot_mask =
-            torch::from_blob(step_.robot_mask.data(), {num_envs, 2, cells},
-                             torch::kInt32)
-                .index({index, opponent_side})
-                .to(torch::kInt64);
-        const torch::Tensor o_factory_mask =
-            torch::from_blob(step_.factory_mask.data(), {num_envs, 2, cells},
-                             torch::kUInt8)
-                .index({index, opponent_side})
-                .to(torch::kInt64);
-        const int64_t g = static_cast<int64_t>(envs.size());
-        torch::Tensor o_robot_logits, o_factory_logits;
+        const PlayerViews o = gather(index, 1 - side.index({index}));
+        nn::PolicyOutput o_out;
         if (id < 0) {
-          o_robot_logits = torch::zeros({g, rl::kRobotLogits, height_, width_});
-          o_factory_logits =
-              torch::zeros({g, rl::kFactoryLogits, height_, width_});
+          o_out = uniform_logits(static_cast<int64_t>(envs.size()));
         } else {
           ASSIGN_OR_RETURN(nn::PolicyNet * opponent, OpponentNet(id));
-          nn::PolicyOutput out = (*opponent)->forward(o_obs);
-          o_robot_logits = out.robot_logits;
-          o_factory_logits = out.factory_logits;
+          o_out = (*opponent)->forward(o.obs);
         }
         const nn::SampledActions o_actions =
-            nn::SampleActions(o_robot_logits, o_factory_logits, o_robot_mask,
-                              o_factory_mask, false, generator);
+            nn::SampleActions(o_out.robot_logits, o_out.factory_logits,
+                              o.robot_mask, o.factory_mask, false, generator);
         std::vector<int> players(envs.size());
         for (size_t k = 0; k < envs.size(); ++k) {
           players[k] = 1 - learner_side_[envs[k]];
@@ -379,12 +368,10 @@ absl::Status Trainer::Update() {
 
   log.learning_rate = AnnealedLearningRate(c.ppo(), state_.env_steps);
   if (!options_.random_policy) {
-    torch::Tensor side, obs, robot_mask, factory_mask;
-    learner_views(side, obs, robot_mask, factory_mask);
     torch::Tensor next_value;
     {
       torch::NoGradGuard no_grad;
-      next_value = net_->forward(obs).value;
+      next_value = net_->forward(gather(env_index, learner_sides()).obs).value;
     }
     const double gamma = step_.phase.gamma;
     const double lambda = step_.phase.lambda;
