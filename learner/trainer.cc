@@ -85,6 +85,9 @@ absl::Status Trainer::Init() {
   }
 
   ASSIGN_OR_RETURN(nn::ModelShape shape, ModelShapeOf(c));
+  // LibTorch seeds its default generator nondeterministically; the initial
+  // weights must come from the config's seed for runs to be repeatable.
+  torch::manual_seed(Mix(c.env().seed(), 0, 3));
   net_ = nn::PolicyNet(shape);
   optimizer_ = std::make_unique<torch::optim::Adam>(
       net_->parameters(), torch::optim::AdamOptions(c.ppo().learning_rate())

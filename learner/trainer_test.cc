@@ -140,6 +140,21 @@ TEST(TrainerTest, ResumeContinuesWithIdenticalCountersAndWeights) {
   ExpectSameWeights(continued[0], continued[1]);
 }
 
+TEST(TrainerTest, AFreshRunIsAFunctionOfTheConfig) {
+  std::vector<std::vector<torch::Tensor>> weights;
+  for (const std::string name : {"a", "b"}) {
+    TrainerOptions options;
+    options.config = TinyConfig(NewRunDir(name));
+    // Another draw from torch's default generator between the runs.
+    torch::rand({7});
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(1));
+    weights.push_back(Weights(*trainer));
+  }
+  ExpectSameWeights(weights[0], weights[1]);
+}
+
 TEST(TrainerTest, RefusesACheckpointOfAnotherModel) {
   const std::string run_dir = NewRunDir("run");
   {
