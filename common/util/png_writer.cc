@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/crc32.h"
 
 namespace luxrl {
 namespace {
@@ -21,9 +22,7 @@ void PutChunk(std::string& out, const char type[4], const std::string& data) {
   std::string body(type, 4);
   body += data;
   out += body;
-  PutU32(out,
-         static_cast<uint32_t>(crc32(
-             0, reinterpret_cast<const Bytef*>(body.data()), body.size())));
+  PutU32(out, util::Crc32(body));
 }
 
 }  // namespace
