@@ -57,7 +57,7 @@ luxrl_cc_test(
 luxrl_cc_test(
   NAME lux_conformance_test
   SRCS conformance_test.cc
-  DEPS lux_conformance luxrl_status_matchers
+  DEPS lux_conformance luxrl_status_matchers luxrl_shared_data_testing
   LABELS conformance
   TIMEOUT 900
 )
@@ -91,5 +91,6 @@ luxrl_cc_test(
   NAME lux_mapgen_test
   SRCS mapgen_test.cc
   DEPS lux_mapgen lux_conformance luxrl_status_matchers
+       luxrl_shared_data_testing
   LABELS conformance
 )

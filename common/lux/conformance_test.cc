@@ -1,17 +1,26 @@
 // Replays every public conformance trace (shared/conformance/lux/traces)
 // through the engine and compares the complete state after every step with the
-// official engine's recording. Skips with a message when the shared folder is
-// absent (a user's clone); set LUXRL_SHARED_DIR to point elsewhere.
+// official engine's recording, and checks that the traces on disk are the ones
+// the folder's index.json lists. Skips with a message when the shared folder is
+// absent (a user's clone), fails instead with LUXRL_REQUIRE_SHARED=1; set
+// LUXRL_SHARED_DIR to point elsewhere.
 #include "common/lux/conformance.h"
 
 #include <algorithm>
-#include <cstdlib>
+#include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <set>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "common/lux/trace.h"
 #include "common/util/status_matchers.h"
+#include "common/util/testing/shared_data.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -20,34 +29,109 @@ namespace {
 
 using ::testing::HasSubstr;
 
+// The trace families the conformance test replays, one test each.
+constexpr const char* kFamilies[] = {"miner", "random", "brawler", "faults"};
+
 std::string TracesDir() {
-  const char* env = std::getenv("LUXRL_SHARED_DIR");
-  return std::string(env != nullptr ? env : LUXRL_SHARED_DIR_DEFAULT) +
-         "/conformance/lux/traces";
+  return shared_data::SharedPath("conformance/lux/traces");
+}
+
+std::string IndexFile() { return TracesDir() + "/index.json"; }
+
+bool IsTraceName(const std::string& name) {
+  return name.size() > 9 && name.substr(name.size() - 9) == ".jsonl.gz";
+}
+
+// File names (not paths) of the traces in TracesDir() named "<prefix>-*"
+// (every trace when `prefix` is empty), sorted.
+std::vector<std::string> TraceNames(const std::string& prefix) {
+  std::vector<std::string> names;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(TracesDir(), ec)) return names;
+  for (const auto& e : std::filesystem::directory_iterator(TracesDir(), ec)) {
+    const std::string name = e.path().filename().string();
+    if (IsTraceName(name) &&
+        (prefix.empty() || name.rfind(prefix + "-", 0) == 0)) {
+      names.push_back(name);
+    }
+  }
+  std::sort(names.begin(), names.end());
+  return names;
 }
 
 std::vector<std::string> TraceFiles(const std::string& prefix) {
   std::vector<std::string> files;
+  for (const std::string& name : TraceNames(prefix)) {
+    files.push_back(TracesDir() + "/" + name);
+  }
+  return files;
+}
+
+// index.json (one row per trace: file, policy, bytes, ...), or nullopt when
+// the folder has none. An index that does not parse as a JSON array fails
+// the test and reads as empty.
+std::optional<nlohmann::json> ReadIndex() {
   std::error_code ec;
-  if (!std::filesystem::is_directory(TracesDir(), ec)) return files;
-  for (const auto& e : std::filesystem::directory_iterator(TracesDir())) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind(prefix + "-", 0) == 0 && name.size() > 9 &&
-        name.substr(name.size() - 9) == ".jsonl.gz") {
-      files.push_back(e.path().string());
+  if (!std::filesystem::exists(IndexFile(), ec)) return std::nullopt;
+  std::ifstream in(IndexFile());
+  nlohmann::json index = nlohmann::json::parse(in, nullptr, false);
+  if (index.is_discarded() || !index.is_array()) {
+    ADD_FAILURE() << IndexFile() << " is not a JSON array";
+    return nlohmann::json::array();
+  }
+  return index;
+}
+
+// The file names the index lists for policy `family` (all when empty), sorted.
+std::vector<std::string> IndexedNames(const nlohmann::json& index,
+                                      const std::string& family) {
+  std::vector<std::string> names;
+  for (const nlohmann::json& row : index) {
+    if (family.empty() || row.value("policy", "") == family) {
+      names.push_back(row.value("file", ""));
     }
   }
-  std::sort(files.begin(), files.end());
-  return files;
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// The names in sorted `a` that sorted `b` lacks, comma-separated.
+std::string Missing(const std::vector<std::string>& a,
+                    const std::vector<std::string>& b) {
+  std::vector<std::string> d;
+  std::set_difference(a.begin(), a.end(), b.begin(), b.end(),
+                      std::back_inserter(d));
+  std::string out;
+  for (const std::string& s : d) out += (out.empty() ? "" : ", ") + s;
+  return out.empty() ? "none" : out;
+}
+
+// Fails unless `found` (on disk) and `indexed` (in index.json) name the same
+// traces.
+void ExpectSameTraces(const std::vector<std::string>& found,
+                      const std::vector<std::string>& indexed,
+                      const std::string& what) {
+  EXPECT_TRUE(found == indexed)
+      << what << ": " << found.size() << " traces in " << TracesDir()
+      << ", index.json lists " << indexed.size() << "; missing "
+      << Missing(indexed, found) << "; not in the index "
+      << Missing(found, indexed);
 }
 
 class ConformanceTest : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(ConformanceTest, EveryStepMatchesTheOfficialEngine) {
   const std::vector<std::string> files = TraceFiles(GetParam());
-  if (files.empty()) {
-    GTEST_SKIP() << "no " << GetParam() << " traces in " << TracesDir()
-                 << " (conformance data absent; set LUXRL_SHARED_DIR)";
+  const std::optional<nlohmann::json> index = ReadIndex();
+  LUXRL_SKIP_OR_FAIL_IF(files.empty() && !index.has_value(),
+                        "no " + GetParam() + " traces in " + TracesDir());
+  if (index.has_value()) {
+    ExpectSameTraces(TraceNames(GetParam()), IndexedNames(*index, GetParam()),
+                     GetParam());
+  }
+  if (!index.has_value() && shared_data::SharedDataRequired()) {
+    ADD_FAILURE() << shared_data::MissingSharedDataMessage(
+        "trace index " + IndexFile() + " not found");
   }
   int steps = 0;
   for (const std::string& file : files) {
@@ -59,20 +143,43 @@ TEST_P(ConformanceTest, EveryStepMatchesTheOfficialEngine) {
     }
     steps += r.steps_checked;
   }
+  RecordProperty("traces_checked", static_cast<int>(files.size()));
   RecordProperty("steps_checked", steps);
 }
 
 INSTANTIATE_TEST_SUITE_P(Families, ConformanceTest,
-                         ::testing::Values("miner", "random", "brawler",
-                                           "faults"),
+                         ::testing::ValuesIn(std::vector<std::string>(
+                             std::begin(kFamilies), std::end(kFamilies))),
                          [](const auto& info) { return info.param; });
+
+// The folder holds exactly the traces index.json lists, at the listed sizes,
+// and every listed policy is a family ConformanceTest replays.
+TEST(ConformanceDataTest, TracesMatchTheIndex) {
+  LUXRL_SKIP_OR_FAIL_IF_MISSING(IndexFile(), "conformance trace index");
+  const std::optional<nlohmann::json> index = ReadIndex();
+  ASSERT_TRUE(index.has_value());
+  ASSERT_FALSE(index->empty()) << IndexFile() << " lists no traces";
+  ExpectSameTraces(TraceNames(""), IndexedNames(*index, ""), "all families");
+  const std::set<std::string> families(std::begin(kFamilies),
+                                       std::end(kFamilies));
+  for (const nlohmann::json& row : *index) {
+    const std::string file = row.value("file", "");
+    EXPECT_TRUE(families.count(row.value("policy", "")))
+        << file << ": policy " << row.value("policy", "")
+        << " is not replayed by ConformanceTest";
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(TracesDir() + "/" + file, ec);
+    if (ec) continue;  // reported as missing above
+    EXPECT_EQ(static_cast<int64_t>(bytes), row.value("bytes", int64_t{-1}))
+        << file << ": size differs from index.json (truncated or replaced?)";
+  }
+}
 
 // The checker must notice a difference: tamper with a recorded trace and expect
 // the first mismatch to name the step and the field.
 TEST(ConformanceCheckerTest, ReportsTheFirstTamperedStepAndField) {
   const std::vector<std::string> files = TraceFiles("miner");
-  if (files.empty())
-    GTEST_SKIP() << "conformance data absent in " << TracesDir();
+  LUXRL_SKIP_OR_FAIL_IF(files.empty(), "no miner traces in " + TracesDir());
   ASSERT_OK_AND_ASSIGN(Trace trace, ReadTrace(files.front()));
   ASSERT_GT(trace.steps.size(), 40u);
 

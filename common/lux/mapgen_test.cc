@@ -1,8 +1,7 @@
 #include "common/lux/mapgen.h"
 
+#include <algorithm>
 #include <cmath>
-#include <cstdlib>
-#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -10,6 +9,7 @@
 #include "common/lux/simplex_noise.h"
 #include "common/lux/trace.h"
 #include "common/util/status_matchers.h"
+#include "common/util/testing/shared_data.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -19,10 +19,11 @@ namespace {
 using ::testing::ElementsAre;
 
 std::string MapsFile() {
-  const char* env = std::getenv("LUXRL_SHARED_DIR");
-  return std::string(env != nullptr ? env : LUXRL_SHARED_DIR_DEFAULT) +
-         "/conformance/lux/maps-public.jsonl.gz";
+  return shared_data::SharedPath("conformance/lux/maps-public.jsonl.gz");
 }
+
+// shared/conformance/lux/README.md, section 8: seeds 0..199.
+constexpr int kCorpusMaps = 200;
 
 TEST(NumpyRandomStateTest, MatchesNumpyLegacyRandomState) {
   // np.random.RandomState(0).randint(0, 10, 5) and RandomState(42).randint(0,
@@ -106,13 +107,11 @@ TEST(MapgenTest, ResetGameStartsAtTheBidStep) {
 
 // Every seed of the map corpus recorded with the official engine.
 TEST(MapgenTest, MatchesTheOfficialMapCorpus) {
-  if (!std::filesystem::exists(MapsFile())) {
-    GTEST_SKIP() << "map corpus absent: " << MapsFile()
-                 << " (set LUXRL_SHARED_DIR)";
-  }
+  LUXRL_SKIP_OR_FAIL_IF_MISSING(MapsFile(), "map corpus");
   ASSERT_OK_AND_ASSIGN(std::vector<std::string> lines,
                        ReadGzipLines(MapsFile()));
-  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(static_cast<int>(lines.size()), kCorpusMaps)
+      << MapsFile() << " is incomplete";
   int exact = 0;
   for (const std::string& line : lines) {
     const auto rec = nlohmann::ordered_json::parse(line);

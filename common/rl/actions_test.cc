@@ -13,7 +13,6 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -1662,94 +1661,6 @@ TEST(ActionsPropertyTest, ForbiddenActionsAreInvalidOrPointless) {
     EXPECT_GT(total, c == kWaterInvalidCat || c == kWaterHeuristicCat ? 0 : 20)
         << kCategoryNames[c];
   }
-}
-
-// A quick measurement, not a benchmark (bench_rl is): ComputeMasks and
-// DecodeActions on a busy 48x48 state (>= 50 robots) from a random game.
-TEST(ActionsTimingTest, MasksOnABusyState) {
-  const Spec spec = MakeSpec(48);
-  lux::EnvConfig config;
-  absl::StatusOr<Game> created =
-      Game::FromBoard(config, lux::testing::RandomBoard(config, 77));
-  ASSERT_OK(created.status());
-  Game game = *std::move(created);
-  lux::testing::RandomPolicy policy(77);
-  std::mt19937_64 rng(77);
-  Weights w;
-  w.robot = {2, 4, 1, 1, 2, 0};
-  w.factory = {2, 2, 1, 1};
-  bool topped = false;
-  Turn turn;
-  auto robots = [&] {
-    return game.state().units[0].size() + game.state().units[1].size();
-  };
-  for (int step = 0; step < 2000 && !game.done() && robots() < 50; ++step) {
-    if (game.phase() != lux::Phase::kMain) {
-      game.Step(policy.ActJoint(game));
-      continue;
-    }
-    if (!topped) {
-      State s = game.state();
-      for (auto& factories : s.factories) {
-        for (lux::Factory& f : factories) {
-          f.cargo.water += 1000;
-          f.cargo.metal += 1000;
-        }
-      }
-      absl::StatusOr<Game> g = Game::FromState(std::move(s));
-      ASSERT_OK(g.status());
-      game = *std::move(g);
-      topped = true;
-    }
-    SampleTurn(spec, game, w, DecodeOptions{}, rng, turn);
-    game.Step(turn.joint);
-  }
-  ASSERT_GE(robots(), 50u);
-  // Choices for the decode timing.
-  SampleTurn(spec, game, w, DecodeOptions{}, rng, turn);
-  // The same state with 100 water per factory, so that the owned-lichen scan
-  // runs (with the top-up it is skipped).
-  State low = game.state();
-  for (auto& factories : low.factories) {
-    for (lux::Factory& f : factories) f.cargo.water = 100;
-  }
-  absl::StatusOr<Game> low_game = Game::FromState(std::move(low));
-  ASSERT_OK(low_game.status());
-  ActionMasks masks;
-  constexpr int kIters = 20000;
-  auto t0 = std::chrono::steady_clock::now();
-  uint64_t sink = 0;
-  for (int i = 0; i < kIters; ++i) {
-    ComputeMasks(spec, game, i & 1, masks);
-    sink += masks.robot[i % masks.robot.size()];
-  }
-  auto t1 = std::chrono::steady_clock::now();
-  for (int i = 0; i < kIters; ++i) {
-    const int p = i & 1;
-    sink += DecodeActions(spec, game, p, turn.robot[p].data(),
-                          turn.factory[p].data())
-                .main.entries.size();
-  }
-  auto t2 = std::chrono::steady_clock::now();
-  for (int i = 0; i < kIters; ++i) {
-    ComputeMasks(spec, *low_game, i & 1, masks);
-    sink += masks.factory[i % masks.factory.size()];
-  }
-  auto t3 = std::chrono::steady_clock::now();
-  const double us_scan =
-      std::chrono::duration<double, std::micro>(t3 - t2).count() / kIters;
-  const double us_masks =
-      std::chrono::duration<double, std::micro>(t1 - t0).count() / kIters;
-  const double us_decode =
-      std::chrono::duration<double, std::micro>(t2 - t1).count() / kIters;
-  std::printf(
-      "busy state: %zu robots, %zu factories, turn %d: ComputeMasks %.2f us, "
-      "ComputeMasks with the lichen scan %.2f us, DecodeActions %.2f us per "
-      "player-step (sink %llu)\n",
-      robots(),
-      game.state().factories[0].size() + game.state().factories[1].size(),
-      game.state().real_env_steps(), us_masks, us_scan, us_decode,
-      static_cast<unsigned long long>(sink % 10));
 }
 
 }  // namespace

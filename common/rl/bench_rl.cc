@@ -1,5 +1,5 @@
-// bench_rl [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] [--min-seconds
-// S]
+// bench_rl [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] [--reps R]
+// [--part a|b|c|...]
 //
 // (a) Featurize + masks per player-step: replays the miner conformance traces
 // (default
@@ -10,23 +10,32 @@
 // + decode +
 //     auto-reset) with random masked choices (drawn outside the timed region),
 //     E envs, for each thread count. Prints a small table of both.
+// (c) Placement, decode and encoding: rl::ChoosePlacement (both policies) on
+//     20 generated maps; on the busiest main-phase state of the miner traces,
+//     ComputeMasks (with and without the owned-lichen scan), DecodeActions with
+//     random masked choices, and WritePlanes / EncodePlanes / DecodePlanes with
+//     their sizes. Best of 10 batches (the machine is shared).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "common/lux/action_json.h"
 #include "common/lux/game.h"
+#include "common/lux/mapgen.h"
 #include "common/lux/obs_json.h"
 #include "common/lux/trace.h"
 #include "common/rl/actions.h"
 #include "common/rl/batched_env.h"
 #include "common/rl/features.h"
+#include "common/rl/placement.h"
 #include "common/rl/spec.h"
 
 namespace {
@@ -48,19 +57,35 @@ struct FeatureTiming {
   double units_per_state = 0;
 };
 
-// Times the feature and mask functions on every main-phase state of one trace,
-// `reps` times per state (each rep is one full pass over both players).
-absl::Status TimeTrace(const std::string& file, const rl::Spec& spec, int reps,
-                       FeatureTiming& out) {
+// Replays one trace and calls `fn` on every main-phase state.
+absl::Status ForEachMainState(const std::string& file, int map_size,
+                              const std::function<void(const Game&)>& fn) {
   absl::StatusOr<luxrl::lux::Trace> trace = luxrl::lux::ReadTrace(file);
   if (!trace.ok()) return trace.status();
-  if (trace->config.map_size != spec.map_size()) {
+  if (trace->config.map_size != map_size) {
     return absl::InvalidArgumentError(file +
                                       ": map size differs from the spec");
   }
   absl::StatusOr<Game> game =
       luxrl::lux::GameFromObservation(trace->initial_obs, trace->config);
   if (!game.ok()) return game.status();
+  for (const luxrl::lux::TraceStep& step : trace->steps) {
+    if (game->done()) break;
+    const Phase phase = game->phase();
+    if (phase == Phase::kMain) fn(*game);
+    absl::StatusOr<luxrl::lux::JointAction> actions =
+        luxrl::lux::JointActionFromJson(step.actions, phase, trace->config);
+    if (!actions.ok()) return actions.status();
+    game->Step(*actions);
+  }
+  if (!game->done() && game->phase() == Phase::kMain) fn(*game);
+  return absl::OkStatus();
+}
+
+// Times the feature and mask functions on every main-phase state of one trace,
+// `reps` times per state (each rep is one full pass over both players).
+absl::Status TimeTrace(const std::string& file, const rl::Spec& spec, int reps,
+                       FeatureTiming& out) {
   std::vector<float> planes(spec.obs_floats());
   rl::ActionMasks masks;
   float sink = 0;
@@ -93,16 +118,10 @@ absl::Status TimeTrace(const std::string& file, const rl::Spec& spec, int reps,
     units += g.state().units[0].size() + g.state().units[1].size();
     ++states;
   };
-  for (const luxrl::lux::TraceStep& step : trace->steps) {
-    if (game->done()) break;
-    const Phase phase = game->phase();
-    if (phase == Phase::kMain) time_state(*game);
-    absl::StatusOr<luxrl::lux::JointAction> actions =
-        luxrl::lux::JointActionFromJson(step.actions, phase, trace->config);
-    if (!actions.ok()) return actions.status();
-    game->Step(*actions);
+  if (absl::Status s = ForEachMainState(file, spec.map_size(), time_state);
+      !s.ok()) {
+    return s;
   }
-  if (!game->done() && game->phase() == Phase::kMain) time_state(*game);
   out.units_per_state = states ? units / states : 0;
   if (sink == 12345.678f) std::printf(" ");
   return absl::OkStatus();
@@ -128,13 +147,14 @@ int8_t PickAllowed(uint32_t mask, int offset, int size, Rng& rng) {
   return n == 0 ? 0 : static_cast<int8_t>(allowed[rng.Next() % n]);
 }
 
-void RandomChoices(const rl::BatchedStep& step, Rng& rng,
+void RandomChoices(const std::vector<uint32_t>& robot_mask,
+                   const std::vector<uint8_t>& factory_mask, Rng& rng,
                    std::vector<rl::RobotChoice>& robot,
                    std::vector<int8_t>& factory) {
-  robot.assign(step.robot_mask.size(), rl::RobotChoice{});
-  factory.assign(step.factory_mask.size(), 0);
-  for (size_t i = 0; i < step.robot_mask.size(); ++i) {
-    if (const uint32_t m = step.robot_mask[i]) {
+  robot.assign(robot_mask.size(), rl::RobotChoice{});
+  factory.assign(factory_mask.size(), 0);
+  for (size_t i = 0; i < robot_mask.size(); ++i) {
+    if (const uint32_t m = robot_mask[i]) {
       rl::RobotChoice& c = robot[i];
       c.type = PickAllowed(m, rl::kRobotComponentOffset[0],
                            rl::kRobotComponentSize[0], rng);
@@ -147,7 +167,7 @@ void RandomChoices(const rl::BatchedStep& step, Rng& rng,
       c.resource = PickAllowed(m, rl::kRobotComponentOffset[4],
                                rl::kRobotComponentSize[4], rng);
     }
-    if (const uint8_t m = step.factory_mask[i]) {
+    if (const uint8_t m = factory_mask[i]) {
       factory[i] = PickAllowed(m, 0, rl::kFactoryActions, rng);
     }
   }
@@ -182,7 +202,7 @@ absl::Status TimeBatchedEnv(int envs, int threads, int steps, EnvTiming& out) {
   std::vector<int8_t> factory;
   double robots = 0;
   for (int t = 0; t < steps; ++t) {
-    RandomChoices(step, rng, robot, factory);
+    RandomChoices(step.robot_mask, step.factory_mask, rng, robot, factory);
     auto a = Clock::now();
     if (absl::Status s = (*env)->Step(robot, factory, step); !s.ok()) return s;
     out.step_s += Seconds(a, Clock::now());
@@ -195,6 +215,139 @@ absl::Status TimeBatchedEnv(int envs, int threads, int steps, EnvTiming& out) {
   out.threads = threads;
   out.game_steps = static_cast<int64_t>(envs) * steps;
   out.robots_per_game = robots / std::max<int64_t>(out.game_steps, 1);
+  return absl::OkStatus();
+}
+
+// Microseconds per call of `fn(i)`: the best of 10 batches of `calls` calls.
+double BestMicros(int calls, const std::function<void(int)>& fn) {
+  double best = 1e30;
+  for (int batch = 0; batch < 10; ++batch) {
+    const auto t0 = Clock::now();
+    for (int i = 0; i < calls; ++i) fn(i);
+    best = std::min(best, Seconds(t0, Clock::now()) * 1e6 / calls);
+  }
+  return best;
+}
+
+// (c), placement: ChoosePlacement on maps 200..219 right after the bid.
+absl::Status TimePlacement() {
+  const luxrl::lux::EnvConfig config;
+  std::vector<Game> games;
+  for (int64_t seed = 200; seed < 220; ++seed) {
+    absl::StatusOr<Game> g = luxrl::lux::ResetGame(config, seed);
+    if (!g.ok()) return g.status();
+    g->Step({luxrl::lux::MakeBid(0, 0), luxrl::lux::MakeBid(0, 0)});
+    games.push_back(*std::move(g));
+  }
+  for (rl::PlacementPolicy policy :
+       {rl::PlacementPolicy::kPublished, rl::PlacementPolicy::kImproved}) {
+    rl::PlacementConfig pc;
+    pc.policy = policy;
+    int64_t sink = 0;
+    const double us = BestMicros(static_cast<int>(games.size()), [&](int i) {
+      sink += rl::ChoosePlacement(games[i], 0, pc).placement.spawn_x;
+    });
+    std::printf(
+        "    ChoosePlacement (%s): %.1f us per placement on %dx%d "
+        "(target < 1000 us)%s\n",
+        policy == rl::PlacementPolicy::kPublished ? "published" : "improved",
+        us, config.map_size, config.map_size, sink == -1 ? " " : "");
+  }
+  return absl::OkStatus();
+}
+
+// A copy of `game` with every factory's water set to `water`.
+absl::StatusOr<Game> WithFactoryWater(const Game& game, int water) {
+  luxrl::lux::State s = game.state();
+  for (auto& factories : s.factories) {
+    for (luxrl::lux::Factory& f : factories) f.cargo.water = water;
+  }
+  return Game::FromState(std::move(s));
+}
+
+// (c), decode and encoding on the main-phase state with the most robots.
+absl::Status TimeBusiestState(const std::vector<std::string>& files) {
+  std::optional<Game> busiest;
+  std::string busiest_file;
+  auto robots = [](const Game& g) {
+    return g.state().units[0].size() + g.state().units[1].size();
+  };
+  for (const std::string& file : files) {
+    absl::Status s = ForEachMainState(file, 48, [&](const Game& g) {
+      if (!busiest.has_value() || robots(g) > robots(*busiest)) {
+        busiest = g;
+        busiest_file = std::filesystem::path(file).filename().string();
+      }
+    });
+    if (!s.ok()) return s;
+  }
+  if (!busiest.has_value()) {
+    return absl::NotFoundError("no main-phase state in the miner traces");
+  }
+  const Game& game = *busiest;
+  std::printf(
+      "    busiest state: %s turn %d, %zu robots, %zu factories\n",
+      busiest_file.c_str(), game.state().real_env_steps(), robots(game),
+      game.state().factories[0].size() + game.state().factories[1].size());
+  // Plenty of water skips the owned-lichen scan, 100 per factory runs it.
+  absl::StatusOr<Game> topped = WithFactoryWater(game, 1000);
+  if (!topped.ok()) return topped.status();
+  absl::StatusOr<Game> low = WithFactoryWater(game, 100);
+  if (!low.ok()) return low.status();
+  const absl::StatusOr<rl::Spec> default_spec =
+      rl::Spec::Create(48, rl::DefaultFeatureNames());
+  if (!default_spec.ok()) return default_spec.status();
+  const rl::Spec& spec = *default_spec;
+  rl::ActionMasks masks;
+  uint64_t sink = 0;
+  const double masks_us = BestMicros(1000, [&](int i) {
+    rl::ComputeMasks(spec, *topped, i & 1, masks);
+    sink += masks.robot[i % masks.robot.size()];
+  });
+  const double scan_us = BestMicros(1000, [&](int i) {
+    rl::ComputeMasks(spec, *low, i & 1, masks);
+    sink += masks.factory[i % masks.factory.size()];
+  });
+  // Random masked choices for both players, drawn before the timing.
+  Rng rng{0x9E3779B97F4A7C15ULL};
+  std::vector<rl::RobotChoice> robot[2];
+  std::vector<int8_t> factory[2];
+  for (int p = 0; p < 2; ++p) {
+    rl::ComputeMasks(spec, *topped, p, masks);
+    RandomChoices(masks.robot, masks.factory, rng, robot[p], factory[p]);
+  }
+  const double decode_us = BestMicros(1000, [&](int i) {
+    const int p = i & 1;
+    sink +=
+        rl::DecodeActions(spec, *topped, p, robot[p].data(), factory[p].data())
+            .main.entries.size();
+  });
+  std::printf(
+      "    ComputeMasks %.2f us, with the lichen scan %.2f us, "
+      "DecodeActions %.2f us per player-step%s\n",
+      masks_us, scan_us, decode_us, sink == 1 ? " " : "");
+  for (const bool published : {false, true}) {
+    const absl::StatusOr<rl::Spec> named =
+        rl::Spec::Create(48, published ? rl::PublishedFeatureNames()
+                                       : rl::DefaultFeatureNames());
+    if (!named.ok()) return named.status();
+    std::vector<float> out(named->obs_floats());
+    const rl::EncodedPlanes enc = rl::EncodePlanes(*named, game, 0);
+    bool decode_ok = true;
+    const double write_us = BestMicros(
+        100, [&](int i) { rl::WritePlanes(*named, game, i & 1, out.data()); });
+    const double encode_us =
+        BestMicros(100, [&](int i) { rl::EncodePlanes(*named, game, i & 1); });
+    const double planes_decode_us = BestMicros(100, [&](int) {
+      decode_ok &= rl::DecodePlanes(*named, enc, out.data()).ok();
+    });
+    if (!decode_ok) return absl::InternalError("DecodePlanes failed");
+    std::printf(
+        "    %d planes: float %zu B, encoded %zu B; WritePlanes %.1f "
+        "us, EncodePlanes %.1f us, DecodePlanes %.1f us\n",
+        named->num_planes(), named->obs_floats() * sizeof(float),
+        enc.ByteSize(), write_us, encode_us, planes_decode_us);
+  }
   return absl::OkStatus();
 }
 
@@ -219,7 +372,7 @@ int main(int argc, char** argv) {
   int steps = 300;
   int reps = 3;
   std::vector<int> thread_counts = {1, 2};
-  std::string part = "ab";
+  std::string part = "abc";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--envs" && i + 1 < argc) {
@@ -236,7 +389,7 @@ int main(int argc, char** argv) {
       std::printf(
           "usage: %s [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] "
           "[--reps R] "
-          "[--part a|b|ab]\n",
+          "[--part a|b|c|abc]\n",
           argv[0]);
       return 0;
     } else {
@@ -260,7 +413,8 @@ int main(int argc, char** argv) {
   // (a) Featurize + masks on the miner traces.
   std::vector<std::string> files;
   std::error_code ec;
-  if (part.find('a') != std::string::npos &&
+  if ((part.find('a') != std::string::npos ||
+       part.find('c') != std::string::npos) &&
       std::filesystem::is_directory(traces_dir, ec)) {
     for (const auto& e : std::filesystem::directory_iterator(traces_dir)) {
       const std::string name = e.path().filename().string();
@@ -308,36 +462,54 @@ int main(int argc, char** argv) {
           total.both_s * 1e6 / n);
     }
   }
-  if (part.find('b') == std::string::npos) return 0;
+  if (part.find('b') != std::string::npos) {
+    // (b) Batched env.
+    std::printf("\n(b) batched env, E=%d, %d steps, random masked choices\n",
+                envs, steps);
+    std::printf("    %-8s %12s %14s %14s %12s %10s %8s %14s\n", "threads",
+                "game-steps", "game-steps/s", "per thread/s", "us/game-step",
+                "finished", "robots", "Reset ms/env");
+    for (int threads : thread_counts) {
+      EnvTiming t;
+      if (absl::Status s = TimeBatchedEnv(envs, threads, steps, t); !s.ok()) {
+        std::fprintf(stderr, "bench_rl: %s\n",
+                     std::string(s.message()).c_str());
+        return 1;
+      }
+      const double rate = t.game_steps / t.step_s;
+      std::printf("    %-8d %12lld %14.0f %14.0f %12.2f %10lld %8.1f %14.3f\n",
+                  threads, static_cast<long long>(t.game_steps), rate,
+                  rate / threads, t.step_s * 1e6 / t.game_steps,
+                  static_cast<long long>(t.finished), t.robots_per_game,
+                  t.reset_s * 1e3 * threads / envs);
+    }
+    std::printf(
+        "    (game-steps/s counts Step only: engine + decode + features + "
+        "masks +\n"
+        "     auto-resets; robots = mean living robots per game; Reset "
+        "ms/env =\n"
+        "     a second Reset()'s wall time x threads / E: map generation + "
+        "bid +\n"
+        "     placement + features + masks)\n"
+        "    (target >= 20000 game-steps/s per core; the machine has %u "
+        "hardware threads)\n",
+        std::thread::hardware_concurrency());
+  }
 
-  // (b) Batched env.
-  std::printf("\n(b) batched env, E=%d, %d steps, random masked choices\n",
-              envs, steps);
-  std::printf("    %-8s %12s %14s %14s %12s %10s %8s %14s\n", "threads",
-              "game-steps", "game-steps/s", "per thread/s", "us/game-step",
-              "finished", "robots", "Reset ms/env");
-  for (int threads : thread_counts) {
-    EnvTiming t;
-    if (absl::Status s = TimeBatchedEnv(envs, threads, steps, t); !s.ok()) {
+  // (c) Placement, decode and encoding.
+  if (part.find('c') != std::string::npos) {
+    std::printf("\n(c) placement, decode and encoding (best of 10 batches)\n");
+    if (absl::Status s = TimePlacement(); !s.ok()) {
       std::fprintf(stderr, "bench_rl: %s\n", std::string(s.message()).c_str());
       return 1;
     }
-    const double rate = t.game_steps / t.step_s;
-    std::printf("    %-8d %12lld %14.0f %14.0f %12.2f %10lld %8.1f %14.3f\n",
-                threads, static_cast<long long>(t.game_steps), rate,
-                rate / threads, t.step_s * 1e6 / t.game_steps,
-                static_cast<long long>(t.finished), t.robots_per_game,
-                t.reset_s * 1e3 * threads / envs);
+    if (files.empty()) {
+      std::printf("    no miner traces in %s: busiest-state figures skipped\n",
+                  traces_dir.c_str());
+    } else if (absl::Status s = TimeBusiestState(files); !s.ok()) {
+      std::fprintf(stderr, "bench_rl: %s\n", std::string(s.message()).c_str());
+      return 1;
+    }
   }
-  std::printf(
-      "    (game-steps/s counts Step only: engine + decode + features + masks "
-      "+\n"
-      "     auto-resets; robots = mean living robots per game; Reset ms/env =\n"
-      "     a second Reset()'s wall time x threads / E: map generation + bid "
-      "+\n"
-      "     placement + features + masks)\n"
-      "    (target >= 20000 game-steps/s per core; the machine has %u hardware "
-      "threads)\n",
-      std::thread::hardware_concurrency());
   return 0;
 }

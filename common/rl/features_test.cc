@@ -1,11 +1,9 @@
 #include "common/rl/features.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <iostream>
 #include <random>
 #include <string>
 #include <vector>
@@ -779,54 +777,6 @@ TEST(EncodingTest, RandomCorruptionNeverCrashes) {
     errors += !DecodePlanes(spec, e, out.data()).ok();
   }
   EXPECT_GT(errors, 1000);
-}
-
-// ---- Sizes and speed (printed, not asserted).
-
-TEST(EncodingTest, ReportSizesAndSpeedOnABusyState) {
-  // 48x48, 5 factories a side, ~50 robots a side, lichen, rubble everywhere.
-  std::mt19937_64 rng(7);
-  lux::Game game = RandomState(rng, 48, 60);
-  while (game.state().units[0].size() + game.state().units[1].size() < 90 ||
-         game.state().factories[0].size() < 4) {
-    game = RandomState(rng, 48, 60);
-  }
-  for (const std::vector<std::string>& names :
-       {DefaultFeatureNames(), PublishedFeatureNames(), AllPlaneNames()}) {
-    const Spec spec = MakeSpec(48, names);
-    std::vector<float> out(spec.obs_floats());
-    const EncodedPlanes enc = EncodePlanes(spec, game, 0);
-    // Best of 10 batches of 100 calls (the machine is shared).
-    auto best_us = [](auto&& fn) {
-      double best = 1e30;
-      for (int batch = 0; batch < 10; ++batch) {
-        const auto t0 = std::chrono::steady_clock::now();
-        for (int i = 0; i < 100; ++i) fn(i);
-        const auto t1 = std::chrono::steady_clock::now();
-        best = std::min(
-            best,
-            std::chrono::duration<double, std::micro>(t1 - t0).count() / 100);
-      }
-      return best;
-    };
-    const double write_us =
-        best_us([&](int i) { WritePlanes(spec, game, i & 1, out.data()); });
-    const double encode_us =
-        best_us([&](int i) { EncodePlanes(spec, game, i & 1); });
-    bool decode_ok = true;
-    const double decode_us = best_us(
-        [&](int) { decode_ok &= DecodePlanes(spec, enc, out.data()).ok(); });
-    EXPECT_TRUE(decode_ok);
-    std::cout << "planes " << spec.num_planes() << " robots "
-              << game.state().units[0].size() + game.state().units[1].size()
-              << " factories "
-              << game.state().factories[0].size() +
-                     game.state().factories[1].size()
-              << ": float " << spec.obs_floats() * 4 << " B, encoded "
-              << enc.ByteSize() << " B; WritePlanes " << write_us
-              << " us, EncodePlanes " << encode_us << " us, DecodePlanes "
-              << decode_us << " us\n";
-  }
 }
 
 }  // namespace

@@ -1,8 +1,6 @@
 #include "common/rl/placement.h"
 
 #include <algorithm>
-#include <chrono>
-#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <vector>
@@ -270,34 +268,6 @@ TEST(PlacementTest, ImprovedPolicyAvoidsRubble) {
   EXPECT_LE(std::abs(improved.placement.spawn_x - 24) +
                 std::abs(improved.placement.spawn_y - 24),
             3);
-}
-
-TEST(PlacementTest, FastEnough) {
-  lux::EnvConfig config;
-  for (PlacementPolicy policy :
-       {PlacementPolicy::kPublished, PlacementPolicy::kImproved}) {
-    std::vector<Game> games;
-    for (int64_t seed = 200; seed < 220; ++seed) {
-      ASSERT_OK_AND_ASSIGN(Game g, lux::ResetGame(config, seed));
-      games.push_back(AfterBid(g));
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    int64_t sum = 0;
-    constexpr int kReps = 10;
-    for (int r = 0; r < kReps; ++r) {
-      for (const Game& g : games)
-        sum += ChoosePlacement(g, 0, Config(policy)).placement.spawn_x;
-    }
-    const double us = std::chrono::duration<double, std::micro>(
-                          std::chrono::steady_clock::now() - t0)
-                          .count() /
-                      (kReps * games.size());
-    std::printf(
-        "ChoosePlacement (%s): %.1f us per placement on 48x48 (%lld)\n",
-        policy == PlacementPolicy::kPublished ? "published" : "improved", us,
-        static_cast<long long>(sum % 2));
-    EXPECT_LT(us, 5000.0);  // generous (sanitizer builds); the target is < 1 ms
-  }
 }
 
 }  // namespace

@@ -17,34 +17,25 @@ luxrl_cc_library(
 
 luxrl_cc_test(
   NAME util_test
-  SRCS status_test.cc png_writer_test.cc
-  DEPS luxrl_status luxrl_status_matchers luxrl_png
+  SRCS status_test.cc png_writer_test.cc testing/shared_data_test.cc
+  DEPS luxrl_status luxrl_status_matchers luxrl_png luxrl_shared_data_testing
 )
 
 luxrl_cc_library(
   NAME luxrl_png
   SRCS png_writer.cc
   HDRS png_writer.h
-  DEPS luxrl_crc32 absl::status absl::strings ZLIB::ZLIB
+  DEPS absl::status absl::strings ZLIB::ZLIB
 )
 
+# Test support: the shared data folder ($LUXRL_SHARED_DIR, else the configured
+# default) and LUXRL_SKIP_OR_FAIL_IF*, which skip a test when the data is
+# absent, or fail it when LUXRL_REQUIRE_SHARED=1.
 luxrl_cc_library(
-  NAME luxrl_crc32
-  SRCS crc32.cc
-  HDRS crc32.h
-  DEPS ZLIB::ZLIB
+  NAME luxrl_shared_data_testing
+  SRCS testing/shared_data.cc
+  HDRS testing/shared_data.h
+  DEPS GTest::gtest
 )
-
-# The file system interface (leveldb-style Env) and its POSIX implementation.
-luxrl_cc_library(
-  NAME luxrl_file_system
-  SRCS file_system.cc
-  HDRS file_system.h
-  DEPS luxrl_status absl::status absl::statusor absl::strings
-)
-
-luxrl_cc_test(
-  NAME util_io_test
-  SRCS crc32_test.cc file_system_test.cc
-  DEPS luxrl_crc32 luxrl_file_system luxrl_status_matchers
-)
+target_compile_definitions(luxrl_shared_data_testing PRIVATE
+                           "LUXRL_SHARED_DIR_DEFAULT=\"${LUXRL_SHARED_DIR}\"")

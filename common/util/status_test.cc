@@ -332,15 +332,5 @@ TEST(AssertionMacrosTest, AssertOkAndAssignFailsAndStops) {
   EXPECT_FALSE(after);
 }
 
-// ---------------------------------------------------------------------------
-// Build configuration seen by tests.
-// ---------------------------------------------------------------------------
-
-TEST(BuildConfigTest, SharedDirDefaultIsAnAbsolutePath) {
-  const std::string shared_dir = LUXRL_SHARED_DIR_DEFAULT;
-  ASSERT_FALSE(shared_dir.empty());
-  EXPECT_EQ(shared_dir.front(), '/');
-}
-
 }  // namespace
 }  // namespace luxrl
