@@ -25,7 +25,28 @@ luxrl_cc_library(
   NAME luxrl_png
   SRCS png_writer.cc
   HDRS png_writer.h
-  DEPS absl::status absl::strings ZLIB::ZLIB
+  DEPS luxrl_crc32 absl::status absl::strings ZLIB::ZLIB
+)
+
+luxrl_cc_library(
+  NAME luxrl_crc32
+  SRCS crc32.cc
+  HDRS crc32.h
+  DEPS ZLIB::ZLIB
+)
+
+# The file system interface (leveldb-style Env) and its POSIX implementation.
+luxrl_cc_library(
+  NAME luxrl_file_system
+  SRCS file_system.cc
+  HDRS file_system.h
+  DEPS luxrl_status absl::status absl::statusor absl::strings
+)
+
+luxrl_cc_test(
+  NAME util_io_test
+  SRCS crc32_test.cc file_system_test.cc
+  DEPS luxrl_crc32 luxrl_file_system luxrl_status_matchers
 )
 
 # Test support: the shared data folder ($LUXRL_SHARED_DIR, else the configured
