@@ -24,7 +24,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
 #include "league/client.h"
-#include "league/pool.h"
+#include "league/league.h"
 #include "league/server.h"
 
 ABSL_FLAG(int, pool, 100, "entries in the pool");

@@ -4,7 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/util/status_macros.h"
-#include "league/service.h"
+#include "league/protocol.h"
 #include "league/sha256.h"
 
 namespace luxrl::league {

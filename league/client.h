@@ -18,7 +18,8 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/net/zmq_util.h"
-#include "league/pool.h"
+#include "league/records.h"
+#include "league/trueskill.h"
 #include "proto/league.pb.h"
 
 namespace luxrl::league {

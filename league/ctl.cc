@@ -23,10 +23,11 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
 #include "common/net/zmq_util.h"
+#include "common/util/file_system.h"
 #include "common/util/status_macros.h"
 #include "league/client.h"
 #include "league/payoff.h"
-#include "league/pool.h"
+#include "league/records.h"
 #include "league/sampling.h"
 #include "league/trueskill.h"
 #include "proto/league.pb.h"
@@ -474,7 +475,7 @@ absl::Status RunGet(const Context& ctx, const GetArgs& args) {
   ASSIGN_OR_RETURN(const std::string blob,
                    client->GetCheckpoint(args.id, &entry, args.chunk_bytes));
   // FILE.tmp, fsync, rename over FILE, fsync the folder.
-  RETURN_IF_ERROR(PosixFileSystem()->WriteFileAtomic(args.output, blob));
+  RETURN_IF_ERROR(util::PosixFileSystem()->WriteFileAtomic(args.output, blob));
   *ctx.out << "wrote " << blob.size() << " bytes to " << args.output << " (id "
            << entry.id() << ", sha256 " << entry.blob_sha256() << ")\n";
   return absl::OkStatus();
@@ -518,7 +519,7 @@ struct RegisterArgs {
 absl::Status RunRegister(const Context& ctx, const RegisterArgs& args) {
   std::string blob;
   if (!args.blob_path.empty()) {
-    ASSIGN_OR_RETURN(blob, PosixFileSystem()->ReadFile(args.blob_path));
+    ASSIGN_OR_RETURN(blob, util::PosixFileSystem()->ReadFile(args.blob_path));
   }
   ASSIGN_OR_RETURN(auto client, Connect(ctx));
   proto::EntryMsg entry;

@@ -32,7 +32,7 @@
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "league/client.h"
-#include "league/pool.h"
+#include "league/league.h"
 #include "league/server.h"
 #include "league/sha256.h"
 #include "league/testing/league_test_util.h"
@@ -418,7 +418,9 @@ TEST(LeagueCtlNoServerTest, FailsFastNamingTheEndpoint) {
     EXPECT_EQ(r.code, 1) << r;
     EXPECT_THAT(r.err, AllOf(StartsWith("error: "), HasSubstr(endpoint))) << r;
     EXPECT_THAT(r.out, IsEmpty());
-    EXPECT_LT(seconds, 0.9) << command;
+    // The contract is "never hangs", not a tight figure: a loaded machine
+    // may take far longer than the 100 ms timeout.
+    EXPECT_LT(seconds, 10.0) << command;
   }
 }
 

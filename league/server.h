@@ -25,7 +25,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/net/zmq_util.h"
-#include "league/pool.h"
+#include "league/league.h"
 #include "league/service.h"
 
 namespace luxrl::league {

@@ -15,7 +15,8 @@
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
-#include "league/pool.h"
+#include "common/util/file_system.h"
+#include "league/league.h"
 #include "league/server.h"
 
 ABSL_FLAG(std::string, league_dir, "", "league folder (created if missing)");
@@ -122,7 +123,7 @@ int main(int argc, char** argv) {
 
   const std::string endpoint_file = absl::GetFlag(FLAGS_endpoint_file);
   if (!endpoint_file.empty()) {
-    if (absl::Status s = PosixFileSystem()->WriteFileAtomic(
+    if (absl::Status s = luxrl::util::PosixFileSystem()->WriteFileAtomic(
             endpoint_file, (*server)->endpoint() + "\n");
         !s.ok()) {
       return Fail("writing --endpoint_file", s);

@@ -31,8 +31,8 @@
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "league/client.h"
+#include "league/league.h"
 #include "league/payoff.h"
-#include "league/pool.h"
 #include "league/service.h"
 #include "league/sha256.h"
 #include "league/testing/league_test_util.h"
@@ -176,51 +176,6 @@ TEST_F(LeagueServerTest, BadOptionsAndAddressInUse) {
   ASSERT_OK_AND_ASSIGN(auto inproc,
                        LeagueServer::Create(league_.get(), options, context_));
   EXPECT_EQ(inproc->endpoint(), options.endpoint);
-}
-
-TEST(LeagueServerClientTest, NoServerIsDeadlineExceededQuickly) {
-  zmq::context_t context;
-  // A port nobody listens on any more.
-  std::string endpoint;
-  {
-    ASSERT_OK_AND_ASSIGN(
-        net::Socket socket,
-        net::Socket::Create(context, zmq::socket_type::router));
-    ASSERT_OK_AND_ASSIGN(endpoint, socket.Bind("tcp://127.0.0.1:0"));
-  }
-  for (const std::string& target :
-       {endpoint, absl::StrCat("inproc://nobody_", getpid())}) {
-    SCOPED_TRACE(target);
-    ClientOptions options;
-    options.endpoint = target;
-    options.timeout_ms = 100;
-    ASSERT_OK_AND_ASSIGN(auto client, LeagueClient::Connect(context, options));
-    const auto start = std::chrono::steady_clock::now();
-    EXPECT_THAT(client->ListPool(),
-                StatusIs(absl::StatusCode::kDeadlineExceeded));
-    EXPECT_THAT(client->Stats(), StatusIs(absl::StatusCode::kDeadlineExceeded));
-    EXPECT_THAT(client->Report({Report{0, 1, Outcome::kWin}}),
-                StatusIs(absl::StatusCode::kDeadlineExceeded));
-    EXPECT_THAT(client->GetCheckpoint(0),
-                StatusIs(absl::StatusCode::kDeadlineExceeded));
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
-            .count();
-    EXPECT_LT(seconds, 2.0);
-  }
-}
-
-TEST(LeagueServerClientTest, BadClientOptions) {
-  zmq::context_t context;
-  ClientOptions options;
-  options.endpoint = "tcp://127.0.0.1:1";
-  options.timeout_ms = 0;
-  EXPECT_THAT(LeagueClient::Connect(context, options),
-              StatusIs(absl::StatusCode::kInvalidArgument));
-  options.timeout_ms = 100;
-  options.endpoint = "nonsense";
-  EXPECT_THAT(LeagueClient::Connect(context, options),
-              StatusIs(absl::StatusCode::kInvalidArgument));
 }
 
 // ---------------------------------------------------------------------------

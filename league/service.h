@@ -34,14 +34,12 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "league/pool.h"
+#include "league/league.h"
+#include "league/protocol.h"
 #include "league/sampling.h"
 #include "proto/league.pb.h"
 
 namespace luxrl::league {
-
-// The protocol version this build speaks (LeagueRequest.version).
-inline constexpr uint32_t kLeagueProtocolVersion = 1;
 
 struct ServiceOptions {
   // Requests bigger than this are rejected (RESOURCE_EXHAUSTED) unparsed.
@@ -58,15 +56,6 @@ struct ServiceOptions {
   // InvalidArgument for non-positive limits or a bad default sampler.
   absl::Status Validate() const;
 };
-
-// Conversions shared by the service, the client and the tools.
-proto::EntryMsg EntryToProto(const Entry& entry, const TrueSkillEnv& env);
-proto::ErrorMsg StatusToProto(const absl::Status& status);
-absl::Status StatusFromProto(const proto::ErrorMsg& error);
-// kWin/kDraw/kLoss <-> GAME_OUTCOME_*; InvalidArgument for UNSPECIFIED or an
-// unknown number.
-absl::StatusOr<Outcome> OutcomeFromProto(int outcome);
-proto::GameOutcome OutcomeToProto(Outcome outcome);
 
 class LeagueService {
  public:

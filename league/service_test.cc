@@ -21,8 +21,8 @@
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "league/league.h"
 #include "league/payoff.h"
-#include "league/pool.h"
 #include "league/sampling.h"
 #include "league/sha256.h"
 #include "league/testing/league_test_util.h"
@@ -58,12 +58,12 @@ class FlakyFs : public testing::ForwardingFs {
     if (fail) return Injected(path);
     return real_->WriteFileAtomic(path, data);
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> NewAppendFile(
       const std::string& path) override {
     if (fail) return Injected(path);
     return Wrap(real_->NewAppendFile(path), path);
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> OpenAppendFile(
       const std::string& path) override {
     if (fail) return Injected(path);
     return Wrap(real_->OpenAppendFile(path), path);
@@ -74,9 +74,10 @@ class FlakyFs : public testing::ForwardingFs {
   }
 
  private:
-  class File : public AppendFile {
+  class File : public util::AppendFile {
    public:
-    File(std::unique_ptr<AppendFile> real, const bool* fail, std::string path)
+    File(std::unique_ptr<util::AppendFile> real, const bool* fail,
+         std::string path)
         : real_(std::move(real)), fail_(fail), path_(std::move(path)) {}
     absl::Status Append(std::string_view data) override {
       if (*fail_) return Injected(path_);
@@ -88,7 +89,7 @@ class FlakyFs : public testing::ForwardingFs {
     }
 
    private:
-    std::unique_ptr<AppendFile> real_;
+    std::unique_ptr<util::AppendFile> real_;
     const bool* fail_;
     std::string path_;
   };
@@ -96,11 +97,12 @@ class FlakyFs : public testing::ForwardingFs {
   static absl::Status Injected(const std::string& path) {
     return absl::UnavailableError(absl::StrCat("injected failure on ", path));
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> Wrap(
-      absl::StatusOr<std::unique_ptr<AppendFile>> file,
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> Wrap(
+      absl::StatusOr<std::unique_ptr<util::AppendFile>> file,
       const std::string& path) {
     if (!file.ok()) return file.status();
-    return std::unique_ptr<AppendFile>(new File(*std::move(file), &fail, path));
+    return std::unique_ptr<util::AppendFile>(
+        new File(*std::move(file), &fail, path));
   }
 };
 

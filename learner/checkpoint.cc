@@ -1,21 +1,17 @@
 #include "learner/checkpoint.h"
 
 #include <algorithm>
-#include <filesystem>
 #include <sstream>
-#include <system_error>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
+#include "common/util/file_system.h"
 #include "common/util/status_macros.h"
-#include "league/pool.h"
 #include "nlohmann/json.hpp"
 
 namespace luxrl::learner {
 namespace {
-
-namespace fs = std::filesystem;
 
 constexpr const char* kLatest = "LATEST";
 
@@ -108,14 +104,15 @@ bool TrainerState::operator==(const TrainerState& o) const {
 
 absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
                              torch::optim::Optimizer& optimizer,
-                             const TrainerState& state, int keep) {
-  league::FileSystem* files = league::PosixFileSystem();
+                             const TrainerState& state, int keep,
+                             util::FileSystem* file_system) {
+  util::FileSystem* files =
+      file_system != nullptr ? file_system : util::PosixFileSystem();
   RETURN_IF_ERROR(files->CreateDir(dir));
   const std::string name = CheckpointName(state.update);
   const std::string final_path = dir + "/" + name;
   const std::string temp_path = final_path + ".tmp";
-  std::error_code error;
-  fs::remove_all(temp_path, error);
+  files->DeleteRecursively(temp_path).IgnoreError();
   RETURN_IF_ERROR(files->CreateDir(temp_path));
   ASSIGN_OR_RETURN(std::string optimizer_bytes, SerializeOptimizer(optimizer));
   // Each file is written with fsync; the folder rename publishes them.
@@ -125,11 +122,12 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
       files->WriteFileAtomic(temp_path + "/optimizer.pt", optimizer_bytes));
   RETURN_IF_ERROR(
       files->WriteFileAtomic(temp_path + "/state.json", StateToJson(state)));
-  fs::remove_all(final_path, error);
-  fs::rename(temp_path, final_path, error);
-  if (error) {
+  files->DeleteRecursively(final_path).IgnoreError();
+  if (absl::Status renamed = files->Rename(temp_path, final_path);
+      !renamed.ok()) {
     return absl::InternalError(absl::StrCat("renaming ", temp_path, " to ",
-                                            final_path, ": ", error.message()));
+                                            final_path, ": ",
+                                            renamed.message()));
   }
   RETURN_IF_ERROR(files->WriteFileAtomic(dir + "/" + kLatest, name + "\n"));
 
@@ -145,7 +143,7 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
   const int excess = static_cast<int>(checkpoints.size()) - std::max(1, keep);
   for (int i = 0; i < excess; ++i) {
     if (checkpoints[i] == name) continue;
-    fs::remove_all(dir + "/" + checkpoints[i], error);
+    files->DeleteRecursively(dir + "/" + checkpoints[i]).IgnoreError();
   }
   return absl::OkStatus();
 }
@@ -153,8 +151,9 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
 absl::StatusOr<TrainerState> ReadLatestCheckpoint(
     const std::string& dir, nn::PolicyNet& net,
     torch::optim::Optimizer& optimizer,
-    const std::string& expected_fingerprint) {
-  league::FileSystem* files = league::PosixFileSystem();
+    const std::string& expected_fingerprint, util::FileSystem* file_system) {
+  util::FileSystem* files =
+      file_system != nullptr ? file_system : util::PosixFileSystem();
   absl::StatusOr<std::string> latest = files->ReadFile(dir + "/" + kLatest);
   if (absl::IsNotFound(latest.status())) {
     return absl::NotFoundError(

@@ -15,6 +15,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/nn/policy_net.h"
+#include "common/util/file_system.h"
 #include "torch/torch.h"
 
 namespace luxrl::learner {
@@ -35,18 +36,21 @@ struct TrainerState {
 // Writes a checkpoint for state.update and points LATEST at it; keeps the
 // newest `keep` (>= 1) checkpoint folders and deletes older ones. IO errors
 // name the path; on error LATEST still names the previous checkpoint.
+// `file_system` (not owned; nullptr: util::PosixFileSystem()) does all IO.
 absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
                              torch::optim::Optimizer& optimizer,
-                             const TrainerState& state, int keep = 3);
+                             const TrainerState& state, int keep = 3,
+                             util::FileSystem* file_system = nullptr);
 
 // Loads the checkpoint LATEST names into `net` and `optimizer` and returns
 // its state. NotFound when there is none; FailedPrecondition when its model
 // fingerprint differs from `expected_fingerprint` (naming both); DataLoss
-// for unreadable files.
+// for unreadable files. `file_system` as for WriteCheckpoint.
 absl::StatusOr<TrainerState> ReadLatestCheckpoint(
     const std::string& dir, nn::PolicyNet& net,
     torch::optim::Optimizer& optimizer,
-    const std::string& expected_fingerprint);
+    const std::string& expected_fingerprint,
+    util::FileSystem* file_system = nullptr);
 
 }  // namespace luxrl::learner
 

@@ -123,7 +123,7 @@ absl::Status Trainer::Init() {
       c.ppo().num_steps(), env_->num_envs(), channels_, height_, width_);
 
   if (!options_.random_policy) {
-    RETURN_IF_ERROR(league::PosixFileSystem()->WriteFileAtomic(
+    RETURN_IF_ERROR(util::PosixFileSystem()->WriteFileAtomic(
         run_dir + "/config.textproto", config::ToTextConfig(c)));
   }
   csv_path_ = run_dir +

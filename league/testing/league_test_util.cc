@@ -51,19 +51,26 @@ absl::StatusOr<int64_t> ForwardingFs::FileSize(const std::string& path) {
 absl::Status ForwardingFs::Delete(const std::string& path) {
   return real_->Delete(path);
 }
+absl::Status ForwardingFs::DeleteRecursively(const std::string& path) {
+  return real_->DeleteRecursively(path);
+}
+absl::Status ForwardingFs::Rename(const std::string& from,
+                                  const std::string& to) {
+  return real_->Rename(from, to);
+}
 absl::StatusOr<std::vector<std::string>> ForwardingFs::List(
     const std::string& dir) {
   return real_->List(dir);
 }
-absl::StatusOr<std::unique_ptr<FileLock>> ForwardingFs::Lock(
+absl::StatusOr<std::unique_ptr<util::FileLock>> ForwardingFs::Lock(
     const std::string& path) {
   return real_->Lock(path);
 }
-absl::StatusOr<std::unique_ptr<AppendFile>> ForwardingFs::NewAppendFile(
+absl::StatusOr<std::unique_ptr<util::AppendFile>> ForwardingFs::NewAppendFile(
     const std::string& path) {
   return real_->NewAppendFile(path);
 }
-absl::StatusOr<std::unique_ptr<AppendFile>> ForwardingFs::OpenAppendFile(
+absl::StatusOr<std::unique_ptr<util::AppendFile>> ForwardingFs::OpenAppendFile(
     const std::string& path) {
   return real_->OpenAppendFile(path);
 }

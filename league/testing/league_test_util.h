@@ -5,7 +5,7 @@
 //    current test's name, and ServerThread reports through EXPECT_*.
 //  - NewTestFolder: a path under ::testing::TempDir() unique to this test,
 //    `prefix`, `suffix` and process; removed if present, not created.
-//  - ForwardingFs: forwards every call to PosixFileSystem(); subclasses
+//  - ForwardingFs: forwards every call to util::PosixFileSystem(); subclasses
 //    override what they intercept and reach the real one through real_.
 //  - TrueSkillCases: the reference vectors, read once; empty when the file is
 //    absent (guard with LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS()).
@@ -23,8 +23,9 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/util/file_system.h"
 #include "gtest/gtest.h"
-#include "league/pool.h"
+#include "league/league.h"
 #include "league/server.h"
 #include "league/service.h"
 #include "league/trueskill.h"
@@ -46,7 +47,7 @@ std::string NewTestFolder(const std::string& prefix,
 // ---------------------------------------------------------------------------
 
 // The real file system; tests override the calls they intercept.
-class ForwardingFs : public FileSystem {
+class ForwardingFs : public util::FileSystem {
  public:
   absl::Status CreateDir(const std::string& path) override;
   absl::Status WriteFileAtomic(const std::string& path,
@@ -54,20 +55,22 @@ class ForwardingFs : public FileSystem {
   absl::StatusOr<std::string> ReadFile(const std::string& path) override;
   absl::StatusOr<int64_t> FileSize(const std::string& path) override;
   absl::Status Delete(const std::string& path) override;
+  absl::Status DeleteRecursively(const std::string& path) override;
+  absl::Status Rename(const std::string& from, const std::string& to) override;
   absl::StatusOr<std::vector<std::string>> List(
       const std::string& dir) override;
-  absl::StatusOr<std::unique_ptr<FileLock>> Lock(
+  absl::StatusOr<std::unique_ptr<util::FileLock>> Lock(
       const std::string& path) override;
-  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> NewAppendFile(
       const std::string& path) override;
-  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> OpenAppendFile(
       const std::string& path) override;
   absl::Status Truncate(const std::string& path, int64_t size) override;
 
  protected:
   static bool EndsWith(const std::string& s, const std::string& suffix);
 
-  FileSystem* real_ = PosixFileSystem();
+  util::FileSystem* real_ = util::PosixFileSystem();
 };
 
 // ---------------------------------------------------------------------------

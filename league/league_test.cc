@@ -1,4 +1,4 @@
-#include "league/pool.h"
+#include "league/league.h"
 
 #include <signal.h>
 #include <sys/types.h>
@@ -143,7 +143,7 @@ void PutLe(std::string* out, uint64_t value, int bytes) {
   }
 }
 
-// A journal record as pool.h documents it, built independently of the
+// A journal record as league/FORMAT.md documents it, built independently of the
 // implementation: (a, b, outcome byte) reports; `count` overrides the
 // stored report count.
 std::string JournalRecord(
@@ -223,11 +223,11 @@ class FaultyFs : public ForwardingFs {
     if (fail_deletes_) return absl::PermissionDeniedError("injected");
     return real_->Delete(path);
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> NewAppendFile(
       const std::string& path) override {
     return Wrap(real_->NewAppendFile(path));
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> OpenAppendFile(
       const std::string& path) override {
     return Wrap(real_->OpenAppendFile(path));
   }
@@ -237,9 +237,9 @@ class FaultyFs : public ForwardingFs {
   }
 
  private:
-  class File : public AppendFile {
+  class File : public util::AppendFile {
    public:
-    File(FaultyFs* fs, std::unique_ptr<AppendFile> real)
+    File(FaultyFs* fs, std::unique_ptr<util::AppendFile> real)
         : fs_(fs), real_(std::move(real)) {}
     absl::Status Append(std::string_view data) override {
       ++fs_->appends_;
@@ -263,7 +263,7 @@ class FaultyFs : public ForwardingFs {
 
    private:
     FaultyFs* fs_;
-    std::unique_ptr<AppendFile> real_;
+    std::unique_ptr<util::AppendFile> real_;
   };
 
   // The pending fault if it is one of `kinds` (then cleared), else kNone.
@@ -276,13 +276,13 @@ class FaultyFs : public ForwardingFs {
     }
     return JournalFault::kNone;
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> Wrap(
-      absl::StatusOr<std::unique_ptr<AppendFile>> file) {
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> Wrap(
+      absl::StatusOr<std::unique_ptr<util::AppendFile>> file) {
     if (Take({JournalFault::kFailOpen}) == JournalFault::kFailOpen) {
       return absl::PermissionDeniedError("injected: cannot open the journal");
     }
     if (!file.ok()) return file.status();
-    return std::unique_ptr<AppendFile>(
+    return std::unique_ptr<util::AppendFile>(
         std::make_unique<File>(this, *std::move(file)));
   }
 
@@ -1266,7 +1266,7 @@ const int64_t kDefaultCompact = OpenOptions().journal_compact_bytes;
 constexpr int64_t kSmallCompact = 64;
 
 OpenOptions JournalOptions(int64_t journal_compact_bytes,
-                           FileSystem* fs = nullptr) {
+                           util::FileSystem* fs = nullptr) {
   OpenOptions options = Options();
   options.journal_compact_bytes = journal_compact_bytes;
   options.fs = fs;
@@ -1882,27 +1882,27 @@ class PausingFs : public ForwardingFs {
     Point(false);
     return status;
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> NewAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> NewAppendFile(
       const std::string& path) override {
     Point(true);
-    absl::StatusOr<std::unique_ptr<AppendFile>> file =
+    absl::StatusOr<std::unique_ptr<util::AppendFile>> file =
         Wrap(real_->NewAppendFile(path));
     Point(true);
     return file;
   }
-  absl::StatusOr<std::unique_ptr<AppendFile>> OpenAppendFile(
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> OpenAppendFile(
       const std::string& path) override {
     Point(true);
-    absl::StatusOr<std::unique_ptr<AppendFile>> file =
+    absl::StatusOr<std::unique_ptr<util::AppendFile>> file =
         Wrap(real_->OpenAppendFile(path));
     Point(true);
     return file;
   }
 
  private:
-  class File : public AppendFile {
+  class File : public util::AppendFile {
    public:
-    File(PausingFs* fs, std::unique_ptr<AppendFile> real)
+    File(PausingFs* fs, std::unique_ptr<util::AppendFile> real)
         : fs_(fs), real_(std::move(real)) {}
     absl::Status Append(std::string_view data) override {
       fs_->Point(true);
@@ -1920,13 +1920,13 @@ class PausingFs : public ForwardingFs {
 
    private:
     PausingFs* fs_;
-    std::unique_ptr<AppendFile> real_;
+    std::unique_ptr<util::AppendFile> real_;
   };
 
-  absl::StatusOr<std::unique_ptr<AppendFile>> Wrap(
-      absl::StatusOr<std::unique_ptr<AppendFile>> file) {
+  absl::StatusOr<std::unique_ptr<util::AppendFile>> Wrap(
+      absl::StatusOr<std::unique_ptr<util::AppendFile>> file) {
     if (!file.ok()) return file.status();
-    return std::unique_ptr<AppendFile>(
+    return std::unique_ptr<util::AppendFile>(
         std::make_unique<File>(this, *std::move(file)));
   }
 
