@@ -9,7 +9,7 @@ luxrl_cc_library(
   NAME nn_policy
   SRCS policy_net.cc distributions.cc
   HDRS policy_net.h distributions.h
-  DEPS nn_shape rl_spec luxrl_check torch ZLIB::ZLIB absl::status absl::statusor absl::strings
+  DEPS nn_shape rl_spec luxrl_check luxrl_crc32 torch absl::status absl::statusor absl::strings
 )
 
 luxrl_cc_test(

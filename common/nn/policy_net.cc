@@ -18,9 +18,9 @@
 #include "caffe2/serialize/inline_container.h"
 #include "common/rl/spec.h"
 #include "common/util/check.h"
+#include "common/util/crc32.h"
 #include "torch/csrc/jit/serialization/pickle.h"
 #include "torch/csrc/jit/serialization/pickler.h"
-#include "zlib.h"
 
 #if defined(__GLIBC__)
 #include <malloc.h>
@@ -123,17 +123,6 @@ bool ShapeIsValid(const ModelShape& s) {
 // Python) load unchecked.
 constexpr char kChecksumRecord[] = "luxrl_crc32";
 
-uint32_t Crc32(uint32_t crc, const void* data, size_t size) {
-  const auto* bytes = static_cast<const Bytef*>(data);
-  while (size > 0) {
-    const uInt chunk = static_cast<uInt>(std::min<size_t>(size, 1u << 30));
-    crc = static_cast<uint32_t>(crc32(crc, bytes, chunk));
-    bytes += chunk;
-    size -= chunk;
-  }
-  return crc;
-}
-
 // The weights as name -> cpu contiguous tensor, parameters then buffers.
 c10::Dict<std::string, at::Tensor> StateDict(PolicyNet& net) {
   c10::Dict<std::string, at::Tensor> dict;
@@ -171,14 +160,14 @@ std::string PickleSave(const c10::Dict<std::string, at::Tensor>& dict) {
           out.append(static_cast<const char*>(bytes), len);
           return len;
         });
-    uint32_t crc = Crc32(0, pickle_data.data(), pickle_data.size());
+    uint32_t crc = util::Crc32Extend(0, pickle_data.data(), pickle_data.size());
     size_t i = 0;
     for (const at::Tensor& tensor : pickler.tensorData()) {
       torch::jit::WriteableTensorData data =
           torch::jit::getWriteableTensorData(tensor);
       writer.writeRecord(absl::StrCat("data/", i++), data.data(),
                          data.sizeInBytes());
-      crc = Crc32(crc, data.data(), data.sizeInBytes());
+      crc = util::Crc32Extend(crc, data.data(), data.sizeInBytes());
     }
     writer.writeRecord("data.pkl", pickle_data.data(), pickle_data.size());
     const std::string crc_text = absl::StrCat(crc);
@@ -200,12 +189,12 @@ absl::StatusOr<std::vector<std::pair<std::string, at::Tensor>>> PickleLoad(
         const std::string want(static_cast<const char*>(want_data.get()),
                                want_size);
         auto [pkl, pkl_size] = reader.getRecord("data.pkl");
-        uint32_t crc = Crc32(0, pkl.get(), pkl_size);
+        uint32_t crc = util::Crc32Extend(0, pkl.get(), pkl_size);
         for (int i = 0;; ++i) {
           const std::string name = absl::StrCat("data/", i);
           if (!reader.hasRecord(name)) break;
           auto [data, size] = reader.getRecord(name);
-          crc = Crc32(crc, data.get(), size);
+          crc = util::Crc32Extend(crc, data.get(), size);
         }
         if (absl::StrCat(crc) != want) {
           return absl::DataLossError(
