@@ -125,9 +125,8 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
   files->DeleteRecursively(final_path).IgnoreError();
   if (absl::Status renamed = files->Rename(temp_path, final_path);
       !renamed.ok()) {
-    return absl::InternalError(absl::StrCat("renaming ", temp_path, " to ",
-                                            final_path, ": ",
-                                            renamed.message()));
+    return absl::InternalError(absl::StrCat(
+        "renaming ", temp_path, " to ", final_path, ": ", renamed.message()));
   }
   RETURN_IF_ERROR(files->WriteFileAtomic(dir + "/" + kLatest, name + "\n"));
 
@@ -150,8 +149,8 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
 
 absl::StatusOr<TrainerState> ReadLatestCheckpoint(
     const std::string& dir, nn::PolicyNet& net,
-    torch::optim::Optimizer& optimizer,
-    const std::string& expected_fingerprint, util::FileSystem* file_system) {
+    torch::optim::Optimizer& optimizer, const std::string& expected_fingerprint,
+    util::FileSystem* file_system) {
   util::FileSystem* files =
       file_system != nullptr ? file_system : util::PosixFileSystem();
   absl::StatusOr<std::string> latest = files->ReadFile(dir + "/" + kLatest);

@@ -48,8 +48,7 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
 // for unreadable files. `file_system` as for WriteCheckpoint.
 absl::StatusOr<TrainerState> ReadLatestCheckpoint(
     const std::string& dir, nn::PolicyNet& net,
-    torch::optim::Optimizer& optimizer,
-    const std::string& expected_fingerprint,
+    torch::optim::Optimizer& optimizer, const std::string& expected_fingerprint,
     util::FileSystem* file_system = nullptr);
 
 }  // namespace luxrl::learner
