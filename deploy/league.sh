@@ -7,10 +7,11 @@
 #   deploy/league.sh ctl RUN_DIR COMMAND...                   # league_ctl against it
 #
 # The league lives in RUN_DIR/league/; the server's log, pid and bound endpoint go to
-# RUN_DIR/league.log, RUN_DIR/league.pid and RUN_DIR/league.endpoint. The endpoint is
-# $LUXRL_LEAGUE_ENDPOINT or tcp://127.0.0.1:5557 (pass --endpoint to change it, e.g.
-# tcp://127.0.0.1:0 for any free port). Binaries come from $LUXRL_BUILD_DIR or <repo>/build
-# (run deploy/setup.sh first).
+# RUN_DIR/league.log, RUN_DIR/league.pid and RUN_DIR/league.endpoint. Settings come from
+# the run config (pass --config deploy/configs/small.textproto, --set league.trueskill_tau=...);
+# the endpoint is $LUXRL_LEAGUE_ENDPOINT if set, else the config's league.endpoint
+# (tcp://127.0.0.1:5557); pass --endpoint to change it, e.g. tcp://127.0.0.1:0 for any free
+# port. Binaries come from $LUXRL_BUILD_DIR or <repo>/build (run deploy/setup.sh first).
 set -euo pipefail
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -18,7 +19,7 @@ BUILD_DIR="${LUXRL_BUILD_DIR:-${REPO_DIR}/build}"
 SERVER="${BUILD_DIR}/league/league_server"
 CTL="${BUILD_DIR}/league/league_ctl"
 
-usage() { sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "league.sh: $*" >&2; exit 1; }
 
 [[ $# -ge 2 ]] || { usage >&2; exit 2; }
@@ -42,8 +43,11 @@ case "${command}" in
     mkdir -p "${run_dir}"
     if pid="$(running_pid)"; then die "already running (pid ${pid})"; fi
     rm -f "${endpoint_file}"
-    endpoint="${LUXRL_LEAGUE_ENDPOINT:-tcp://127.0.0.1:5557}"
-    nohup "${SERVER}" --league_dir "${run_dir}/league" --endpoint "${endpoint}" \
+    endpoint_flag=()
+    if [[ -n "${LUXRL_LEAGUE_ENDPOINT:-}" ]]; then
+      endpoint_flag=(--endpoint "${LUXRL_LEAGUE_ENDPOINT}")
+    fi
+    nohup "${SERVER}" --league_dir "${run_dir}/league" "${endpoint_flag[@]}" \
       --endpoint_file "${endpoint_file}" "$@" >>"${run_dir}/league.log" 2>&1 &
     echo $! >"${pid_file}"
     # The server writes the endpoint file once it is bound (or exits on an error).

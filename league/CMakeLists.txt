@@ -9,7 +9,7 @@ luxrl_cc_library(
   NAME league_pfsp
   SRCS payoff.cc sampling.cc
   HDRS payoff.h sampling.h
-  DEPS league_trueskill
+  DEPS luxrl_strings league_trueskill
 )
 
 luxrl_cc_test(
@@ -58,20 +58,30 @@ luxrl_cc_library(
        absl::statusor absl::strings
 )
 
+# The league's settings from the run configuration (proto/config.proto).
+luxrl_cc_library(
+  NAME league_run_settings
+  SRCS run_settings.cc
+  HDRS run_settings.h
+  DEPS league_config league_pfsp luxrl_proto absl::status absl::statusor
+       absl::strings
+)
+
 # The durable pool (class League) and its on-disk formats (FORMAT.md).
 luxrl_cc_library(
   NAME league_pool
   SRCS league.cc validation.cc index_format.cc journal_format.cc
-  HDRS league.h pool.h validation.h index_format.h journal_format.h
-  DEPS league_config league_records league_sha256 league_pfsp
+  HDRS league.h validation.h index_format.h journal_format.h
+  DEPS luxrl_strings league_config league_records league_sha256 league_pfsp
        league_trueskill luxrl_file_system luxrl_crc32 luxrl_check luxrl_status
        nlohmann_json::nlohmann_json absl::status absl::statusor absl::strings
 )
 
 luxrl_cc_test(
   NAME league_pool_test
-  SRCS league_test.cc journal_format_test.cc
-  DEPS league_pool league_test_util luxrl_status_matchers ZLIB::ZLIB
+  SRCS league_test.cc journal_format_test.cc run_settings_test.cc
+  DEPS league_pool league_run_settings league_test_util luxrl_status_matchers
+       ZLIB::ZLIB
 )
 
 # What actors, the learner and league_ctl link to talk to a league_server:
@@ -90,7 +100,7 @@ luxrl_cc_library(
   NAME league_server_lib
   SRCS service.cc server.cc
   HDRS service.h server.h
-  DEPS league_pool league_protocol league_pfsp luxrl_net luxrl_proto
+  DEPS luxrl_clock league_pool league_protocol league_pfsp luxrl_net luxrl_proto
        luxrl_check luxrl_status absl::status absl::statusor absl::strings
        absl::time
 )
@@ -118,18 +128,16 @@ luxrl_cc_library(
   SRCS testing/league_test_util.cc
   HDRS testing/league_test_util.h
   DEPS league_server_lib league_trueskill league_pool luxrl_file_system
-       luxrl_status_matchers nlohmann_json::nlohmann_json GTest::gtest
-       absl::status absl::statusor absl::strings
+       luxrl_shared_data_testing luxrl_status_matchers
+       nlohmann_json::nlohmann_json GTest::gtest absl::status absl::statusor
+       absl::strings
 )
-# The reference vectors' default folder, as luxrl_cc_test gives tests.
-target_compile_definitions(league_test_util PRIVATE
-                           "LUXRL_SHARED_DIR_DEFAULT=\"${LUXRL_SHARED_DIR}\"")
 
 luxrl_cc_binary(
   NAME league_server
   SRCS server_main.cc
-  DEPS league_server_lib luxrl_file_system absl::flags absl::flags_parse
-       absl::flags_usage
+  DEPS league_server_lib league_run_settings config_text luxrl_file_system
+       absl::flags absl::flags_parse absl::flags_usage
 )
 
 luxrl_cc_binary(

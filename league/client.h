@@ -25,7 +25,7 @@
 namespace luxrl::league {
 
 struct ClientOptions {
-  std::string endpoint = "tcp://127.0.0.1:5557";
+  std::string endpoint = kDefaultLeagueEndpoint;
   int timeout_ms = 5000;  // per request (per chunk for GetCheckpoint)
   int64_t max_reply_bytes = int64_t{1} << 30;
 };

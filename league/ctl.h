@@ -34,11 +34,12 @@
 #include <string>
 #include <vector>
 
+#include "league/records.h"
 #include "zmq.hpp"
 
 namespace luxrl::league {
 
-inline constexpr char kLeagueCtlDefaultEndpoint[] = "tcp://127.0.0.1:5557";
+inline constexpr const char* kLeagueCtlDefaultEndpoint = kDefaultLeagueEndpoint;
 inline constexpr int kLeagueCtlDefaultTimeoutMs = 3000;
 
 // Runs one league_ctl command. `args` excludes argv[0]. Writes results to

@@ -10,6 +10,7 @@
 #include <string_view>
 #include <utility>
 
+#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
@@ -26,10 +27,10 @@
 namespace luxrl::league {
 namespace {
 
+using ::luxrl::util::Sv;
+
 using Json = nlohmann::json;
 
-// The Debian abseil build does not alias absl::string_view to std's.
-absl::string_view Sv(std::string_view s) { return {s.data(), s.size()}; }
 
 constexpr char kFormat[] = "luxrl-league-index";
 

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
@@ -29,17 +30,13 @@
 namespace luxrl::league {
 namespace {
 
-// The Debian abseil build does not alias absl::string_view to std's.
-absl::string_view Sv(std::string_view s) { return {s.data(), s.size()}; }
+using ::luxrl::util::EndsWith;
+using ::luxrl::util::Sv;
+
 
 constexpr char kBlobDir[] = "blobs";
 constexpr char kLockName[] = "LOCK";
 constexpr char kTempSuffix[] = ".tmp";
-
-bool EndsWith(std::string_view s, std::string_view suffix) {
-  return s.size() >= suffix.size() &&
-         s.substr(s.size() - suffix.size()) == suffix;
-}
 
 // Entry order for eviction and recency: created_order, then id.
 bool Older(const Entry& x, const Entry& y) {

@@ -22,6 +22,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/status_matchers.h"
@@ -37,6 +38,8 @@
 
 namespace luxrl::league {
 namespace {
+
+using ::luxrl::util::EndsWith;
 
 namespace fs = std::filesystem;
 using ::luxrl::league::testing::ForwardingFs;

@@ -12,6 +12,10 @@
 
 namespace luxrl::league {
 
+// The default ZeroMQ endpoint of league_server, its clients and league_ctl
+// (the run config's league.endpoint defaults to the same, pinned by a test).
+inline constexpr char kDefaultLeagueEndpoint[] = "tcp://127.0.0.1:5557";
+
 // What a client says about a checkpoint when registering it. Strings are
 // printable ASCII (0x20..0x7e); player_id 1..256 bytes, config_hash 0..256
 // (league/validation.h checks this).

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/numbers.h"
@@ -24,8 +25,8 @@
 namespace luxrl::league {
 namespace {
 
-// The Debian abseil build does not alias absl::string_view to std's.
-absl::string_view Sv(std::string_view s) { return {s.data(), s.size()}; }
+using ::luxrl::util::Sv;
+
 
 constexpr SamplingMode kAllModes[] = {
     SamplingMode::kPaper,

@@ -33,7 +33,7 @@ namespace luxrl::league {
 struct ServerOptions {
   // tcp://HOST:PORT (port 0 = ephemeral; endpoint() tells the real one),
   // ipc:// or inproc://. Loopback unless allow_public_bind.
-  std::string endpoint = "tcp://127.0.0.1:5557";
+  std::string endpoint = kDefaultLeagueEndpoint;
   bool allow_public_bind = false;
   ServiceOptions service;
   int max_batch = 1024;  // messages per round; > 0

@@ -1,7 +1,10 @@
 // league_server: serves a league folder over ZeroMQ (see league/server.h).
 //
-//   league_server --league_dir DIR [--endpoint tcp://127.0.0.1:5557]
-//                 [--pool_limit N --eviction fifo|lowest_rating ...]
+//   league_server --league_dir DIR [--config RUN.textproto] [--set F=V]...
+//                 [--endpoint tcp://127.0.0.1:5557] [--pool_limit N ...]
+//
+// The settings are the run config's self_play and league sections
+// (league/run_settings.h); each flag given overrides one of them.
 //
 // Prints "league_server: serving DIR on ENDPOINT" once bound (with port 0
 // the real port; --endpoint_file also writes it to a file, for scripts).
@@ -9,39 +12,63 @@
 // durable, so kill -9 loses nothing acknowledged either.
 #include <csignal>
 #include <cstdio>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
+#include "common/config/text_config.h"
 #include "common/util/file_system.h"
 #include "league/league.h"
+#include "league/run_settings.h"
 #include "league/server.h"
+#include "proto/config.pb.h"
 
 ABSL_FLAG(std::string, league_dir, "", "league folder (created if missing)");
-ABSL_FLAG(std::string, endpoint, "tcp://127.0.0.1:5557",
-          "ZeroMQ endpoint to bind (port 0 = any free port)");
+ABSL_FLAG(std::optional<std::string>, endpoint, std::nullopt,
+          "ZeroMQ endpoint to bind, port 0 = any free port (default "
+          "league.endpoint, tcp://127.0.0.1:5557)");
 ABSL_FLAG(bool, allow_public_bind, false,
           "allow binding a non-loopback interface (e.g. tcp://*:5557)");
 ABSL_FLAG(std::string, endpoint_file, "",
           "if set, write the bound endpoint to this file");
 ABSL_FLAG(bool, use_stored_config, true,
           "for an existing league keep its stored config and ignore the "
-          "config flags below; false: they must match it");
-ABSL_FLAG(int64_t, pool_limit, 0, "most non-anchor entries (0 = no limit)");
-ABSL_FLAG(std::string, eviction, "fifo", "fifo or lowest_rating");
-ABSL_FLAG(double, payoff_decay, 0.99, "payoff decay per update, in (0, 1]");
-ABSL_FLAG(double, ts_mu, 25.0, "TrueSkill mu of a new rating");
-ABSL_FLAG(double, ts_sigma, 25.0 / 3.0, "TrueSkill sigma of a new rating");
-ABSL_FLAG(double, ts_beta, 25.0 / 6.0, "TrueSkill beta");
-ABSL_FLAG(double, ts_tau, 25.0 / 300.0, "TrueSkill tau");
-ABSL_FLAG(double, ts_draw_probability, 0.1, "TrueSkill draw probability");
-ABSL_FLAG(std::string, default_mixture, "1:paper",
-          "sampler mixture when a request names none, e.g. "
+          "league settings; false: they must match it");
+// The league settings come from the run config (--config FILE.textproto and
+// --set FIELD=VALUE, as every process of a run reads it; defaults =
+// proto/config.proto = the league library's). These flags override single
+// fields of it when given.
+ABSL_FLAG(std::string, config, "",
+          "run config in protobuf text format (deploy/configs/); its "
+          "self_play and league sections give the settings below");
+ABSL_FLAG(std::optional<int64_t>, pool_limit, std::nullopt,
+          "most non-anchor entries (0 = no limit; default self_play.pool_size)");
+ABSL_FLAG(std::optional<std::string>, eviction, std::nullopt,
+          "fifo or lowest_rating (default self_play.eviction)");
+ABSL_FLAG(std::optional<double>, payoff_decay, std::nullopt,
+          "payoff decay per update, in (0, 1] (default league.payoff_decay)");
+ABSL_FLAG(std::optional<double>, ts_mu, std::nullopt,
+          "TrueSkill mu of a new rating (default league.trueskill_mu)");
+ABSL_FLAG(std::optional<double>, ts_sigma, std::nullopt,
+          "TrueSkill sigma of a new rating (default league.trueskill_sigma)");
+ABSL_FLAG(std::optional<double>, ts_beta, std::nullopt,
+          "TrueSkill beta (default league.trueskill_beta)");
+ABSL_FLAG(std::optional<double>, ts_tau, std::nullopt,
+          "TrueSkill tau (default league.trueskill_tau)");
+ABSL_FLAG(std::optional<double>, ts_draw_probability, std::nullopt,
+          "TrueSkill draw probability (default "
+          "league.trueskill_draw_probability)");
+ABSL_FLAG(std::optional<std::string>, default_mixture, std::nullopt,
+          "sampler mixture when a request names none (default "
+          "self_play.mixture), e.g. "
           "\"0.35:uniform:latest,0.5:pfsp_hard,0.15:pfsp_hard:oldest_"
           "fraction=0.5\"");
-ABSL_FLAG(uint64_t, seed, 0, "seed of the opponent sampler");
+ABSL_FLAG(std::optional<uint64_t>, seed, std::nullopt,
+          "seed of the opponent sampler (default league.seed)");
 ABSL_FLAG(int64_t, max_request_mb, 256, "largest request accepted, MiB");
 ABSL_FLAG(int64_t, max_chunk_mb, 16, "largest GetCheckpoint chunk, MiB");
 
@@ -59,38 +86,94 @@ int Fail(const std::string& what, const absl::Status& status) {
   return 1;
 }
 
+// A bad flag or config: exit 2 like other usage errors.
+int Usage(const std::string& what, const absl::Status& status) {
+  std::fprintf(stderr, "league_server: %s: %s\n", what.c_str(),
+               std::string(status.message()).c_str());
+  return 2;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   absl::SetProgramUsageMessage(
       "Serves a league (checkpoint pool, TrueSkill ratings, PFSP opponents) "
       "over ZeroMQ.\nUsage: league_server --league_dir DIR [flags]");
-  absl::ParseCommandLine(argc, argv);
+  // --set may repeat and its values may hold commas (mixtures), which
+  // absl's list flags would split: take them out before absl parses.
+  std::vector<std::string> overrides;
+  std::vector<char*> rest = {argv[0]};
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--set" || arg == "-set") {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "league_server: --set needs FIELD=VALUE\n");
+        return 2;
+      }
+      overrides.push_back(argv[++i]);
+    } else if (arg.rfind("--set=", 0) == 0) {
+      overrides.push_back(arg.substr(6));
+    } else {
+      rest.push_back(argv[i]);
+    }
+  }
+  absl::ParseCommandLine(static_cast<int>(rest.size()), rest.data());
   using namespace luxrl::league;
   const std::string folder = absl::GetFlag(FLAGS_league_dir);
   if (folder.empty()) {
     std::fprintf(stderr, "league_server: --league_dir is required\n");
     return 2;
   }
+  luxrl::proto::RunConfig run_config;
+  if (const std::string path = absl::GetFlag(FLAGS_config); !path.empty()) {
+    if (absl::Status s = luxrl::config::ReadTextConfig(path, run_config);
+        !s.ok()) {
+      return Usage("--config", s);
+    }
+  }
+  if (absl::Status s = luxrl::config::ApplyOverrides(overrides, run_config);
+      !s.ok()) {
+    return Usage("--set", s);
+  }
+  if (auto v = absl::GetFlag(FLAGS_pool_limit)) {
+    // 0 (no limit) is a server-only value; the run config's pool_size >= 1.
+    if (*v < 0) {
+      return Usage("--pool_limit",
+                   absl::InvalidArgumentError(absl::StrCat(
+                       "must be >= 0 (0 = no limit), got ", *v)));
+    }
+  }
+  if (auto v = absl::GetFlag(FLAGS_eviction)) {
+    run_config.mutable_self_play()->set_eviction(*v);
+  }
+  if (auto v = absl::GetFlag(FLAGS_default_mixture)) {
+    run_config.mutable_self_play()->set_mixture(*v);
+  }
+  luxrl::proto::LeagueServiceConfig& service = *run_config.mutable_league();
+  if (auto v = absl::GetFlag(FLAGS_payoff_decay)) service.set_payoff_decay(*v);
+  if (auto v = absl::GetFlag(FLAGS_ts_mu)) service.set_trueskill_mu(*v);
+  if (auto v = absl::GetFlag(FLAGS_ts_sigma)) service.set_trueskill_sigma(*v);
+  if (auto v = absl::GetFlag(FLAGS_ts_beta)) service.set_trueskill_beta(*v);
+  if (auto v = absl::GetFlag(FLAGS_ts_tau)) service.set_trueskill_tau(*v);
+  if (auto v = absl::GetFlag(FLAGS_ts_draw_probability)) {
+    service.set_trueskill_draw_probability(*v);
+  }
+  if (auto v = absl::GetFlag(FLAGS_endpoint)) service.set_endpoint(*v);
+  if (auto v = absl::GetFlag(FLAGS_seed)) service.set_seed(*v);
+  absl::StatusOr<LeagueRunSettings> settings = LeagueSettingsOf(run_config);
+  if (!settings.ok()) return Usage("settings", settings.status());
+  if (auto v = absl::GetFlag(FLAGS_pool_limit)) {
+    settings->league.pool_limit = *v;
+  }
+
   OpenOptions open;
   open.use_stored_config = absl::GetFlag(FLAGS_use_stored_config);
-  open.config.pool_limit = absl::GetFlag(FLAGS_pool_limit);
-  absl::StatusOr<Eviction> eviction =
-      ParseEviction(absl::GetFlag(FLAGS_eviction));
-  if (!eviction.ok()) return Fail("--eviction", eviction.status());
-  open.config.eviction = *eviction;
-  open.config.payoff_decay = absl::GetFlag(FLAGS_payoff_decay);
-  open.config.trueskill.mu = absl::GetFlag(FLAGS_ts_mu);
-  open.config.trueskill.sigma = absl::GetFlag(FLAGS_ts_sigma);
-  open.config.trueskill.beta = absl::GetFlag(FLAGS_ts_beta);
-  open.config.trueskill.tau = absl::GetFlag(FLAGS_ts_tau);
-  open.config.trueskill.draw_probability =
-      absl::GetFlag(FLAGS_ts_draw_probability);
+  open.config = settings->league;
 
   ServerOptions options;
-  options.endpoint = absl::GetFlag(FLAGS_endpoint);
+  options.endpoint = settings->endpoint;
   options.allow_public_bind = absl::GetFlag(FLAGS_allow_public_bind);
-  options.service.seed = absl::GetFlag(FLAGS_seed);
+  options.service.seed = settings->seed;
   const int64_t max_request_mb = absl::GetFlag(FLAGS_max_request_mb);
   const int64_t max_chunk_mb = absl::GetFlag(FLAGS_max_chunk_mb);
   if (max_request_mb <= 0 || max_request_mb > 4096 || max_chunk_mb <= 0 ||
@@ -102,10 +185,7 @@ int main(int argc, char** argv) {
   }
   options.service.max_request_bytes = max_request_mb << 20;
   options.service.max_chunk_bytes = max_chunk_mb << 20;
-  absl::StatusOr<std::vector<MixtureComponent>> mixture =
-      ParseMixture(absl::GetFlag(FLAGS_default_mixture));
-  if (!mixture.ok()) return Fail("--default_mixture", mixture.status());
-  options.service.default_sampler.mixture = *mixture;
+  options.service.default_sampler.mixture = settings->default_sampler.mixture;
   if (absl::Status s = options.service.Validate(); !s.ok()) {
     return Fail("options", s);
   }

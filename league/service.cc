@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <utility>
 
+#include "common/util/clock.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/check.h"
@@ -12,12 +13,6 @@
 
 namespace luxrl::league {
 namespace {
-
-int64_t NowMicros() {
-  return std::chrono::duration_cast<std::chrono::microseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 absl::StatusOr<Rating> RatingFromProto(const proto::RatingMsg& msg,
                                        std::string_view what) {
@@ -96,7 +91,7 @@ LeagueService::LeagueService(League* league, const ServiceOptions& options)
     std::fprintf(stderr, "LeagueService: %s\n", valid.ToString().c_str());
   }
   LUXRL_CHECK(valid.ok());
-  start_micros_ = NowMicros();
+  start_micros_ = util::MonotonicMicros();
 }
 
 void LeagueService::Count(const std::string& name, int64_t delta) {
@@ -469,7 +464,7 @@ proto::LeagueReply LeagueService::Stats() {
   body->set_pool_size(static_cast<int64_t>(league_->size()));
   body->set_anchors(static_cast<int64_t>(league_->num_anchors()));
   body->set_next_id(league_->next_id());
-  body->set_uptime_seconds((NowMicros() - start_micros_) * 1e-6);
+  body->set_uptime_seconds((util::MonotonicMicros() - start_micros_) * 1e-6);
   body->set_league_folder(league_->folder());
   const LeagueConfig& config = league_->config();
   body->set_config(absl::StrCat(

@@ -63,6 +63,10 @@ std::string StateToJson(const TrainerState& state) {
   j["snapshots"] = state.snapshots;
   j["model_fingerprint"] = state.model_fingerprint;
   j["config_hash"] = state.config_hash;
+  // Doubles round-trip exactly through nlohmann's shortest representation.
+  j["value_norm"] = {{"mean", state.value_norm.mean},
+                     {"mean_sq", state.value_norm.mean_sq},
+                     {"debias", state.value_norm.debias}};
   return j.dump(2) + "\n";
 }
 
@@ -83,6 +87,13 @@ absl::StatusOr<TrainerState> StateFromJson(const std::string& text,
     state.snapshots = j.at("snapshots").get<int64_t>();
     state.model_fingerprint = j.at("model_fingerprint").get<std::string>();
     state.config_hash = j.at("config_hash").get<std::string>();
+    // Absent in checkpoints written before value normalisation existed.
+    if (j.contains("value_norm")) {
+      const nlohmann::json& v = j.at("value_norm");
+      state.value_norm.mean = v.at("mean").get<double>();
+      state.value_norm.mean_sq = v.at("mean_sq").get<double>();
+      state.value_norm.debias = v.at("debias").get<double>();
+    }
     if (state.update < 0 || state.env_steps < 0 || state.episodes < 0) {
       return absl::DataLossError(absl::StrCat(path, ": negative counters"));
     }
@@ -99,7 +110,10 @@ bool TrainerState::operator==(const TrainerState& o) const {
   return update == o.update && env_steps == o.env_steps &&
          episodes == o.episodes && latest_snapshot_id == o.latest_snapshot_id &&
          snapshots == o.snapshots && model_fingerprint == o.model_fingerprint &&
-         config_hash == o.config_hash;
+         config_hash == o.config_hash &&
+         value_norm.mean == o.value_norm.mean &&
+         value_norm.mean_sq == o.value_norm.mean_sq &&
+         value_norm.debias == o.value_norm.debias;
 }
 
 absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,

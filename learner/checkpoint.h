@@ -16,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "common/nn/policy_net.h"
 #include "common/util/file_system.h"
+#include "learner/ppo.h"
 #include "torch/torch.h"
 
 namespace luxrl::learner {
@@ -27,8 +28,10 @@ struct TrainerState {
   int64_t episodes = 0;             // finished games
   int64_t latest_snapshot_id = -1;  // league id of the newest snapshot
   int64_t snapshots = 0;            // snapshots registered
-  std::string model_fingerprint;    // learner::ModelFingerprint
-  std::string config_hash;          // learner::ConfigHash (informational)
+  std::string model_fingerprint;    // config::ModelFingerprint
+  std::string config_hash;          // config::ConfigHash (informational)
+  // Value normalisation statistics (zeros when ppo.value_norm is off).
+  ValueNormalizer::Moments value_norm;
 
   bool operator==(const TrainerState& other) const;
 };

@@ -37,6 +37,19 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
                      const torch::Tensor& next_value, double gamma,
                      double lambda) {
   LUXRL_CHECK(rewards.defined() && rewards.dim() == 2);
+  const size_t num_steps = static_cast<size_t>(rewards.size(0));
+  return ComputeGae(rewards, values, dones, truncated, truncation_values,
+                    next_value, std::vector<double>(num_steps, gamma),
+                    std::vector<double>(num_steps, lambda));
+}
+
+GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
+                     const torch::Tensor& dones, const torch::Tensor& truncated,
+                     const torch::Tensor& truncation_values,
+                     const torch::Tensor& next_value,
+                     const std::vector<double>& gammas,
+                     const std::vector<double>& lambdas) {
+  LUXRL_CHECK(rewards.defined() && rewards.dim() == 2);
   LUXRL_CHECK(SameSizes(values, rewards));
   LUXRL_CHECK(SameSizes(dones, rewards));
   const bool has_truncation = truncated.defined();
@@ -48,6 +61,8 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
   const int64_t num_envs = rewards.size(1);
   LUXRL_CHECK(next_value.defined() && next_value.dim() == 1 &&
               next_value.size(0) == num_envs);
+  LUXRL_CHECK(static_cast<int64_t>(gammas.size()) == num_steps);
+  LUXRL_CHECK(static_cast<int64_t>(lambdas.size()) == num_steps);
 
   const torch::Tensor r_t = ToCpuDouble(rewards);
   const torch::Tensor v_t = ToCpuDouble(values);
@@ -87,8 +102,9 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
       }
       // No advantage flows from step t + 1 when it belongs to another episode.
       const double carry = (done || cut) ? 0.0 : last_gae;
+      const double gamma = gammas[t];
       const double delta = r[i] + gamma * next_v - v[i];
-      last_gae = delta + gamma * lambda * carry;
+      last_gae = delta + gamma * lambdas[t] * carry;
       adv[i] = last_gae;
     }
   }
@@ -98,9 +114,47 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
   return result;
 }
 
+ValueNormalizer::ValueNormalizer(double beta) : beta_(beta) {
+  LUXRL_CHECK(beta >= 0 && beta < 1);
+}
+
+void ValueNormalizer::Update(const torch::Tensor& returns) {
+  const torch::Tensor r = ToCpuDouble(returns).reshape({-1});
+  LUXRL_CHECK(r.numel() > 0);
+  const double batch_mean = r.mean().item<double>();
+  const double batch_sq = r.pow(2).mean().item<double>();
+  LUXRL_CHECK(std::isfinite(batch_mean) && std::isfinite(batch_sq));
+  moments_.mean = beta_ * moments_.mean + (1 - beta_) * batch_mean;
+  moments_.mean_sq = beta_ * moments_.mean_sq + (1 - beta_) * batch_sq;
+  moments_.debias = beta_ * moments_.debias + (1 - beta_);
+}
+
+double ValueNormalizer::mean() const {
+  return moments_.debias > 0 ? moments_.mean / moments_.debias : 0.0;
+}
+
+double ValueNormalizer::std() const {
+  if (moments_.debias <= 0) return 1.0;
+  const double m = mean();
+  const double var = moments_.mean_sq / moments_.debias - m * m;
+  return std::max(kMinStd, std::sqrt(std::max(0.0, var)));
+}
+
+torch::Tensor ValueNormalizer::Normalize(const torch::Tensor& x) const {
+  return (x - mean()) / std();
+}
+
+torch::Tensor ValueNormalizer::Denormalize(const torch::Tensor& x) const {
+  return x * std() + mean();
+}
+
 RolloutStorage::RolloutStorage(int64_t num_steps, int64_t num_envs,
-                               int64_t channels, int64_t height, int64_t width)
-    : num_steps_(num_steps), num_envs_(num_envs) {
+                               int64_t channels, int64_t height, int64_t width,
+                               double gamma, double lambda)
+    : gammas(static_cast<size_t>(num_steps), gamma),
+      lambdas(static_cast<size_t>(num_steps), lambda),
+      num_steps_(num_steps),
+      num_envs_(num_envs) {
   LUXRL_CHECK(num_steps > 0 && num_envs > 0);
   LUXRL_CHECK(channels > 0 && height > 0 && width > 0);
   const int64_t cells = height * width;
@@ -239,7 +293,8 @@ double AnnealedLearningRate(const proto::PpoConfig& config, int64_t env_steps) {
 
 UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
                       const PpoBatch& batch, const proto::PpoConfig& config,
-                      at::Generator& generator) {
+                      at::Generator& generator,
+                      const ValueNormalizer* value_norm) {
   LUXRL_CHECK(batch.obs.defined() && batch.obs.dim() == 4);
   const int64_t b = batch.obs.size(0);
   LUXRL_CHECK(b > 0);
@@ -278,12 +333,19 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
       const nn::ActionEvaluation eval = nn::EvaluateActions(
           out.robot_logits, out.factory_logits, robot_mask, factory_mask,
           actions, config.sum_all_components());
+      torch::Tensor old_values =
+          Rows(batch.old_values.reshape({b}), idx, device);
+      torch::Tensor returns = Rows(batch.returns.reshape({b}), idx, device);
+      if (value_norm != nullptr) {
+        old_values = value_norm->Normalize(old_values);
+        returns = value_norm->Normalize(returns);
+      }
       const PpoLoss loss =
           ComputePpoLoss(eval.log_prob, eval.entropy, out.value,
                          Rows(batch.old_log_probs.reshape({b}), idx, device),
-                         Rows(batch.old_values.reshape({b}), idx, device),
+                         old_values,
                          Rows(batch.advantages.reshape({b}), idx, device),
-                         Rows(batch.returns.reshape({b}), idx, device), config);
+                         returns, config);
 
       optimizer.zero_grad();
       loss.total.backward();

@@ -40,6 +40,44 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
                      const torch::Tensor& truncation_values,
                      const torch::Tensor& next_value, double gamma,
                      double lambda);
+// The same with gamma and lambda per step ([T] each, CPU), for a rollout
+// that straddles a curriculum switch: step t uses gammas[t] to discount
+// V(s_{t+1}) and gammas[t] * lambdas[t] to carry the advantage of t + 1.
+GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
+                     const torch::Tensor& dones, const torch::Tensor& truncated,
+                     const torch::Tensor& truncation_values,
+                     const torch::Tensor& next_value,
+                     const std::vector<double>& gammas,
+                     const std::vector<double>& lambdas);
+
+// Running statistics of the value targets for value normalisation
+// (PpoConfig.value_norm): a debiased exponential moving average, over
+// updates, of the mean and the mean square of the batch's returns. Before
+// the first Update it is the identity (mean 0, std 1). std is floored at
+// kMinStd so that constant returns do not blow up the standardised scale.
+class ValueNormalizer {
+ public:
+  static constexpr double kMinStd = 1e-2;
+  explicit ValueNormalizer(double beta = 0.99);
+
+  // Folds in one batch of returns (any shape, finite).
+  void Update(const torch::Tensor& returns);
+  double mean() const;
+  double std() const;
+  torch::Tensor Normalize(const torch::Tensor& x) const;
+  torch::Tensor Denormalize(const torch::Tensor& x) const;
+
+  // The raw accumulators, for checkpoints.
+  struct Moments {
+    double mean = 0, mean_sq = 0, debias = 0;
+  };
+  const Moments& moments() const { return moments_; }
+  void set_moments(const Moments& m) { moments_ = m; }
+
+ private:
+  double beta_;
+  Moments moments_;
+};
 
 // One rollout: T steps x N learner-controlled games, preallocated on the CPU.
 // Planes are float [T, N, C, H, W]. Masks [T, N, H*W] and actions
@@ -55,7 +93,8 @@ inline constexpr torch::ScalarType kActionDtype = torch::kInt8;
 class RolloutStorage {
  public:
   RolloutStorage(int64_t num_steps, int64_t num_envs, int64_t channels,
-                 int64_t height, int64_t width);
+                 int64_t height, int64_t width, double gamma = 0.99,
+                 double lambda = 0.95);
 
   // Writes step t (0 <= t < num_steps) for all N games. obs [N, C, H, W],
   // masks [N, H*W], actions [N, H*W, 5] / [N, H*W], log_prob/value/reward/
@@ -73,6 +112,9 @@ class RolloutStorage {
 
   torch::Tensor obs, robot_mask, factory_mask, robot_actions, factory_actions,
       log_probs, values, rewards, dones, truncated, truncation_values;
+  // Discount and GAE lambda of each step's reward (the curriculum's phase
+  // when it was collected), [T]; the configured ones until set.
+  std::vector<double> gammas, lambdas;
 
  private:
   int64_t num_steps_;
@@ -142,9 +184,16 @@ double AnnealedLearningRate(const proto::PpoConfig& config, int64_t env_steps);
 // generator) shuffles: torch::randperm per epoch. The batch may live on any
 // device; minibatches are gathered there and moved to the device of the
 // net's parameters. Puts the net in train mode.
+//
+// With a `value_norm`, the batch's returns and old values are in the
+// environment's scale (de-normalised) and the net's value output is read as
+// standardised: the value loss (and its clip) compares it with
+// value_norm->Normalize(returns / old values). The caller updates the
+// statistics (and rescales the value output) before calling.
 UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
                       const PpoBatch& batch, const proto::PpoConfig& config,
-                      at::Generator& generator);
+                      at::Generator& generator,
+                      const ValueNormalizer* value_norm = nullptr);
 
 }  // namespace luxrl::learner
 

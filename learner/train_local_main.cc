@@ -1,7 +1,7 @@
 // train_local: self-play PPO in one process (learner/trainer.h).
 //
 //   train_local [--config FILE.textproto] [--set FIELD=VALUE]... [--resume]
-//               [--random_policy] [--print_config]
+//               [--baseline uniform|untrained] [--print_config]
 //
 // --set overrides one field of the run config (proto/config.proto), e.g.
 // --set ppo.learning_rate=3e-4 --set model.stage_channels=32,64
@@ -14,8 +14,8 @@
 #include <vector>
 
 #include "common/nn/policy_net.h"
-#include "learner/proto_config.h"
-#include "learner/run_config.h"
+#include "common/config/text_config.h"
+#include "common/config/run_config.h"
 #include "learner/trainer.h"
 
 namespace {
@@ -29,15 +29,19 @@ void HandleSignal(int) {
 void Usage(std::FILE* out) {
   std::fputs(
       "Usage: train_local [--config FILE.textproto] [--set FIELD=VALUE]...\n"
-      "                   [--resume] [--random_policy] [--print_config]\n"
+      "                   [--resume] [--baseline NAME] [--print_config]\n"
       "  --config FILE     run config in protobuf text format "
       "(deploy/configs/)\n"
       "  --set F=V         override one config field, e.g. "
       "ppo.learning_rate=3e-4\n"
       "  --resume          continue the run in logging.run_dir from its "
       "newest checkpoint\n"
-      "  --random_policy   baseline: uniformly random masked actions, no "
-      "learning\n"
+      "  --baseline NAME   play a baseline instead of learning (no updates):\n"
+      "                    uniform   = uniform over each robot's allowed "
+      "actions,\n"
+      "                    untrained = the seed's freshly initialised network;\n"
+      "                    both against themselves, metrics_NAME.csv\n"
+      "  --random_policy   the same as --baseline uniform\n"
       "  --print_config    print the resolved config and exit\n",
       out);
 }
@@ -70,7 +74,18 @@ int main(int argc, char** argv) {
     } else if (arg == "--resume") {
       options.resume = true;
     } else if (arg == "--random_policy") {
-      options.random_policy = true;
+      options.baseline = luxrl::learner::Baseline::kUniform;
+    } else if (arg == "--baseline" || arg.rfind("--baseline=", 0) == 0) {
+      const std::string name =
+          arg == "--baseline" ? value("--baseline") : arg.substr(11);
+      absl::StatusOr<luxrl::learner::Baseline> baseline =
+          luxrl::learner::ParseBaseline(name);
+      if (!baseline.ok()) {
+        std::fprintf(stderr, "train_local: --baseline: %s\n",
+                     std::string(baseline.status().message()).c_str());
+        return 2;
+      }
+      options.baseline = *baseline;
     } else if (arg == "--print_config") {
       print_config = true;
     } else if (arg == "-h" || arg == "--help") {
@@ -84,7 +99,7 @@ int main(int argc, char** argv) {
     }
   }
   absl::StatusOr<luxrl::proto::RunConfig> config =
-      luxrl::learner::LoadRunConfig(config_path, overrides);
+      luxrl::config::LoadRunConfig(config_path, overrides);
   if (!config.ok()) {
     std::fprintf(stderr, "train_local: %s\n",
                  config.status().ToString().c_str());
@@ -100,7 +115,7 @@ int main(int argc, char** argv) {
   // cost more in page faults than in arithmetic on this kind of VM.
   luxrl::nn::RetainFreedCpuMemory();
   absl::StatusOr<luxrl::nn::ModelShape> shape =
-      luxrl::learner::ModelShapeOf(*config);
+      luxrl::config::ModelShapeOf(*config);
   if (shape.ok()) {
     std::printf("train_local: model %s, %lld parameters, %.3f GMAC/forward\n",
                 shape->ToString().c_str(),
@@ -117,7 +132,13 @@ int main(int argc, char** argv) {
   std::printf("train_local: run folder %s, %d games, %d steps per update%s\n",
               config->logging().run_dir().c_str(), config->env().num_envs(),
               config->ppo().num_steps(),
-              options.random_policy ? " (random policy baseline)" : "");
+              options.baseline == luxrl::learner::Baseline::kNone
+                  ? ""
+                  : (std::string(" (baseline: ") +
+                     std::string(luxrl::learner::BaselineName(
+                         options.baseline)) +
+                     ", no learning)")
+                        .c_str());
   std::fflush(stdout);
   g_trainer = trainer->get();
   std::signal(SIGINT, HandleSignal);

@@ -1,18 +1,24 @@
-// train_local's engine: one process plays E games in a BatchedEnv, the
-// learner on one side (player e % 2 in game e) and an opponent checkpoint on
-// the other, drawn per game from an in-process league pool
-// (<run_dir>/league, the league library: snapshots of the learner every N
-// updates, pool limit with eviction, sampling by the configured mixture; the
-// paper's mode by default), and runs PPO updates (learner/ppo.h) on the
-// learner's rollouts. Learner inference is batched over all games; opponent
-// inference is batched per opponent.
+// train_local's engine, a composition of the system's parts in one process:
+// a rollout worker (common/rollout) plays E games, the learner's network on
+// one side (player e % 2 in game e) and an opponent on the other, drawn per
+// game from an in-process league pool (<run_dir>/league: snapshots of the
+// learner every N updates, pool limit with eviction, sampling by the
+// configured mixture; the paper's mode by default); PPO (learner/ppo.h)
+// learns from the learner side's steps.
 //
 // Outputs under run_dir: metrics.csv (one row per update), config.textproto
 // (the resolved config), checkpoints/ (learner/checkpoint.h), league/.
-// Resume: the newest checkpoint restores weights, optimizer, counters and
-// the pool; games in progress are not saved, so a resumed run starts new
-// games, seeded from (env.seed, update), as an uninterrupted run would at that
-// update boundary only in its counters and weights.
+// Resume: the newest checkpoint restores weights, optimizer, value
+// normalisation, counters (the curriculum follows the restored env-step
+// count) and the pool; games in progress are not saved, so a resumed run
+// starts new games, seeded from (env.seed, update), and matches an
+// uninterrupted run at that update boundary in counters, curriculum phase and
+// learning rate, not in the games after it.
+//
+// Baselines (no learning, no league, no checkpoints; metrics_<name>.csv):
+// kUniform plays UniformPolicy (uniform over each robot's allowed actions)
+// against itself, kUntrained the freshly initialised network (the seed's
+// initial weights) against itself.
 //
 // Determinism: with torch_threads = 1 a run is a function of the config
 // (seeds for maps and sampling derive from env.seed and the update number).
@@ -24,31 +30,37 @@
 
 #include <atomic>
 #include <cstdint>
-#include <map>
 #include <memory>
 #include <ostream>
-#include <random>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/nn/policy_net.h"
-#include "common/rl/batched_env.h"
-#include "league/pool.h"
+#include "common/rollout/opponents.h"
+#include "common/rollout/rollout_worker.h"
+#include "common/util/csv_log.h"
+#include "league/league.h"
 #include "learner/checkpoint.h"
+#include "learner/pool_opponents.h"
 #include "learner/ppo.h"
 #include "proto/config.pb.h"
 
 namespace luxrl::learner {
 
+enum class Baseline { kNone, kUniform, kUntrained };
+// "uniform" / "untrained" (InvalidArgument listing them otherwise).
+absl::StatusOr<Baseline> ParseBaseline(std::string_view name);
+std::string_view BaselineName(Baseline baseline);  // "none", ...
+
 struct TrainerOptions {
   proto::RunConfig config;
   // Continue from the newest checkpoint in run_dir (error if none).
   bool resume = false;
-  // Baseline: the learner side plays uniformly random masked actions and
-  // never updates (same logging), for comparison with a trained policy.
-  bool random_policy = false;
+  // Play a baseline instead of learning (see above).
+  Baseline baseline = Baseline::kNone;
   // Progress lines (nullptr = none).
   std::ostream* console = nullptr;
 };
@@ -65,6 +77,8 @@ struct UpdateLog {
   double learning_rate = 0;
   double rollout_seconds = 0, update_seconds = 0;  // wall time of the parts
   UpdateStats ppo;
+  double value_norm_mean = 0, value_norm_std = 1;  // with ppo.value_norm
+  bool sparse = false;  // the curriculum phase of the update's last step
   int64_t pool_size = 0;
 };
 
@@ -91,37 +105,32 @@ class Trainer {
   const std::vector<UpdateLog>& logs() const { return logs_; }
   nn::PolicyNet& net() { return net_; }
   league::League& league() { return *league_; }
+  rollout::RolloutWorker& worker() { return *worker_; }
+  const RolloutStorage& storage() const { return *storage_; }
 
  private:
   explicit Trainer(const TrainerOptions& options);
   absl::Status Init();
   absl::Status Update();
-  absl::Status ResetGames();
   absl::Status RegisterSnapshot();
-  absl::StatusOr<int64_t> SampleOpponent();
-  absl::StatusOr<nn::PolicyNet*> OpponentNet(int64_t id);
   void WriteLog(const UpdateLog& log);
+  bool learning() const { return options_.baseline == Baseline::kNone; }
 
   TrainerOptions options_;
   TrainerState state_;
   std::atomic<bool> stop_{false};
 
-  std::unique_ptr<rl::BatchedEnv> env_;
-  rl::BatchedStep step_;
-  int64_t channels_ = 0, height_ = 0, width_ = 0;
   nn::PolicyNet net_{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer_;
+  std::unique_ptr<ValueNormalizer> value_norm_;  // with ppo.value_norm
   std::unique_ptr<league::League> league_;
-  league::SamplerConfig sampler_;
-  std::mt19937_64 sample_rng_;
-  std::map<int64_t, nn::PolicyNet> opponents_;  // loaded opponent nets
-  std::vector<int64_t> opponent_of_env_;        // league id per game
-  std::vector<int> learner_side_;               // 0 or 1 per game
-  std::vector<double> episode_return_;          // running, per game
+  std::unique_ptr<rollout::Policy> learner_policy_;
+  std::unique_ptr<rollout::OpponentSource> opponents_;
+  PoolOpponentSource* pool_opponents_ = nullptr;  // opponents_ when learning
+  std::unique_ptr<rollout::RolloutWorker> worker_;
   std::unique_ptr<RolloutStorage> storage_;
+  std::unique_ptr<util::CsvLog> csv_;
   std::vector<UpdateLog> logs_;
-  std::string csv_path_;
-  double start_seconds_ = 0;
 };
 
 }  // namespace luxrl::learner

@@ -4,10 +4,10 @@
 #include <fstream>
 #include <string>
 
+#include "common/config/run_config.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "learner/run_config.h"
 
 namespace luxrl::learner {
 namespace {
@@ -27,7 +27,7 @@ std::string NewRunDir(const std::string& name) {
 // A run small enough for a test: 2 games, 4 steps per update, a 4-channel
 // one-block net.
 proto::RunConfig TinyConfig(const std::string& run_dir) {
-  absl::StatusOr<proto::RunConfig> config = LoadRunConfig(
+  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
       "", {"env.num_envs=2", "ppo.num_steps=4", "ppo.minibatch_size=4",
            "ppo.update_epochs=2", "model.stage_channels=4",
            "model.blocks_per_stage=1", "model.head_hidden=8",
@@ -184,18 +184,121 @@ TEST(TrainerTest, RefusesACheckpointOfAnotherModel) {
   EXPECT_THAT(Trainer::Create(nothing), StatusIs(absl::StatusCode::kNotFound));
 }
 
-TEST(TrainerTest, RandomPolicyBaselineNeverUpdates) {
-  const std::string run_dir = NewRunDir("run");
-  TrainerOptions options;
-  options.config = TinyConfig(run_dir);
-  options.random_policy = true;
-  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
-                       Trainer::Create(options));
-  const std::vector<torch::Tensor> before = Weights(*trainer);
-  ASSERT_OK(trainer->RunUpdates(2));
-  ExpectSameWeights(Weights(*trainer), before);
-  EXPECT_EQ(trainer->state().env_steps, 16);
-  EXPECT_EQ(CountLines(run_dir + "/metrics_random.csv"), 3);
+TEST(TrainerTest, BaselinesNeverUpdate) {
+  for (const Baseline baseline : {Baseline::kUniform, Baseline::kUntrained}) {
+    const std::string run_dir = NewRunDir(std::string(BaselineName(baseline)));
+    TrainerOptions options;
+    options.config = TinyConfig(run_dir);
+    options.baseline = baseline;
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    const std::vector<torch::Tensor> before = Weights(*trainer);
+    ASSERT_OK(trainer->RunUpdates(2));
+    ExpectSameWeights(Weights(*trainer), before);
+    EXPECT_EQ(trainer->state().env_steps, 16);
+    EXPECT_EQ(CountLines(run_dir + "/metrics_" +
+                         std::string(BaselineName(baseline)) + ".csv"),
+              3);
+    EXPECT_FALSE(fs::exists(run_dir + "/league"));
+  }
+  EXPECT_THAT(ParseBaseline("random"),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("uniform, untrained")));
+}
+
+// 2 games x 4 steps = 8 env steps per update; the curriculum switches to
+// sparse at env step 20 (step 2 of update 3) and the learning rate anneals
+// to 0 over 64 env steps.
+proto::RunConfig CurriculumConfig(const std::string& run_dir) {
+  proto::RunConfig c = TinyConfig(run_dir);
+  c.mutable_reward()->set_dense_until_env_steps(20);
+  c.mutable_ppo()->set_anneal_env_steps(64);
+  c.mutable_ppo()->set_value_norm(true);
+  return c;
+}
+
+struct UpdateFacts {
+  int64_t update, env_steps;
+  double learning_rate;
+  bool sparse;
+  std::vector<double> gammas;
+};
+
+TEST(TrainerTest, AResumedRunMatchesAnUninterruptedOne) {
+  // Uninterrupted: 4 updates.
+  std::vector<UpdateFacts> straight;
+  TrainerState straight_state;
+  {
+    TrainerOptions options;
+    options.config = CurriculumConfig(NewRunDir("straight"));
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    for (int i = 0; i < 4; ++i) {
+      ASSERT_OK(trainer->RunUpdates(1));
+      const UpdateLog& log = trainer->logs().back();
+      straight.push_back({log.update, log.env_steps, log.learning_rate,
+                          log.sparse, trainer->storage().gammas});
+    }
+    straight_state = trainer->state();
+  }
+  // Interrupted after update 2 (just before the switch), then resumed.
+  const std::string run_dir = NewRunDir("resumed");
+  std::vector<UpdateFacts> resumed;
+  TrainerState stopped;
+  {
+    TrainerOptions options;
+    options.config = CurriculumConfig(run_dir);
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(2));
+    stopped = trainer->state();
+    for (const UpdateLog& log : trainer->logs()) {
+      resumed.push_back({log.update, log.env_steps, log.learning_rate,
+                         log.sparse, {}});
+    }
+    resumed[1].gammas = trainer->storage().gammas;
+  }
+  {
+    TrainerOptions options;
+    options.config = CurriculumConfig(run_dir);
+    options.resume = true;
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    EXPECT_EQ(trainer->state(), stopped);  // value-norm moments included
+    for (int i = 0; i < 2; ++i) {
+      ASSERT_OK(trainer->RunUpdates(1));
+      const UpdateLog& log = trainer->logs().back();
+      resumed.push_back({log.update, log.env_steps, log.learning_rate,
+                         log.sparse, trainer->storage().gammas});
+    }
+    EXPECT_EQ(trainer->state().update, straight_state.update);
+    EXPECT_EQ(trainer->state().env_steps, straight_state.env_steps);
+    EXPECT_EQ(trainer->state().snapshots, straight_state.snapshots);
+    EXPECT_EQ(trainer->state().latest_snapshot_id,
+              straight_state.latest_snapshot_id);
+  }
+  ASSERT_EQ(resumed.size(), straight.size());
+  const double g = TinyConfig("x").ppo().gamma();
+  for (size_t i = 0; i < straight.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_EQ(resumed[i].update, straight[i].update);
+    EXPECT_EQ(resumed[i].env_steps, straight[i].env_steps);
+    EXPECT_DOUBLE_EQ(resumed[i].learning_rate, straight[i].learning_rate);
+    EXPECT_EQ(resumed[i].sparse, straight[i].sparse);
+    if (!resumed[i].gammas.empty()) {
+      EXPECT_EQ(resumed[i].gammas, straight[i].gammas);
+    }
+  }
+  // The switch at exactly env step 20: update 3 plays env steps 16..23, its
+  // steps 0 and 1 (env steps 16, 18) dense, 2 and 3 (20, 22) sparse, each
+  // discounted with its own phase's gamma.
+  EXPECT_FALSE(straight[1].sparse);
+  EXPECT_EQ(straight[1].gammas, std::vector<double>(4, g));
+  EXPECT_TRUE(straight[2].sparse);
+  EXPECT_EQ(straight[2].gammas, (std::vector<double>{g, g, 1.0, 1.0}));
+  EXPECT_EQ(straight[3].gammas, std::vector<double>(4, 1.0));
+  EXPECT_DOUBLE_EQ(straight[3].learning_rate,
+                   TinyConfig("x").ppo().learning_rate() * (1 - 32.0 / 64));
 }
 
 }  // namespace

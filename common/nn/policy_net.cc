@@ -268,6 +268,12 @@ PolicyOutput PolicyNetImpl::forward(const torch::Tensor& obs) {
   return out;
 }
 
+void PolicyNetImpl::RescaleValueOutput(double scale, double shift) {
+  torch::NoGradGuard no_grad;
+  critic_out_->weight.mul_(scale);
+  critic_out_->bias.mul_(scale).add_(shift);
+}
+
 int64_t PolicyNetImpl::NumParameters() const {
   int64_t n = 0;
   for (const torch::Tensor& p : parameters(/*recurse=*/true)) n += p.numel();

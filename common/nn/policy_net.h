@@ -66,6 +66,11 @@ class PolicyNetImpl : public torch::nn::Module {
   const ModelShape& shape() const { return shape_; }
   int64_t NumParameters() const;  // == ParameterCount(shape())
 
+  // value <- value * scale + shift for every input, by rescaling the critic's
+  // output layer (PopArt's "preserve outputs" step when the value
+  // normalisation statistics change). No gradient.
+  void RescaleValueOutput(double scale, double shift);
+
  private:
   ModelShape shape_;
   torch::nn::Sequential encoder_{nullptr};

@@ -38,7 +38,8 @@ luxrl_cc_library(
   NAME rl_batched_env
   SRCS batched_env.cc
   HDRS batched_env.h
-  DEPS rl_features rl_actions rl_reward rl_placement lux_mapgen Threads::Threads
+  DEPS rl_features rl_actions rl_reward rl_placement lux_mapgen luxrl_seed
+       Threads::Threads
 )
 
 luxrl_cc_test(

@@ -56,6 +56,19 @@
 //                       grow_lichen_positions = the factory's cached grow set
 //                       (the one the engine validates with)
 //
+// With MaskOptions.forbid_pointless (default) these rules change:
+//
+//   transfer dir d      t(d) is an own factory tile or holds an own unit
+//                       (never an opponent's robot: that gives it the cargo)
+//   resource r          held(r) * 95 / 100 >= 1 (some amount moves anything;
+//                       so ice / ore need >= 2 and power keeps p >= 5)
+//   amount k            held(r) * pct(k) / 100 >= 1 for every allowed
+//                       resource r (components are drawn independently, so
+//                       an amount is allowed only if it moves something
+//                       whichever allowed resource is drawn); the 95 % bit
+//                       is always allowed
+//   type pickup         also needs p < battery capacity
+//
 // Relation to the engine (lux-s2-rules.md 2.4, 3.2): an allowed robot action
 // passes the queue-update power check (p >= qc) and the engine's validation,
 // so an allowed one-action queue is executed this turn (the robot may still
@@ -97,7 +110,8 @@ int64_t ClampAmount(int64_t amount, const lux::EnvConfig& config) {
   return std::clamp<int64_t>(amount, 0, config.max_transfer_amount);
 }
 
-uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u) {
+uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u,
+                   const MaskOptions& options) {
   const lux::State& s = game.state();
   const lux::Board& b = s.board;
   const lux::UnitConfig& uc = s.config.Robot(u.type);
@@ -119,28 +133,45 @@ uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u) {
     const int32_t tocc = b.factory_occupancy[t];
     const bool own_factory =
         tocc != -1 && game.FindFactory(player, tocc) != nullptr;
-    if (own_factory || game.UnitAt(tx, ty) != nullptr) {
-      tdir_bits |= Bit(RobotComponent::kTransferDirection, d);
-    }
+    const lux::Unit* other = game.UnitAt(tx, ty);
+    const bool receiver =
+        own_factory ||
+        (other != nullptr && (!options.forbid_pointless ||
+                              game.FindUnit(player, other->id) != nullptr));
+    if (receiver) tdir_bits |= Bit(RobotComponent::kTransferDirection, d);
     if (tocc != -1 && !own_factory) continue;  // opponent factory tile
     const int cost = static_cast<int>(
         std::floor(uc.move_cost + uc.rubble_movement_cost * b.rubble[t]));
     if (p > cost + qc) move_bits |= Bit(RobotComponent::kMoveDirection, d - 1);
   }
   uint32_t res_bits = 0;
-  if (u.cargo.ice > 0) res_bits |= Bit(RobotComponent::kResource, 0);
-  if (u.cargo.ore > 0) res_bits |= Bit(RobotComponent::kResource, 1);
-  if (p >= kMinPowerTransfer) res_bits |= Bit(RobotComponent::kResource, 2);
+  uint32_t amount_bits = ComponentBits(RobotComponent::kAmount);
+  const int64_t held[kTransferResources] = {u.cargo.ice, u.cargo.ore, p};
+  for (int r = 0; r < kTransferResources; ++r) {
+    const int64_t minimum = r == 2 ? kMinPowerTransfer : 1;
+    if (held[r] < minimum) continue;
+    if (options.forbid_pointless) {
+      if (held[r] * kAmountPercent[kTransferAmounts - 1] / 100 < 1) continue;
+      for (int k = 0; k < kTransferAmounts; ++k) {
+        if (held[r] * kAmountPercent[k] / 100 < 1) {
+          amount_bits &= ~Bit(RobotComponent::kAmount, k);
+        }
+      }
+    }
+    res_bits |= Bit(RobotComponent::kResource, r);
+  }
 
-  uint32_t m = Bit(RobotComponent::kType, kRobotNoop) |
-               ComponentBits(RobotComponent::kAmount) | move_bits | tdir_bits |
-               res_bits;
+  uint32_t m = Bit(RobotComponent::kType, kRobotNoop) | amount_bits |
+               move_bits | tdir_bits | res_bits;
   if (p > qc) {
     if (move_bits != 0) m |= Bit(RobotComponent::kType, kRobotMove);
     if (tdir_bits != 0 && res_bits != 0) {
       m |= Bit(RobotComponent::kType, kRobotTransfer);
     }
-    if (on_own_factory) m |= Bit(RobotComponent::kType, kRobotPickup);
+    if (on_own_factory &&
+        (!options.forbid_pointless || p < uc.battery_capacity)) {
+      m |= Bit(RobotComponent::kType, kRobotPickup);
+    }
     const bool diggable = b.rubble[tile] > 0 || b.lichen[tile] > 0 ||
                           b.ice[tile] > 0 || b.ore[tile] > 0;
     if (occ == -1 && diggable && p - qc > uc.dig_cost) {
@@ -158,18 +189,17 @@ int CeilDiv(int a, int b) { return (a + b - 1) / b; }
 }  // namespace
 
 void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
-                  ActionMasks& masks) {
+                  ActionMasks& masks, const MaskOptions& options) {
   const lux::State& s = game.state();
   const lux::Board& b = s.board;
   LUXRL_CHECK(spec.map_size() == b.size);
   LUXRL_CHECK(player >= 0 && player < lux::kNumPlayers);
   const int n = spec.num_cells();
-  const int w = spec.width();
   masks.robot.assign(n, 0u);
   masks.factory.assign(n, 0u);
 
   for (const lux::Unit& u : s.units[player]) {
-    masks.robot[u.pos.y * w + u.pos.x] = RobotMask(game, player, u);
+    masks.robot[spec.Cell(u.pos.x, u.pos.y)] = RobotMask(game, player, u, options);
   }
 
   const auto& factories = s.factories[player];
@@ -227,7 +257,7 @@ void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
       }
       if (water - 1 > CeilDiv(own, factor)) m |= 1u << kFactoryWater;
     }
-    masks.factory[f.pos.y * w + f.pos.x] = m;
+    masks.factory[spec.Cell(f.pos.x, f.pos.y)] = m;
   }
 }
 
@@ -278,14 +308,13 @@ lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
                                 const DecodeOptions& options) {
   const lux::State& s = game.state();
   LUXRL_CHECK(spec.map_size() == s.board.size);
-  const int w = spec.width();
   lux::PlayerAction out;
   out.main.kind = lux::MainAction::Kind::kObject;
   auto& entries = out.main.entries;
   entries.reserve(s.units[player].size() + s.factories[player].size());
   for (const lux::Unit& u : s.units[player]) {
     const std::optional<lux::UnitAction> a =
-        DecodeRobotChoice(game, u, robot[u.pos.y * w + u.pos.x]);
+        DecodeRobotChoice(game, u, robot[spec.Cell(u.pos.x, u.pos.y)]);
     if (!a.has_value()) continue;
     if (options.skip_unchanged_queue && !u.action_queue.empty() &&
         u.action_queue.front() == *a) {
@@ -294,7 +323,7 @@ lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
     entries.push_back(lux::MakeQueueEntry(u.id, {*a}));
   }
   for (const lux::Factory& f : s.factories[player]) {
-    switch (factory[f.pos.y * w + f.pos.x]) {
+    switch (factory[spec.Cell(f.pos.x, f.pos.y)]) {
       case kFactoryBuildLight:
         entries.push_back(
             lux::MakeFactoryEntry(f.id, lux::FactoryAction::kBuildLight));

@@ -44,10 +44,19 @@ struct DecodeOptions {
   bool skip_unchanged_queue = true;
 };
 
+struct MaskOptions {
+  // Beyond the paper, also forbid actions that are legal but can only hurt
+  // or do nothing: a transfer onto an opponent's robot (it gives the
+  // opponent the cargo), a transfer amount that decodes to 0 for an allowed
+  // resource, a resource of which no amount decodes above 0, and a pickup
+  // with a full battery (see actions.cc).
+  bool forbid_pointless = true;
+};
+
 // The masks of paper-design section 3 for `player` (resized to
-// spec.num_cells()).
+// spec.num_cells()), with the extra rules of `options`.
 void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
-                  ActionMasks& masks);
+                  ActionMasks& masks, const MaskOptions& options = {});
 
 // Decodes per-cell choices (arrays of spec.num_cells(), indexed y * W + x) into
 // the player's main-phase action: one single-action queue per acting robot, one

@@ -92,9 +92,14 @@ Cargo MakeCargo(int ice, int ore, int water = 0, int metal = 0) {
 
 int Cell(int x, int y, int size = kSize) { return y * size + x; }
 
-ActionMasks Masks(const Game& game, int player) {
+// The paper's masks (section 3); the extra "pointless" rules have their own
+// tests (PointlessMaskTest).
+constexpr MaskOptions kPaperMasks{/*forbid_pointless=*/false};
+
+ActionMasks Masks(const Game& game, int player,
+                  const MaskOptions& options = kPaperMasks) {
   ActionMasks m;
-  ComputeMasks(MakeSpec(game.state().board.size), game, player, m);
+  ComputeMasks(MakeSpec(game.state().board.size), game, player, m, options);
   return m;
 }
 
@@ -379,6 +384,101 @@ TEST_P(MaskTest, PickupOnlyOnAnOwnFactory) {
             0u);
   EXPECT_EQ(Comp(m.robot[Cell(3, 3)], RobotComponent::kTransferDirection) & 1u,
             1u);
+}
+
+// The default masks also forbid legal actions that cannot help.
+using PointlessMaskTest = MaskTest;
+INSTANTIATE_TEST_SUITE_P(BothPlayers, PointlessMaskTest,
+                         ::testing::Values(0, 1), [](const auto& info) {
+                           return "player_" + std::to_string(info.param);
+                         });
+
+TEST_P(PointlessMaskTest, NoTransferOntoAnOpponentRobot) {
+  // The layout of MaskTest.TransferDirections.
+  StateBuilder w(kSize, kNight);
+  w.AddFactory(me(), 3, 3);
+  w.AddFactory(opp(), 8, 3);
+  w.AddUnit(me(), kLight, 5, 3, 100);
+  w.AddUnit(me(), kLight, 5, 2, 100);
+  w.AddUnit(opp(), kLight, 5, 4, 100);
+  w.AddUnit(me(), kLight, 6, 4, 100);
+  w.AddUnit(opp(), kLight, 7, 4, 100);
+  w.AddUnit(me(), kLight, 6, 2, 100);
+  w.AddUnit(me(), kLight, 4, 4, 100);
+  const Game g = w.Build();
+  const ActionMasks m = Masks(g, me(), MaskOptions{});
+  auto dirs = [&](int x, int y) {
+    return Comp(m.robot[Cell(x, y)], RobotComponent::kTransferDirection);
+  };
+  EXPECT_EQ(dirs(5, 3), Bits({kTUp, kTLeft}));  // not down: opponent C
+  // Right is an opponent factory tile with an opponent unit, left unit C.
+  EXPECT_EQ(dirs(6, 4), 0u);
+  EXPECT_FALSE(Types(m.robot[Cell(6, 4)]) & Bits({kRobotTransfer}));
+  EXPECT_EQ(dirs(6, 2), Bits({kTLeft}));  // own unit B
+  EXPECT_EQ(dirs(4, 4), Bits({kTCenter, kTUp, kTLeft}));  // not C
+}
+
+TEST_P(PointlessMaskTest, NoAmountThatMovesNothing) {
+  constexpr uint32_t k50 = 1u << 1, k75 = 1u << 2, k95 = 1u << 3;
+  struct Case {
+    int power;
+    int ice;
+    uint32_t resources, amounts;
+  };
+  const std::vector<Case> cases = {
+      {4, 1, 0u, kAllAmounts},  // 95 % of 1 is 0: no resource, no transfer
+      {4, 2, Bits({kRIce}), k50 | k75 | k95},  // 25 % of 2 or 3 is 0
+      {4, 3, Bits({kRIce}), k50 | k75 | k95},
+      {4, 4, Bits({kRIce}), kAllAmounts},  // 25 % of 4 is 1
+      {5, 0, Bits({kRPower}), kAllAmounts},  // 25 % of 5 power is 1
+      {5, 2, Bits({kRIce, kRPower}), k50 | k75 | k95},  // for every resource
+      {100, 1, Bits({kRPower}), kAllAmounts},  // ice 1 is no resource
+  };
+  for (const Case& c : cases) {
+    StateBuilder w(kSize, kNight);
+    w.AddUnit(me(), kLight, 5, 5, c.power, {}, MakeCargo(c.ice, 0, 0, 0));
+    w.AddUnit(me(), kLight, 5, 6, 50);  // a receiver below
+    const Game g = w.Build();
+    const uint32_t m = Masks(g, me(), MaskOptions{}).robot[Cell(5, 5)];
+    SCOPED_TRACE(testing::Message() << "power " << c.power << " ice " << c.ice);
+    EXPECT_EQ(Comp(m, RobotComponent::kResource), c.resources);
+    EXPECT_EQ(Comp(m, RobotComponent::kAmount), c.amounts);
+    EXPECT_EQ((Types(m) >> kRobotTransfer) & 1, c.resources != 0 ? 1u : 0u);
+    // Every allowed (amount, resource) pair decodes to a positive amount.
+    for (int r = 0; r < kTransferResources; ++r) {
+      if (!((Comp(m, RobotComponent::kResource) >> r) & 1)) continue;
+      for (int k = 0; k < kTransferAmounts; ++k) {
+        if (!((Comp(m, RobotComponent::kAmount) >> k) & 1)) continue;
+        const RobotChoice choice{kRobotTransfer, 0, kTDown,
+                                 static_cast<int8_t>(k),
+                                 static_cast<int8_t>(r)};
+        const std::optional<lux::UnitAction> a =
+            DecodeRobotChoice(g, *g.UnitAt(5, 5), choice);
+        ASSERT_TRUE(a.has_value());
+        EXPECT_GT(a->amount, 0) << "amount " << k << " resource " << r;
+      }
+    }
+  }
+}
+
+TEST_P(PointlessMaskTest, NoPickupWithAFullBattery) {
+  StateBuilder w(kSize, kNight);
+  w.AddFactory(me(), 3, 3);
+  w.AddUnit(me(), kLight, 3, 3, 150);  // light battery capacity 150
+  w.AddUnit(me(), kLight, 2, 3, 149);
+  w.AddUnit(me(), kHeavy, 4, 4, 3000);  // heavy battery capacity 3000
+  const Game g = w.Build();
+  const ActionMasks m = Masks(g, me(), MaskOptions{});
+  auto pickup = [&](int x, int y) {
+    return (Types(m.robot[Cell(x, y)]) >> kRobotPickup) & 1;
+  };
+  EXPECT_EQ(pickup(3, 3), 0u);
+  EXPECT_EQ(pickup(2, 3), 1u);
+  EXPECT_EQ(pickup(4, 4), 0u);
+  // The paper's masks allow all three.
+  const ActionMasks paper = Masks(g, me());
+  EXPECT_NE(Types(paper.robot[Cell(3, 3)]) & Bits({kRobotPickup}), 0u);
+  EXPECT_NE(Types(paper.robot[Cell(4, 4)]) & Bits({kRobotPickup}), 0u);
 }
 
 TEST_P(MaskTest, DigNeedsSomethingToDigNoFactoryAndPower) {
@@ -949,7 +1049,16 @@ void SampleTurn(const Spec& spec, const Game& game, const Weights& w,
   const State& s = game.state();
   const int width = spec.width();
   for (int p = 0; p < 2; ++p) {
+    // The default masks (with the pointless-action rules) allow a subset of
+    // the paper's.
     ComputeMasks(spec, game, p, turn.masks[p]);
+    ActionMasks paper;
+    ComputeMasks(spec, game, p, paper, kPaperMasks);
+    for (int cell = 0; cell < spec.num_cells(); ++cell) {
+      ASSERT_EQ(turn.masks[p].robot[cell] & ~paper.robot[cell], 0u)
+          << "cell " << cell;
+      ASSERT_EQ(turn.masks[p].factory[cell], paper.factory[cell]);
+    }
     turn.robot[p].assign(spec.num_cells(), RobotChoice{});
     turn.factory[p].assign(spec.num_cells(), kFactoryNoop);
     for (const Unit& u : s.units[p]) {
@@ -1475,7 +1584,7 @@ void CheckForbiddenOnState(const Spec& spec, const Game& game,
   ++st.states;
   SCOPED_TRACE(testing::Message() << "env_steps " << is.env_steps);
   std::array<ActionMasks, 2> masks;
-  for (int p = 0; p < 2; ++p) ComputeMasks(spec, iso, p, masks[p]);
+  for (int p = 0; p < 2; ++p) ComputeMasks(spec, iso, p, masks[p], kPaperMasks);
   const int width = spec.width();
 
   // Isolated robots, in random order.

@@ -13,6 +13,7 @@
 #include "common/lux/mapgen.h"
 #include "common/rl/features.h"
 #include "common/util/check.h"
+#include "common/util/seed.h"
 
 namespace luxrl::rl {
 namespace {
@@ -22,15 +23,9 @@ constexpr int64_t kMaxMapSeed = 0xffffffffLL;  // map seeds are in [0, 2^32 - 1]
 // seed 0).
 constexpr int kSeedAttempts = 16;
 
-uint64_t SplitMix64(uint64_t z) {
-  z += 0x9e3779b97f4a7c15ULL;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-
 // Game `env`'s `index`-th map seed (mod 2^32).
 int64_t DeriveMapSeed(uint64_t seed, int env, int64_t index) {
+  using util::SplitMix64;
   uint64_t h = SplitMix64(seed);
   h = SplitMix64(h ^ static_cast<uint64_t>(env));
   h = SplitMix64(h ^ static_cast<uint64_t>(index));
@@ -268,7 +263,7 @@ struct BatchedEnv::Impl {
     for (int p = 0; p < 2; ++p) {
       const int64_t row = static_cast<int64_t>(e) * 2 + p;
       WritePlanes(spec, game, p, out.obs.data() + row * spec.obs_floats());
-      ComputeMasks(spec, game, p, slot.masks);
+      ComputeMasks(spec, game, p, slot.masks, config.masks);
       LUXRL_CHECK(static_cast<int64_t>(slot.masks.robot.size()) == hw &&
                   static_cast<int64_t>(slot.masks.factory.size()) == hw);
       std::copy(slot.masks.robot.begin(), slot.masks.robot.end(),
@@ -350,6 +345,11 @@ const Spec& BatchedEnv::spec() const { return impl_->spec; }
 int BatchedEnv::num_envs() const { return impl_->E(); }
 int64_t BatchedEnv::env_steps() const { return impl_->env_steps; }
 
+void BatchedEnv::set_env_steps(int64_t env_steps) {
+  LUXRL_CHECK(env_steps >= 0);
+  impl_->env_steps = env_steps;
+}
+
 const lux::Game& BatchedEnv::game(int env) const {
   LUXRL_CHECK(env >= 0 && env < impl_->E());
   LUXRL_CHECK(impl_->envs[env].game.has_value());
@@ -412,6 +412,47 @@ absl::Status BatchedEnv::ResetFromBoard(const lux::Board& board,
     m.WriteEnvOutputs(e, out);
   });
   m.has_games = true;
+  out.phase = PhaseAt(m.config.curriculum, m.env_steps);
+  return absl::OkStatus();
+}
+
+absl::Status BatchedEnv::IdleTurns(const std::vector<int>& idle,
+                                   BatchedStep& out) {
+  Impl& m = *impl_;
+  if (!m.has_games) {
+    return absl::FailedPreconditionError("IdleTurns before a successful Reset");
+  }
+  if (static_cast<int>(idle.size()) != m.E()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "idle turns: got ", idle.size(), " counts, want one per env (", m.E(),
+        ")"));
+  }
+  for (int e = 0; e < m.E(); ++e) {
+    if (idle[e] < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("idle turns of env ", e, " negative: ", idle[e]));
+    }
+  }
+  m.PrepareOutputs(out);
+  m.ForEachEnv([&](int e) {
+    EnvSlot& slot = m.envs[e];
+    slot.finished.reset();
+    slot.status = absl::OkStatus();
+    for (int t = 0; t < idle[e]; ++t) {
+      // Both players send an empty action object: nothing is queued.
+      if (!slot.game->Step(lux::JointAction{}).done) continue;
+      slot.status = m.StartNextGame(e);
+      if (!slot.status.ok()) return;
+    }
+    slot.prev_stats = slot.game->state().stats;
+    m.WriteEnvOutputs(e, out);
+  });
+  for (const EnvSlot& slot : m.envs) {
+    if (!slot.status.ok()) {
+      m.has_games = false;
+      return slot.status;
+    }
+  }
   out.phase = PhaseAt(m.config.curriculum, m.env_steps);
   return absl::OkStatus();
 }

@@ -32,6 +32,7 @@ struct BatchedEnvConfig {
   PlacementConfig placement;
   CurriculumConfig curriculum;
   DecodeOptions decode;
+  MaskOptions masks;
   // Env k's i-th game (i counts every game it started: Reset and auto-resets)
   // gets a map seed derived from (seed, k, i) when no seed is given.
   uint64_t seed = 0;
@@ -88,7 +89,18 @@ class BatchedEnv {
   absl::Status Step(const std::vector<RobotChoice>& robot,
                     const std::vector<int8_t>& factory, BatchedStep& out);
 
-  int64_t env_steps() const;  // game-steps taken so far (for the curriculum)
+  // Advances game e by idle[e] main-phase turns in which neither player acts
+  // (no rewards, env_steps unchanged), to desynchronise the games of a batch
+  // (games reset together would otherwise start, starve and end in
+  // lockstep). A game that ends meanwhile restarts. Fills `out` with the
+  // current games (rewards and dones 0, nothing finished). InvalidArgument
+  // for a wrong size or a negative count; FailedPrecondition before Reset.
+  absl::Status IdleTurns(const std::vector<int>& idle, BatchedStep& out);
+
+  // Game-steps taken so far (E per Step), which place the curriculum's
+  // switch; a resumed run sets the count it had reached.
+  int64_t env_steps() const;
+  void set_env_steps(int64_t env_steps);
 
  private:
   struct Impl;

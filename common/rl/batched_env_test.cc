@@ -211,6 +211,34 @@ TEST(BatchedEnvTest, StepBeforeResetFails) {
       StatusIs(absl::StatusCode::kFailedPrecondition));
 }
 
+TEST(BatchedEnvTest, IdleTurnsDesynchroniseTheGames) {
+  ASSERT_OK_AND_ASSIGN(auto env, BatchedEnv::Create(SmallConfig(3, 2)));
+  BatchedStep out;
+  EXPECT_THAT(env->IdleTurns({0, 1, 2}, out),
+              StatusIs(absl::StatusCode::kFailedPrecondition));
+  ASSERT_OK(env->Reset({}, out));
+  EXPECT_THAT(env->IdleTurns({0, 1}, out),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+  EXPECT_THAT(env->IdleTurns({0, -1, 2}, out),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+  const int start = env->game(0).state().real_env_steps();
+  // Games last 30 turns here: game 2 ends after 30 idle turns and its next
+  // game idles the remaining 10.
+  ASSERT_OK(env->IdleTurns({0, 5, 40}, out));
+  EXPECT_EQ(env->game(0).state().real_env_steps(), start);
+  EXPECT_EQ(env->game(1).state().real_env_steps(), start + 5);
+  EXPECT_EQ(env->game(2).state().real_env_steps(), start + 10);
+  EXPECT_EQ(env->env_steps(), 0);  // idle turns are not learner steps
+  EXPECT_TRUE(out.finished.empty());
+  for (float r : out.rewards) EXPECT_EQ(r, 0.0f);
+  // The outputs describe the advanced games: the next step's dense reward
+  // starts from their statistics (no reward for the idle turns).
+  const std::vector<RobotChoice> robot(3 * 2 * env->spec().num_cells());
+  const std::vector<int8_t> factory(robot.size(), 0);
+  ASSERT_OK(env->Step(robot, factory, out));
+  for (float r : out.rewards) EXPECT_EQ(r, 0.0f);
+}
+
 TEST(BatchedEnvTest, StepRejectsBadInput) {
   ASSERT_OK_AND_ASSIGN(auto env, BatchedEnv::Create(SmallConfig(2, 2)));
   BatchedStep out;

@@ -205,7 +205,6 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
   LUXRL_CHECK(b.size == spec.map_size());
   LUXRL_CHECK(player == 0 || player == 1);
   const int size = b.size;
-  const int w = spec.width();
   const int opp = 1 - player;
 
   std::array<int, kNumPlaneKinds> idx;
@@ -249,7 +248,7 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
     const typename Sink::Writer rubble = sink.PlaneWriter(p);
     for (int x = 0; x < size; ++x) {
       const int32_t* col = b.rubble.data() + static_cast<size_t>(x) * size;
-      for (int y = 0; y < size; ++y) rubble.Set(y * w + x, col[y]);
+      for (int y = 0; y < size; ++y) rubble.Set(spec.Cell(x, y), col[y]);
     }
   }
   const int p_ice = at(Plane::kIce);
@@ -273,7 +272,7 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
           }
         }
         if ((ice[y] | ore[y]) == 0) continue;
-        const int cell = y * w + x;
+        const int cell = spec.Cell(x, y);
         if (ice_w.dst != nullptr && ice[y] != 0) ice_w.Set(cell, 1);
         if (ore_w.dst != nullptr && ore[y] != 0) ore_w.Set(cell, 1);
         if (res_w.dst != nullptr) res_w.Set(cell, 1);
@@ -284,7 +283,7 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
     const typename Sink::Writer lichen = sink.PlaneWriter(p);
     for (int x = 0; x < size; ++x) {
       const int32_t* col = b.lichen.data() + static_cast<size_t>(x) * size;
-      for (int y = 0; y < size; ++y) lichen.Set(y * w + x, col[y]);
+      for (int y = 0; y < size; ++y) lichen.Set(spec.Cell(x, y), col[y]);
     }
   }
   if (int p = at(Plane::kOwnLichenStrain); p >= 0) {
@@ -313,7 +312,7 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
                       : owns(strains[1], strain) ? -1
                                                  : 0;
         }
-        if (last_sign != 0) strain_w.Set(y * w + x, last_sign * v);
+        if (last_sign != 0) strain_w.Set(spec.Cell(x, y), last_sign * v);
       }
     }
   }
@@ -332,7 +331,7 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
   for (int q = 0; q < lux::kNumPlayers; ++q) {
     const int32_t sign = q == player ? 1 : -1;
     for (const lux::Unit& u : s.units[q]) {
-      const int cell = u.pos.y * w + u.pos.x;
+      const int cell = spec.Cell(u.pos.x, u.pos.y);
       const int pt = u.type == lux::UnitType::kLight ? p_light : p_heavy;
       if (pt >= 0) sink.Set(pt, cell, sign);
       if (p_uice >= 0 && u.cargo.ice != 0)
@@ -398,7 +397,7 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
           const int x = f.pos.x + dx;
           const int y = f.pos.y + dy;
           if (x < 0 || y < 0 || x >= size || y >= size) continue;
-          const int cell = y * w + x;
+          const int cell = spec.Cell(x, y);
           for (int i = 0; i < m; ++i) sink.Put(planes[i], cell, values[i]);
         }
       }

@@ -2,8 +2,10 @@
 // name, from the run configuration), the per-cell action layout of the paper's
 // pixel-to-pixel policy, and the derived sizes of every buffer. Everything
 // downstream (features, masks, decoding, batched env, the network, transport)
-// reads them from a `Spec`; nothing else hard-codes 17, 22 or 48. Immutable
-// after creation; thread-safe.
+// reads them from a `Spec` (the map size comes from the engine's
+// lux::EnvConfig). The one exception is nn::ModelShape, whose field defaults
+// describe the paper's input (17 planes, 48x48) and which config::ModelShapeOf
+// always sets from the Spec. Immutable after creation; thread-safe.
 #ifndef LUXRL_COMMON_RL_SPEC_H_
 #define LUXRL_COMMON_RL_SPEC_H_
 
@@ -135,6 +137,9 @@ class Spec {
   int height() const { return map_size_; }
   int width() const { return map_size_; }
   int num_cells() const { return map_size_ * map_size_; }
+  // The index of board cell (x, y) in per-cell buffers (planes, masks,
+  // choices): row-major, y * width + x.
+  int Cell(int x, int y) const { return y * map_size_ + x; }
   int num_planes() const { return static_cast<int>(planes_.size()); }
   const std::vector<Plane>& planes() const { return planes_; }
   // Index of `plane` in this feature set, or -1.

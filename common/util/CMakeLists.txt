@@ -40,7 +40,7 @@ luxrl_cc_library(
   NAME luxrl_file_system
   SRCS file_system.cc
   HDRS file_system.h
-  DEPS luxrl_status absl::status absl::statusor absl::strings
+  DEPS luxrl_strings luxrl_status absl::status absl::statusor absl::strings
 )
 
 luxrl_cc_test(
@@ -60,3 +60,26 @@ luxrl_cc_library(
 )
 target_compile_definitions(luxrl_shared_data_testing PRIVATE
                            "LUXRL_SHARED_DIR_DEFAULT=\"${LUXRL_SHARED_DIR}\"")
+
+luxrl_cc_library(
+  NAME luxrl_csv_log
+  SRCS csv_log.cc
+  HDRS csv_log.h
+  DEPS absl::status absl::statusor absl::strings absl::str_format
+)
+
+luxrl_cc_library(
+  NAME luxrl_seed
+  HDRS seed.h
+)
+
+luxrl_cc_library(
+  NAME luxrl_strings
+  HDRS strings.h
+  DEPS absl::strings
+)
+
+luxrl_cc_library(
+  NAME luxrl_clock
+  HDRS clock.h
+)

@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
@@ -24,10 +25,10 @@
 namespace luxrl::util {
 namespace {
 
+using ::luxrl::util::Sv;
+
 constexpr char kTempSuffix[] = ".tmp";
 
-// The Debian abseil build does not alias absl::string_view to std's.
-absl::string_view Sv(std::string_view s) { return {s.data(), s.size()}; }
 
 absl::Status PosixError(std::string_view op, const std::string& path,
                         int error_number) {

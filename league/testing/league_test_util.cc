@@ -1,5 +1,7 @@
 #include "league/testing/league_test_util.h"
 
+#include "common/util/testing/shared_data.h"
+
 #include <unistd.h>
 
 #include <cstdint>
@@ -78,21 +80,14 @@ absl::Status ForwardingFs::Truncate(const std::string& path, int64_t size) {
   return real_->Truncate(path, size);
 }
 
-bool ForwardingFs::EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() &&
-         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
 
 // ---------------------------------------------------------------------------
 // TrueSkill reference vectors
 // ---------------------------------------------------------------------------
 
 std::string TrueSkillVectorPath() {
-  const char* dir = std::getenv("LUXRL_SHARED_DIR");
-  std::string base = (dir != nullptr && *dir != '\0')
-                         ? std::string(dir)
-                         : LUXRL_SHARED_DIR_DEFAULT;
-  return base + "/conformance/trueskill/trueskill-public.jsonl";
+  return ::luxrl::shared_data::SharedPath(
+      "conformance/trueskill/trueskill-public.jsonl");
 }
 
 const std::vector<nlohmann::json>& TrueSkillCases() {

@@ -24,6 +24,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/util/file_system.h"
+#include "common/util/testing/shared_data.h"
 #include "gtest/gtest.h"
 #include "league/league.h"
 #include "league/server.h"
@@ -68,7 +69,6 @@ class ForwardingFs : public util::FileSystem {
   absl::Status Truncate(const std::string& path, int64_t size) override;
 
  protected:
-  static bool EndsWith(const std::string& s, const std::string& suffix);
 
   util::FileSystem* real_ = util::PosixFileSystem();
 };
@@ -92,15 +92,13 @@ std::vector<const nlohmann::json*> TrueSkillCasesOfKind(
 TrueSkillEnv EnvOf(const nlohmann::json& j);
 Rating RatingOf(const nlohmann::json& j);
 
-// Skips the current test when the reference vectors are absent.
-#define LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS()                         \
-  do {                                                                \
-    if (::luxrl::league::testing::TrueSkillCases().empty()) {         \
-      GTEST_SKIP() << "TrueSkill reference vectors not found at "     \
-                   << ::luxrl::league::testing::TrueSkillVectorPath() \
-                   << " (set LUXRL_SHARED_DIR to the shared folder)"; \
-    }                                                                 \
-  } while (0)
+// Skips the current test when the reference vectors are absent (fails it
+// with LUXRL_REQUIRE_SHARED=1, common/util/testing/shared_data.h).
+#define LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS()                      \
+  LUXRL_SKIP_OR_FAIL_IF(                                           \
+      ::luxrl::league::testing::TrueSkillCases().empty(),          \
+      "TrueSkill reference vectors not found at " +                \
+          ::luxrl::league::testing::TrueSkillVectorPath())
 
 // ---------------------------------------------------------------------------
 // Servers.

@@ -4,8 +4,8 @@
 // "model.stage_channels=32,64" (a repeated field takes a comma-separated
 // list and replaces its contents), "self_play.mixture=1:uniform",
 // "ppo.norm_adv=false". Generic over any message (reflection).
-#ifndef LUXRL_LEARNER_PROTO_CONFIG_H_
-#define LUXRL_LEARNER_PROTO_CONFIG_H_
+#ifndef LUXRL_COMMON_CONFIG_TEXT_CONFIG_H_
+#define LUXRL_COMMON_CONFIG_TEXT_CONFIG_H_
 
 #include <string>
 #include <string_view>
@@ -56,4 +56,4 @@ void MaterializeDefaults(google::protobuf::Message& message);
 
 }  // namespace luxrl::config
 
-#endif  // LUXRL_LEARNER_PROTO_CONFIG_H_
+#endif  // LUXRL_COMMON_CONFIG_TEXT_CONFIG_H_

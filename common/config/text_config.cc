@@ -1,4 +1,4 @@
-#include "learner/proto_config.h"
+#include "common/config/text_config.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -15,6 +15,7 @@
 #include <variant>
 #include <vector>
 
+#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
@@ -29,6 +30,8 @@
 namespace luxrl::config {
 namespace {
 
+using ::luxrl::util::Sv;
+
 using google::protobuf::Descriptor;
 using google::protobuf::EnumValueDescriptor;
 using google::protobuf::FieldDescriptor;
@@ -36,7 +39,6 @@ using google::protobuf::Message;
 using google::protobuf::Reflection;
 
 // The Debian Abseil build does not alias absl::string_view to std's.
-absl::string_view Sv(std::string_view s) { return {s.data(), s.size()}; }
 
 std::string_view Trim(std::string_view s) {
   while (!s.empty() && absl::ascii_isspace(static_cast<unsigned char>(s[0]))) {

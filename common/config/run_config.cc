@@ -1,4 +1,4 @@
-#include "learner/run_config.h"
+#include "common/config/run_config.h"
 
 #include <cinttypes>
 #include <cmath>
@@ -9,16 +9,19 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "common/config/text_config.h"
 #include "common/rl/spec.h"
-#include "learner/proto_config.h"
+#include "common/util/status_macros.h"
+#include "league/run_settings.h"
 
-namespace luxrl::learner {
+namespace luxrl::config {
 namespace {
 
-// The maps of a run (the engine's default).
-constexpr int kMapSize = 48;
+// The maps of a run: the engine's default size.
+int MapSize() { return lux::EnvConfig().map_size; }
 
 // Collects "field: problem" messages.
 class Errors {
@@ -77,6 +80,7 @@ absl::StatusOr<rl::PlacementPolicy> ParsePlacement(const std::string& name) {
 void CheckEnv(const proto::EnvConfig& env, Errors& errors) {
   errors.IntRange("env.num_envs", env.num_envs(), 1, 4096);
   errors.IntRange("env.num_threads", env.num_threads(), 1, 256);
+  errors.IntRange("env.stagger_turns", env.stagger_turns(), 0, 1000);
   absl::StatusOr<rl::PlacementPolicy> placement =
       ParsePlacement(env.placement());
   if (!placement.ok()) errors.Add(std::string(placement.status().message()));
@@ -84,7 +88,7 @@ void CheckEnv(const proto::EnvConfig& env, Errors& errors) {
 
 void CheckFeatures(const proto::RunConfig& config, Errors& errors) {
   absl::StatusOr<rl::Spec> spec =
-      rl::Spec::Create(kMapSize, FeatureNames(config));
+      rl::Spec::Create(MapSize(), FeatureNames(config));
   if (!spec.ok()) {
     errors.Add(absl::StrCat("features.planes: ", spec.status().message()));
   }
@@ -92,8 +96,8 @@ void CheckFeatures(const proto::RunConfig& config, Errors& errors) {
 
 void CheckModel(const proto::RunConfig& config, Errors& errors) {
   absl::StatusOr<nn::ModelShape> shape = nn::ResolveModelShape(
-      config.model(), static_cast<int>(FeatureNames(config).size()), kMapSize,
-      kMapSize);
+      config.model(), static_cast<int>(FeatureNames(config).size()), MapSize(),
+      MapSize());
   if (!shape.ok()) {
     errors.Add(absl::StrCat("model: ", shape.status().message()));
   }
@@ -133,6 +137,10 @@ void CheckPpo(const proto::PpoConfig& p, Errors& errors) {
   errors.Finite("ppo.vf_coef", p.vf_coef());
   errors.Positive("ppo.max_grad_norm", p.max_grad_norm());
   errors.Positive("ppo.adam_eps", p.adam_eps());
+  if (!(p.value_norm_beta() >= 0.0 && p.value_norm_beta() < 1.0)) {
+    errors.Add(absl::StrCat("ppo.value_norm_beta must be in [0, 1), got ",
+                            p.value_norm_beta()));
+  }
 }
 
 void CheckLeague(const proto::SelfPlayConfig& s, Errors& errors) {
@@ -213,6 +221,16 @@ absl::Status ValidateRunConfig(const proto::RunConfig& config) {
   CheckReward(config.reward(), errors);
   CheckPpo(config.ppo(), errors);
   CheckSelfPlay(config.self_play(), errors);
+  // The league section (TrueSkill, decay, endpoint); self_play's fields are
+  // reported above already.
+  if (config.self_play().pool_size() >= 1) {
+    absl::StatusOr<league::LeagueRunSettings> league =
+        league::LeagueSettingsOf(config);
+    if (!league.ok() &&
+        !absl::StrContains(league.status().message(), "self_play.")) {
+      errors.Add(std::string(league.status().message()));
+    }
+  }
   CheckLogging(config.logging(), errors);
   CheckLimits(config, errors);
   return errors.ToStatus();
@@ -228,8 +246,8 @@ absl::StatusOr<nn::ModelShape> ModelShapeOf(const proto::RunConfig& config) {
   CheckFeatures(config, errors);
   if (absl::Status s = errors.ToStatus(); !s.ok()) return s;
   absl::StatusOr<nn::ModelShape> shape = nn::ResolveModelShape(
-      config.model(), static_cast<int>(FeatureNames(config).size()), kMapSize,
-      kMapSize);
+      config.model(), static_cast<int>(FeatureNames(config).size()), MapSize(),
+      MapSize());
   if (!shape.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat("model: ", shape.status().message()));
@@ -251,10 +269,11 @@ absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
   rl::BatchedEnvConfig out;
   out.num_envs = env.num_envs();
   out.num_threads = env.num_threads();
-  out.env.map_size = kMapSize;
+  out.env.map_size = MapSize();
   out.features = FeatureNames(config);
   out.placement.policy = *ParsePlacement(env.placement());
   out.decode.skip_unchanged_queue = env.skip_unchanged_queue();
+  out.masks.forbid_pointless = env.mask_pointless_actions();
   out.seed = env.seed();
 
   rl::CurriculumConfig& curriculum = out.curriculum;
@@ -278,16 +297,9 @@ absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
 
 absl::StatusOr<league::LeagueConfig> LeagueConfigOf(
     const proto::RunConfig& config) {
-  Errors errors;
-  CheckLeague(config.self_play(), errors);
-  if (absl::Status s = errors.ToStatus(); !s.ok()) return s;
-  league::LeagueConfig out;
-  out.pool_limit = config.self_play().pool_size();
-  out.eviction = *league::ParseEviction(config.self_play().eviction());
-  if (absl::Status s = out.Validate(); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("self_play: ", s.message()));
-  }
-  return out;
+  ASSIGN_OR_RETURN(league::LeagueRunSettings settings,
+                   league::LeagueSettingsOf(config));
+  return settings.league;
 }
 
 absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
@@ -304,12 +316,9 @@ std::string ModelFingerprint(const proto::RunConfig& config) {
                       ";features:", absl::StrJoin(FeatureNames(config), ","));
 }
 
-std::string ConfigHash(const proto::RunConfig& config) {
-  proto::RunConfig effective = config;
-  config::MaterializeDefaults(effective);
-  const std::string text = config::ToTextConfig(effective);
+std::string Fnv1a64Hex(std::string_view bytes) {
   uint64_t hash = 14695981039346656037ull;  // FNV-1a 64 offset basis
-  for (unsigned char c : text) {
+  for (unsigned char c : bytes) {
     hash ^= c;
     hash *= 1099511628211ull;  // FNV prime
   }
@@ -318,4 +327,10 @@ std::string ConfigHash(const proto::RunConfig& config) {
   return std::string(hex, 16);
 }
 
-}  // namespace luxrl::learner
+std::string ConfigHash(const proto::RunConfig& config) {
+  proto::RunConfig effective = config;
+  config::MaterializeDefaults(effective);
+  return Fnv1a64Hex(config::ToTextConfig(effective));
+}
+
+}  // namespace luxrl::config

@@ -1,4 +1,4 @@
-#include "learner/run_config.h"
+#include "common/config/run_config.h"
 
 #include <unistd.h>
 
@@ -17,10 +17,10 @@
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "learner/proto_config.h"
+#include "common/config/text_config.h"
 #include "proto/config.pb.h"
 
-namespace luxrl::learner {
+namespace luxrl::config {
 namespace {
 
 using ::luxrl::IsOk;
@@ -36,12 +36,9 @@ constexpr absl::StatusCode kInvalid = absl::StatusCode::kInvalidArgument;
 // The repository root, from this file's path (CMake compiles sources by
 // absolute path).
 std::string RepoRoot() {
-  std::string file = __FILE__;
-  const size_t slash = file.rfind('/');
-  if (slash == std::string::npos) return "..";
-  file.resize(slash);  // <root>/learner
-  const size_t up = file.rfind('/');
-  return up == std::string::npos ? "." : file.substr(0, up);
+  const std::string file = __FILE__;  // <root>/common/config/<this file>
+  const size_t at = file.rfind("/common/config/");
+  return at == std::string::npos ? "." : file.substr(0, at);
 }
 
 std::string ConfigPath(const std::string& name) {
@@ -814,20 +811,17 @@ TEST(RunConfigHash, StableAndSensitive) {
   EXPECT_NE(ConfigHash(small), h);
 }
 
-TEST(RunConfigHash, IsFnv1aOfTheEffectiveText) {
+TEST(RunConfigHash, IsFnv1a64) {
+  // The FNV reference test vectors (Fowler/Noll/Vo, test_fnv.c).
+  EXPECT_EQ(Fnv1a64Hex(""), "cbf29ce484222325");
+  EXPECT_EQ(Fnv1a64Hex("a"), "af63dc4c8601ec8c");
+  EXPECT_EQ(Fnv1a64Hex("foobar"), "85944171f73967e8");
+  // A config hashes its text with every default spelled out.
   proto::RunConfig c;
   proto::RunConfig effective = c;
   config::MaterializeDefaults(effective);
-  const std::string text = config::ToTextConfig(effective);
-  uint64_t hash = 0xcbf29ce484222325ull;
-  for (unsigned char ch : text) {
-    hash = (hash ^ ch) * 0x100000001b3ull;
-  }
-  char hex[17];
-  std::snprintf(hex, sizeof(hex), "%016llx",
-                static_cast<unsigned long long>(hash));
-  EXPECT_EQ(ConfigHash(c), hex);
+  EXPECT_EQ(ConfigHash(c), Fnv1a64Hex(config::ToTextConfig(effective)));
 }
 
 }  // namespace
-}  // namespace luxrl::learner
+}  // namespace luxrl::config

@@ -1,20 +1,21 @@
 // The run configuration (proto/config.proto) checked and turned into the
 // settings of the modules that use it. Torch-free.
-#ifndef LUXRL_LEARNER_RUN_CONFIG_H_
-#define LUXRL_LEARNER_RUN_CONFIG_H_
+#ifndef LUXRL_COMMON_CONFIG_RUN_CONFIG_H_
+#define LUXRL_COMMON_CONFIG_RUN_CONFIG_H_
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "common/nn/model_shape.h"
 #include "common/rl/batched_env.h"
-#include "league/pool.h"
+#include "league/league_config.h"
 #include "league/sampling.h"
 #include "proto/config.pb.h"
 
-namespace luxrl::learner {
+namespace luxrl::config {
 
 // Reads a text-format RunConfig from `path` (empty path = all defaults) and
 // applies the "path=value" overrides in order, then validates.
@@ -45,9 +46,10 @@ absl::StatusOr<nn::ModelShape> ModelShapeOf(const proto::RunConfig& config);
 absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
     const proto::RunConfig& config);
 
-// The league config of the in-process opponent pool (pool_size, eviction;
-// TrueSkill defaults) and the sampler config (mixture, validated;
-// exclude_requester stays at its default). Each checks only its fields.
+// The league config of the in-process opponent pool (league/run_settings.h:
+// pool_size, eviction, the league section's TrueSkill and decay) and the
+// sampler config (mixture, validated; exclude_requester stays at its
+// default). Each checks only its fields.
 absl::StatusOr<league::LeagueConfig> LeagueConfigOf(
     const proto::RunConfig& config);
 absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
@@ -63,7 +65,9 @@ std::string ModelFingerprint(const proto::RunConfig& config);
 // (config::MaterializeDefaults), so a field set to its default hashes like
 // an unset one; stored as the league entries' config_hash.
 std::string ConfigHash(const proto::RunConfig& config);
+// FNV-1a 64 of `bytes` as 16 lower-case hex digits.
+std::string Fnv1a64Hex(std::string_view bytes);
 
-}  // namespace luxrl::learner
+}  // namespace luxrl::config
 
-#endif  // LUXRL_LEARNER_RUN_CONFIG_H_
+#endif  // LUXRL_COMMON_CONFIG_RUN_CONFIG_H_
