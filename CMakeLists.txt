@@ -71,3 +71,5 @@ add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(league)
 add_subdirectory(learner)
+
+luxrl_check_dependencies()

@@ -18,6 +18,13 @@
 #     compile definition LUXRL_SHARED_DIR_DEFAULT holds the configured shared
 #     data folder as a string literal.
 #
+#   luxrl_check_dependencies()
+#     Called once after every module is added: fails the configure step when
+#     a DEPS entry of any luxrl target is not a target (a misspelt name would
+#     otherwise become a "-l<name>" linker flag and fail late, or not at all
+#     for a header-only library). Every library also gets an alias
+#     luxrl::<name>.
+#
 # Our own targets compile with -Wall -Wextra; the flags are set per target so
 # third-party code is not affected.
 
@@ -25,6 +32,29 @@ include_guard(GLOBAL)
 include(GoogleTest)
 
 set(LUXRL_WARNING_FLAGS -Wall -Wextra)
+
+# Remembers "<target>|<dep>" for luxrl_check_dependencies.
+function(_luxrl_record_deps target)
+  foreach(dep IN LISTS ARGN)
+    set_property(GLOBAL APPEND PROPERTY LUXRL_DECLARED_DEPS "${target}|${dep}")
+  endforeach()
+endfunction()
+
+function(luxrl_check_dependencies)
+  get_property(pairs GLOBAL PROPERTY LUXRL_DECLARED_DEPS)
+  set(missing "")
+  foreach(pair IN LISTS pairs)
+    string(REPLACE "|" ";" parts "${pair}")
+    list(GET parts 0 target)
+    list(GET parts 1 dep)
+    if(NOT TARGET "${dep}")
+      string(APPEND missing "\n  ${target} depends on \"${dep}\", which is no target")
+    endif()
+  endforeach()
+  if(missing)
+    message(FATAL_ERROR "luxrl: unknown dependencies (misspelt?):${missing}")
+  endif()
+endfunction()
 
 function(luxrl_cc_library)
   cmake_parse_arguments(PARSE_ARGV 0 ARG "" "NAME" "SRCS;HDRS;DEPS;PUBLIC_DEFINES")
@@ -36,6 +66,7 @@ function(luxrl_cc_library)
             "luxrl_cc_library(${ARG_NAME}): unknown arguments: ${ARG_UNPARSED_ARGUMENTS}")
   endif()
 
+  _luxrl_record_deps(${ARG_NAME} ${ARG_DEPS})
   if(ARG_SRCS)
     add_library(${ARG_NAME} STATIC ${ARG_SRCS} ${ARG_HDRS})
     target_include_directories(${ARG_NAME} PUBLIC "${PROJECT_SOURCE_DIR}")
@@ -49,6 +80,7 @@ function(luxrl_cc_library)
     target_link_libraries(${ARG_NAME} INTERFACE ${ARG_DEPS})
     target_compile_definitions(${ARG_NAME} INTERFACE ${ARG_PUBLIC_DEFINES})
   endif()
+  add_library(luxrl::${ARG_NAME} ALIAS ${ARG_NAME})
 endfunction()
 
 function(luxrl_cc_binary)
@@ -61,6 +93,7 @@ function(luxrl_cc_binary)
             "luxrl_cc_binary(${ARG_NAME}): unknown arguments: ${ARG_UNPARSED_ARGUMENTS}")
   endif()
 
+  _luxrl_record_deps(${ARG_NAME} ${ARG_DEPS})
   add_executable(${ARG_NAME} ${ARG_SRCS})
   target_include_directories(${ARG_NAME} PRIVATE "${PROJECT_SOURCE_DIR}")
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_DEPS})
@@ -83,6 +116,7 @@ function(luxrl_cc_test)
     set(ARG_TIMEOUT 120)
   endif()
 
+  _luxrl_record_deps(${ARG_NAME} ${ARG_DEPS})
   add_executable(${ARG_NAME} ${ARG_SRCS})
   target_include_directories(${ARG_NAME} PRIVATE "${PROJECT_SOURCE_DIR}")
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_DEPS} GTest::gmock GTest::gtest_main)

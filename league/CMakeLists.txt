@@ -54,7 +54,7 @@ luxrl_cc_library(
   NAME league_protocol
   SRCS protocol.cc
   HDRS protocol.h
-  DEPS league_records league_trueskill luxrl_proto absl::status
+  DEPS league_records league_trueskill luxrl_league_proto absl::status
        absl::statusor absl::strings
 )
 
@@ -63,8 +63,8 @@ luxrl_cc_library(
   NAME league_run_settings
   SRCS run_settings.cc
   HDRS run_settings.h
-  DEPS league_config league_pfsp luxrl_proto absl::status absl::statusor
-       absl::strings
+  DEPS league_config league_pfsp luxrl_config_proto absl::status
+       absl::statusor absl::strings
 )
 
 # The durable pool (class League) and its on-disk formats (FORMAT.md).
@@ -91,7 +91,7 @@ luxrl_cc_library(
   SRCS client.cc
   HDRS client.h
   DEPS league_records league_protocol league_sha256 league_trueskill
-       luxrl_net luxrl_proto luxrl_status absl::status absl::statusor
+       luxrl_net luxrl_league_proto luxrl_status absl::status absl::statusor
        absl::strings
 )
 
@@ -100,7 +100,8 @@ luxrl_cc_library(
   NAME league_server_lib
   SRCS service.cc server.cc
   HDRS service.h server.h
-  DEPS luxrl_clock league_pool league_protocol league_pfsp luxrl_net luxrl_proto
+  DEPS luxrl_clock league_pool league_protocol league_pfsp luxrl_net
+       luxrl_league_proto
        luxrl_check luxrl_status absl::status absl::statusor absl::strings
        absl::time
 )
@@ -136,7 +137,8 @@ luxrl_cc_library(
 luxrl_cc_binary(
   NAME league_server
   SRCS server_main.cc
-  DEPS league_server_lib league_run_settings config_text luxrl_file_system
+  DEPS league_server_lib league_run_settings config_text luxrl_config_proto
+       luxrl_file_system
        absl::flags absl::flags_parse absl::flags_usage
 )
 

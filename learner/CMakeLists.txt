@@ -2,7 +2,7 @@ luxrl_cc_library(
   NAME learner_ppo
   SRCS ppo.cc
   HDRS ppo.h
-  DEPS nn_policy luxrl_proto
+  DEPS nn_policy luxrl_config_proto
 )
 
 luxrl_cc_library(

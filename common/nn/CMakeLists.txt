@@ -2,7 +2,7 @@ luxrl_cc_library(
   NAME nn_shape
   SRCS model_shape.cc
   HDRS model_shape.h
-  DEPS luxrl_proto rl_spec absl::status absl::statusor absl::strings
+  DEPS luxrl_config_proto rl_spec absl::status absl::statusor absl::strings
 )
 
 luxrl_cc_library(

@@ -268,28 +268,34 @@ TEST_P(MaskTest, MoveNeedsMoreThanMoveCostPlusQueueCost) {
   }
 }
 
-TEST_P(MaskTest, TransferDirections) {
+// Units next to own / opponent factories and units, for the transfer
+// direction rules (see the comments).
+Game TransferLayout(int me, int opp) {
   StateBuilder w(kSize, kNight);
-  w.AddFactory(me(), 3, 3);   // tiles 2..4 x 2..4
-  w.AddFactory(opp(), 8, 3);  // tiles 7..9 x 2..4
+  w.AddFactory(me, 3, 3);   // tiles 2..4 x 2..4
+  w.AddFactory(opp, 8, 3);  // tiles 7..9 x 2..4
   // A at (5,3): up (5,2) own unit B, right (6,3) empty, down (5,4) opponent
   // unit C, left (4,3) own factory tile; centre: not on a factory.
-  w.AddUnit(me(), kLight, 5, 3, 100);
-  w.AddUnit(me(), kLight, 5, 2, 100);
-  w.AddUnit(opp(), kLight, 5, 4, 100);
+  w.AddUnit(me, kLight, 5, 3, 100);
+  w.AddUnit(me, kLight, 5, 2, 100);
+  w.AddUnit(opp, kLight, 5, 4, 100);
   // D at (6,4): right (7,4) an opponent factory tile holding an opponent unit
   // E; up (6,3) empty; down (6,5) empty; left (5,4) unit C.
-  w.AddUnit(me(), kLight, 6, 4, 100);
-  w.AddUnit(opp(), kLight, 7, 4, 100);
+  w.AddUnit(me, kLight, 6, 4, 100);
+  w.AddUnit(opp, kLight, 7, 4, 100);
   // F at (6,2): right (7,2) an opponent factory tile without a unit; left (5,2)
   // unit B; up (6,1) empty; down (6,3) empty.
-  w.AddUnit(me(), kLight, 6, 2, 100);
+  w.AddUnit(me, kLight, 6, 2, 100);
   // G on its own factory (4,4): centre allowed; up (4,3) and left (3,4) own
   // factory tiles; right (5,4) unit C; down (4,5) empty.
-  w.AddUnit(me(), kLight, 4, 4, 100);
+  w.AddUnit(me, kLight, 4, 4, 100);
   // H at (0,6): left off the map, all others empty.
-  w.AddUnit(me(), kLight, 0, 6, 100);
-  const Game g = w.Build();
+  w.AddUnit(me, kLight, 0, 6, 100);
+  return w.Build();
+}
+
+TEST_P(MaskTest, TransferDirections) {
+  const Game g = TransferLayout(me(), opp());
   const ActionMasks m = Masks(g, me());
   auto dirs = [&](int x, int y) {
     return Comp(m.robot[Cell(x, y)], RobotComponent::kTransferDirection);
@@ -394,18 +400,7 @@ INSTANTIATE_TEST_SUITE_P(BothPlayers, PointlessMaskTest,
                          });
 
 TEST_P(PointlessMaskTest, NoTransferOntoAnOpponentRobot) {
-  // The layout of MaskTest.TransferDirections.
-  StateBuilder w(kSize, kNight);
-  w.AddFactory(me(), 3, 3);
-  w.AddFactory(opp(), 8, 3);
-  w.AddUnit(me(), kLight, 5, 3, 100);
-  w.AddUnit(me(), kLight, 5, 2, 100);
-  w.AddUnit(opp(), kLight, 5, 4, 100);
-  w.AddUnit(me(), kLight, 6, 4, 100);
-  w.AddUnit(opp(), kLight, 7, 4, 100);
-  w.AddUnit(me(), kLight, 6, 2, 100);
-  w.AddUnit(me(), kLight, 4, 4, 100);
-  const Game g = w.Build();
+  const Game g = TransferLayout(me(), opp());
   const ActionMasks m = Masks(g, me(), MaskOptions{});
   auto dirs = [&](int x, int y) {
     return Comp(m.robot[Cell(x, y)], RobotComponent::kTransferDirection);
