@@ -2,7 +2,7 @@ luxrl_cc_library(
   NAME learner_ppo
   SRCS ppo.cc
   HDRS ppo.h
-  DEPS nn_policy luxrl_config_proto
+  DEPS nn_policy luxrl_config_proto luxrl_check absl::status
 )
 
 luxrl_cc_library(

@@ -93,6 +93,10 @@ absl::StatusOr<TrainerState> StateFromJson(const std::string& text,
       state.value_norm.mean = v.at("mean").get<double>();
       state.value_norm.mean_sq = v.at("mean_sq").get<double>();
       state.value_norm.debias = v.at("debias").get<double>();
+      if (absl::Status s = ValueNormalizer::ValidateMoments(state.value_norm);
+          !s.ok()) {
+        return absl::DataLossError(absl::StrCat(path, ": ", s.message()));
+      }
     }
     if (state.update < 0 || state.env_steps < 0 || state.episodes < 0) {
       return absl::DataLossError(absl::StrCat(path, ": negative counters"));

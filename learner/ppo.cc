@@ -118,15 +118,31 @@ ValueNormalizer::ValueNormalizer(double beta) : beta_(beta) {
   LUXRL_CHECK(beta >= 0 && beta < 1);
 }
 
-void ValueNormalizer::Update(const torch::Tensor& returns) {
+absl::Status ValueNormalizer::Update(const torch::Tensor& returns) {
   const torch::Tensor r = ToCpuDouble(returns).reshape({-1});
-  LUXRL_CHECK(r.numel() > 0);
+  if (r.numel() == 0) {
+    return absl::InvalidArgumentError("value normalisation: empty batch");
+  }
   const double batch_mean = r.mean().item<double>();
   const double batch_sq = r.pow(2).mean().item<double>();
-  LUXRL_CHECK(std::isfinite(batch_mean) && std::isfinite(batch_sq));
+  if (!std::isfinite(batch_mean) || !std::isfinite(batch_sq)) {
+    return absl::InvalidArgumentError(
+        "value normalisation: non-finite returns (the critic diverged?)");
+  }
   moments_.mean = beta_ * moments_.mean + (1 - beta_) * batch_mean;
   moments_.mean_sq = beta_ * moments_.mean_sq + (1 - beta_) * batch_sq;
   moments_.debias = beta_ * moments_.debias + (1 - beta_);
+  return absl::OkStatus();
+}
+
+absl::Status ValueNormalizer::ValidateMoments(const Moments& m) {
+  if (!std::isfinite(m.mean) || !std::isfinite(m.mean_sq) ||
+      !(m.mean_sq >= 0) || !(m.debias >= 0 && m.debias <= 1)) {
+    return absl::InvalidArgumentError(
+        "value normalisation moments must be finite with mean_sq >= 0 and "
+        "debias in [0, 1]");
+  }
+  return absl::OkStatus();
 }
 
 double ValueNormalizer::mean() const {

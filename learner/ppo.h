@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "absl/status/status.h"
 #include "common/nn/distributions.h"
 #include "common/nn/policy_net.h"
 #include "proto/config.pb.h"
@@ -55,22 +56,29 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
 // updates, of the mean and the mean square of the batch's returns. Before
 // the first Update it is the identity (mean 0, std 1). std is floored at
 // kMinStd so that constant returns do not blow up the standardised scale.
+struct ValueNormMoments {
+  double mean = 0, mean_sq = 0, debias = 0;
+};
+
 class ValueNormalizer {
  public:
   static constexpr double kMinStd = 1e-2;
+  using Moments = ValueNormMoments;
   explicit ValueNormalizer(double beta = 0.99);
 
-  // Folds in one batch of returns (any shape, finite).
-  void Update(const torch::Tensor& returns);
+  // Folds in one batch of returns (any shape). InvalidArgument, with the
+  // statistics unchanged, for an empty batch or non-finite returns (a
+  // diverged critic).
+  absl::Status Update(const torch::Tensor& returns);
+  // InvalidArgument unless the moments are finite, debias in [0, 1] and
+  // mean_sq >= 0 (e.g. from a damaged checkpoint).
+  static absl::Status ValidateMoments(const Moments& m);
   double mean() const;
   double std() const;
   torch::Tensor Normalize(const torch::Tensor& x) const;
   torch::Tensor Denormalize(const torch::Tensor& x) const;
 
   // The raw accumulators, for checkpoints.
-  struct Moments {
-    double mean = 0, mean_sq = 0, debias = 0;
-  };
   const Moments& moments() const { return moments_; }
   void set_moments(const Moments& m) { moments_ = m; }
 

@@ -210,6 +210,69 @@ double ExpectedApproxKl() {
          4.0;
 }
 
+TEST(PpoGae, PerStepDiscountsMatchTheScalarOnesAndACurriculumSwitch) {
+  torch::manual_seed(3);
+  const torch::Tensor rewards = torch::randn({5, 2});
+  const torch::Tensor values = torch::randn({5, 2});
+  const torch::Tensor dones = torch::zeros({5, 2});
+  const torch::Tensor next_value = torch::randn({2});
+  const double g = 0.9, l = 0.8;
+  const GaeResult scalar =
+      ComputeGae(rewards, values, dones, {}, {}, next_value, g, l);
+  const GaeResult per_step = ComputeGae(rewards, values, dones, {}, {},
+                                        next_value, std::vector<double>(5, g),
+                                        std::vector<double>(5, l));
+  EXPECT_TRUE(torch::equal(scalar.advantages, per_step.advantages));
+  // Dense (g, l) for steps 0-1, sparse (1, 1) from step 2 on: each step
+  // discounts with its own phase.
+  const GaeResult sw =
+      ComputeGae(rewards, values, dones, {}, {}, next_value,
+                 {g, g, 1.0, 1.0, 1.0}, {l, l, 1.0, 1.0, 1.0});
+  for (int n = 0; n < 2; ++n) {
+    auto r = [&](int t) { return rewards[t][n].item<double>(); };
+    auto v = [&](int t) { return values[t][n].item<double>(); };
+    const double a4 = r(4) + next_value[n].item<double>() - v(4);
+    const double a3 = r(3) + v(4) - v(3) + a4;
+    const double a2 = r(2) + v(3) - v(2) + a3;
+    const double a1 = r(1) + g * v(2) - v(1) + g * l * a2;
+    const double a0 = r(0) + g * v(1) - v(0) + g * l * a1;
+    const std::vector<double> expected = {a0, a1, a2, a3, a4};
+    for (int t = 0; t < 5; ++t) {
+      EXPECT_NEAR(sw.advantages[t][n].item<double>(), expected[t], 1e-5)
+          << "t " << t << " n " << n;
+    }
+  }
+}
+
+TEST(ValueNormalizerTest, DebiasedMovingMoments) {
+  ValueNormalizer norm(0.5);
+  EXPECT_EQ(norm.mean(), 0.0);  // identity before the first batch
+  EXPECT_EQ(norm.std(), 1.0);
+  ASSERT_TRUE(norm.Update(torch::tensor({1.0, 3.0})).ok());
+  // The first batch exactly: mean 2, population std 1.
+  EXPECT_DOUBLE_EQ(norm.mean(), 2.0);
+  EXPECT_DOUBLE_EQ(norm.std(), 1.0);
+  ASSERT_TRUE(norm.Update(torch::tensor({5.0, 5.0})).ok());
+  // mean = (0.25 * 2 + 0.5 * 5) / 0.75 = 4; E[x^2] = (0.25 * 5 + 0.5 * 25) /
+  // 0.75 = 18.333..., var = 2.333...
+  EXPECT_NEAR(norm.mean(), 4.0, 1e-12);
+  EXPECT_NEAR(norm.std(), std::sqrt(18.0 + 1.0 / 3.0 - 16.0), 1e-12);
+  const torch::Tensor x = torch::tensor({-1.0f, 0.5f, 7.0f});
+  EXPECT_TRUE(torch::allclose(norm.Denormalize(norm.Normalize(x)), x));
+  // Constant returns: std floored, not zero.
+  ValueNormalizer flat(0.9);
+  ASSERT_TRUE(flat.Update(torch::full({4}, 3.0)).ok());
+  EXPECT_EQ(flat.std(), ValueNormalizer::kMinStd);
+  // A diverged batch is refused and changes nothing.
+  const ValueNormalizer::Moments before = norm.moments();
+  EXPECT_FALSE(norm.Update(torch::tensor({1.0, std::nan("")})).ok());
+  EXPECT_FALSE(norm.Update(torch::zeros({0})).ok());
+  EXPECT_EQ(norm.moments().mean, before.mean);
+  EXPECT_TRUE(ValueNormalizer::ValidateMoments(before).ok());
+  EXPECT_FALSE(ValueNormalizer::ValidateMoments({0, -1, 0.5}).ok());
+  EXPECT_FALSE(ValueNormalizer::ValidateMoments({0, 1, 2}).ok());
+}
+
 TEST(PpoLoss, HandComputedWithoutAdvantageNormalisation) {
   LossExample ex;
   const PpoLoss loss = ex.Compute(LossConfig(false, true));
@@ -476,6 +539,25 @@ double GradNorm(nn::PolicyNet& net) {
     if (p.grad().defined()) sq += p.grad().pow(2).sum().item<double>();
   }
   return std::sqrt(sq);
+}
+
+TEST(PopArtTest, RescalingPreservesTheDenormalisedValues) {
+  torch::manual_seed(4);
+  nn::PolicyNet net(TinyShape());
+  const torch::Tensor obs = torch::randn({6, 3, 4, 4});
+  ValueNormalizer norm(0.9);
+  ASSERT_TRUE(norm.Update(torch::randn({32}) * 3 + 1).ok());
+  const torch::Tensor before =
+      norm.Denormalize(net->forward(obs).value).detach();
+  const double old_mean = norm.mean(), old_std = norm.std();
+  ASSERT_TRUE(norm.Update(torch::randn({32}) * 10 - 4).ok());
+  ASSERT_NE(norm.std(), old_std);
+  net->RescaleValueOutput(old_std / norm.std(),
+                          (old_mean - norm.mean()) / norm.std());
+  const torch::Tensor after =
+      norm.Denormalize(net->forward(obs).value).detach();
+  EXPECT_TRUE(torch::allclose(after, before, 1e-4, 1e-4))
+      << before << after;
 }
 
 TEST(PpoUpdate, OneUpdateLowersTheLossOnAFixedBatch) {

@@ -53,45 +53,44 @@ class StorageSink final : public rollout::StepSink {
   RolloutStorage& storage_;
 };
 
+// One metrics.csv row: (column, value) in column order, so that names and
+// values cannot drift apart.
+std::vector<std::pair<std::string, double>> Metrics(const UpdateLog& log) {
+  return {{"update", static_cast<double>(log.update)},
+          {"env_steps", static_cast<double>(log.env_steps)},
+          {"sps", log.sps},
+          {"episodes", static_cast<double>(log.episodes)},
+          {"episode_return", log.episode_return},
+          {"episode_length", log.episode_length},
+          {"win_rate", log.win_rate},
+          {"ice_dug", log.ice_dug},
+          {"water_made", log.water_made},
+          {"learning_rate", log.learning_rate},
+          {"policy_loss", log.ppo.policy_loss},
+          {"value_loss", log.ppo.value_loss},
+          {"entropy", log.ppo.entropy},
+          {"approx_kl", log.ppo.approx_kl},
+          {"clip_fraction", log.ppo.clip_fraction},
+          {"grad_norm", log.ppo.grad_norm},
+          {"explained_variance", log.ppo.explained_variance},
+          {"value_norm_mean", log.value_norm_mean},
+          {"value_norm_std", log.value_norm_std},
+          {"sparse", log.sparse ? 1.0 : 0.0},
+          {"pool_size", static_cast<double>(log.pool_size)},
+          {"rollout_seconds", log.rollout_seconds},
+          {"update_seconds", log.update_seconds}};
+}
+
 std::vector<std::string> MetricsColumns() {
-  std::vector<std::string> columns = {"update", "env_steps", "sps"};
-  for (std::string& c : rollout::RolloutColumns()) {
-    if (c != "rollout_seconds") columns.push_back(std::move(c));
-  }
-  for (const char* c :
-       {"learning_rate", "policy_loss", "value_loss", "entropy", "approx_kl",
-        "clip_fraction", "grad_norm", "explained_variance", "value_norm_mean",
-        "value_norm_std", "sparse", "pool_size", "rollout_seconds",
-        "update_seconds"}) {
-    columns.push_back(c);
-  }
+  std::vector<std::string> columns;
+  for (auto& [name, value] : Metrics(UpdateLog{})) columns.push_back(name);
   return columns;
 }
 
 std::vector<double> MetricsValues(const UpdateLog& log) {
-  return {static_cast<double>(log.update),
-          static_cast<double>(log.env_steps),
-          log.sps,
-          static_cast<double>(log.episodes),
-          log.episode_return,
-          log.episode_length,
-          log.win_rate,
-          log.ice_dug,
-          log.water_made,
-          log.learning_rate,
-          log.ppo.policy_loss,
-          log.ppo.value_loss,
-          log.ppo.entropy,
-          log.ppo.approx_kl,
-          log.ppo.clip_fraction,
-          log.ppo.grad_norm,
-          log.ppo.explained_variance,
-          log.value_norm_mean,
-          log.value_norm_std,
-          log.sparse ? 1.0 : 0.0,
-          static_cast<double>(log.pool_size),
-          log.rollout_seconds,
-          log.update_seconds};
+  std::vector<double> values;
+  for (auto& [name, value] : Metrics(log)) values.push_back(value);
+  return values;
 }
 
 }  // namespace
@@ -166,6 +165,9 @@ absl::Status Trainer::Init() {
         state_, ReadLatestCheckpoint(run_dir + "/checkpoints", net_,
                                      *optimizer_, state_.model_fingerprint));
     if (value_norm_ != nullptr) value_norm_->set_moments(state_.value_norm);
+    // Snapshots from now on carry this run's config (--set may differ).
+    state_.config_hash = config::ConfigHash(c);
+    last_checkpoint_update_ = state_.update;
   }
 
   const bool sum_all = c.ppo().sum_all_components();
@@ -232,8 +234,21 @@ absl::Status Trainer::Init() {
                                   "/metrics_",
                                   std::string(BaselineName(options_.baseline)),
                                   ".csv"));
-  ASSIGN_OR_RETURN(csv_, util::CsvLog::Open(csv_path, MetricsColumns(),
-                                            /*append=*/options_.resume));
+  absl::StatusOr<std::unique_ptr<util::CsvLog>> csv =
+      util::CsvLog::Open(csv_path, MetricsColumns(), /*append=*/options_.resume);
+  if (absl::IsFailedPrecondition(csv.status())) {
+    // A run from a build with other columns: keep its rows beside the new
+    // log rather than refuse to resume.
+    const std::string aside = csv_path + ".old";
+    RETURN_IF_ERROR(util::PosixFileSystem()->Rename(csv_path, aside));
+    if (options_.console != nullptr) {
+      *options_.console << "train_local: " << csv_path
+                        << " had other columns; moved to " << aside << "\n";
+    }
+    csv = util::CsvLog::Open(csv_path, MetricsColumns(), /*append=*/false);
+  }
+  RETURN_IF_ERROR(csv.status());
+  csv_ = *std::move(csv);
   return worker_->Reset(c.env().stagger_turns());
 }
 
@@ -285,7 +300,7 @@ absl::Status Trainer::Update() {
       // de-normalised predictions stay what they were.
       const double old_mean = value_norm_->mean();
       const double old_std = value_norm_->std();
-      value_norm_->Update(gae.returns);
+      RETURN_IF_ERROR(value_norm_->Update(gae.returns));
       net_->RescaleValueOutput(
           old_std / value_norm_->std(),
           (old_mean - value_norm_->mean()) / value_norm_->std());
@@ -349,8 +364,11 @@ void Trainer::WriteLog(const UpdateLog& log) {
 }
 
 absl::Status Trainer::SaveCheckpoint() {
-  return WriteCheckpoint(options_.config.logging().run_dir() + "/checkpoints",
-                         net_, *optimizer_, state_);
+  RETURN_IF_ERROR(
+      WriteCheckpoint(options_.config.logging().run_dir() + "/checkpoints",
+                      net_, *optimizer_, state_));
+  last_checkpoint_update_ = state_.update;
+  return absl::OkStatus();
 }
 
 absl::Status Trainer::RunUpdates(int n) {
@@ -371,7 +389,11 @@ absl::Status Trainer::Run() {
     }
     RETURN_IF_ERROR(Update());
   }
-  if (!learning()) return absl::OkStatus();
+  // The update may have been checkpointed already (rewriting the folder
+  // LATEST names would open a window without a complete checkpoint).
+  if (!learning() || last_checkpoint_update_ == state_.update) {
+    return absl::OkStatus();
+  }
   return SaveCheckpoint();
 }
 

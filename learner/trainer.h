@@ -9,8 +9,10 @@
 // Outputs under run_dir: metrics.csv (one row per update), config.textproto
 // (the resolved config), checkpoints/ (learner/checkpoint.h), league/.
 // Resume: the newest checkpoint restores weights, optimizer, value
-// normalisation, counters (the curriculum follows the restored env-step
-// count) and the pool; games in progress are not saved, so a resumed run
+// normalisation and counters (the curriculum follows the restored env-step
+// count); the pool is the league folder as it is (snapshots registered
+// after that checkpoint stay in it: reconciling them is issue "Hardening",
+// item 1). Games in progress are not saved, so a resumed run
 // starts new games, seeded from (env.seed, update), and matches an
 // uninterrupted run at that update boundary in counters, curriculum phase and
 // learning rate, not in the games after it.
@@ -131,6 +133,7 @@ class Trainer {
   std::unique_ptr<RolloutStorage> storage_;
   std::unique_ptr<util::CsvLog> csv_;
   std::vector<UpdateLog> logs_;
+  int64_t last_checkpoint_update_ = -1;
 };
 
 }  // namespace luxrl::learner

@@ -77,10 +77,12 @@ absl::StatusOr<rl::PlacementPolicy> ParsePlacement(const std::string& name) {
                    "'; known: published, improved"));
 }
 
-void CheckEnv(const proto::EnvConfig& env, Errors& errors) {
+void CheckEnv(const proto::GamesConfig& env, Errors& errors) {
   errors.IntRange("env.num_envs", env.num_envs(), 1, 4096);
   errors.IntRange("env.num_threads", env.num_threads(), 1, 256);
-  errors.IntRange("env.stagger_turns", env.stagger_turns(), 0, 1000);
+  // Factories start with 150 water and burn one a turn: idling longer would
+  // start games nearly starved.
+  errors.IntRange("env.stagger_turns", env.stagger_turns(), 0, 100);
   absl::StatusOr<rl::PlacementPolicy> placement =
       ParsePlacement(env.placement());
   if (!placement.ok()) errors.Add(std::string(placement.status().message()));
@@ -264,7 +266,7 @@ absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
   CheckDiscount(config.ppo(), errors);
   if (absl::Status s = errors.ToStatus(); !s.ok()) return s;
 
-  const proto::EnvConfig& env = config.env();
+  const proto::GamesConfig& env = config.env();
   const proto::RewardConfig& reward = config.reward();
   rl::BatchedEnvConfig out;
   out.num_envs = env.num_envs();
@@ -312,8 +314,11 @@ std::string ModelFingerprint(const proto::RunConfig& config) {
   const std::string shape_text =
       shape.ok() ? shape->ToString()
                  : absl::StrCat("invalid(", shape.status().message(), ")");
+  // A value-normalised critic outputs standardised values: its weights mean
+  // something else (the statistics live in the trainer state).
   return absl::StrCat("shape:", shape_text,
-                      ";features:", absl::StrJoin(FeatureNames(config), ","));
+                      ";features:", absl::StrJoin(FeatureNames(config), ","),
+                      config.ppo().value_norm() ? ";value_norm" : "");
 }
 
 std::string Fnv1a64Hex(std::string_view bytes) {

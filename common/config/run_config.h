@@ -55,9 +55,10 @@ absl::StatusOr<league::LeagueConfig> LeagueConfigOf(
 absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
     const proto::RunConfig& config);
 
-// A stable fingerprint of what fixes the network's inputs and shape (the
-// resolved ModelShape and the feature names), e.g. "shape:<...>;features:
-// <...>"; checkpoints store it and refuse to load into another. A config
+// A stable fingerprint of what fixes the network's inputs, shape and the
+// meaning of its value output (the resolved ModelShape, the feature names,
+// ";value_norm" with ppo.value_norm), e.g. "shape:<...>;features:<...>";
+// checkpoints store it and refuse to load into another. A config
 // whose shape does not resolve gets "shape:invalid(<why>)" (validate first).
 std::string ModelFingerprint(const proto::RunConfig& config);
 // A short hex hash (FNV-1a 64, 16 lower-case hex digits) of the whole

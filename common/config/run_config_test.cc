@@ -779,6 +779,8 @@ TEST(RunConfigFingerprint, DiffersWhenShapeOrFeaturesDiffer) {
       "features.planes=rubble,is_day,ore,ice,lichen,is_resource,light_units,"
       "heavy_units,unit_ice,unit_ore,unit_power,unit_on_factory,factories,"
       "factory_ice,factory_ore,factory_water,factory_metal",
+      // A critic that predicts standardised returns.
+      "ppo.value_norm=true",
   };
   for (const std::string& change : changes) {
     proto::RunConfig c;

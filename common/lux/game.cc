@@ -11,9 +11,6 @@
 namespace luxrl::lux {
 namespace {
 
-constexpr int8_t kSlotNone = 0;
-constexpr int8_t kSlotUnit = 1;
-constexpr int8_t kSlotFactory = 2;
 
 int64_t FloorAbs(const JsonNumber& n) {
   if (n.kind != JsonNumber::Kind::kFloat) {
@@ -163,12 +160,12 @@ void Game::RebuildIndexes() {
   for (int p = 0; p < kNumPlayers; ++p) {
     for (int i = 0; i < static_cast<int>(state_.units[p].size()); ++i) {
       const Unit& u = state_.units[p][i];
-      slots_[u.id] = Slot{kSlotUnit, static_cast<int8_t>(p), i};
+      slots_[u.id] = Slot{SlotKind::kUnit, static_cast<int8_t>(p), i};
       unit_at_[b.Index(u.pos)] = u.id;
     }
     for (int i = 0; i < static_cast<int>(state_.factories[p].size()); ++i) {
       slots_[state_.factories[p][i].id] =
-          Slot{kSlotFactory, static_cast<int8_t>(p), i};
+          Slot{SlotKind::kFactory, static_cast<int8_t>(p), i};
     }
     if (state_.teams[p].exists) {
       for (int32_t s : state_.teams[p].factory_strains) {
@@ -222,14 +219,14 @@ bool Game::IsPlacementTurn(int player) const {
 const Unit* Game::FindUnit(int player, int32_t id) const {
   if (id < 0 || id >= static_cast<int32_t>(slots_.size())) return nullptr;
   const Slot& s = slots_[id];
-  if (s.kind != kSlotUnit || s.team != player) return nullptr;
+  if (s.kind != SlotKind::kUnit || s.team != player) return nullptr;
   return &state_.units[player][s.index];
 }
 
 const Factory* Game::FindFactory(int player, int32_t id) const {
   if (id < 0 || id >= static_cast<int32_t>(slots_.size())) return nullptr;
   const Slot& s = slots_[id];
-  if (s.kind != kSlotFactory || s.team != player) return nullptr;
+  if (s.kind != SlotKind::kFactory || s.team != player) return nullptr;
   return &state_.factories[player][s.index];
 }
 
@@ -252,7 +249,7 @@ int Game::FactoryOwnerAt(int tile) const {
   int32_t id = state_.board.factory_occupancy[tile];
   if (id < 0 || id >= static_cast<int32_t>(slots_.size())) return -1;
   const Slot& s = slots_[id];
-  return s.kind == kSlotFactory ? s.team : -1;
+  return s.kind == SlotKind::kFactory ? s.team : -1;
 }
 
 StepResult Game::Step(const JointAction& actions) {
@@ -394,7 +391,7 @@ bool Game::PlaceFactory(int team, int64_t x, int64_t y, bool& raises) {
   f.id = state_.global_id++;
   f.team = team;
   f.pos = pos;
-  slots_.push_back(Slot{kSlotFactory, static_cast<int8_t>(team),
+  slots_.push_back(Slot{SlotKind::kFactory, static_cast<int8_t>(team),
                         static_cast<int32_t>(state_.factories[team].size())});
   strain_owner_.push_back(static_cast<int8_t>(team));
   dead_.push_back(0);
@@ -659,7 +656,7 @@ int32_t Game::AddUnit(int team, UnitType type, Pos pos) {
   u.type = type;
   u.pos = pos;
   u.power = state_.config.Robot(type).init_power;
-  slots_.push_back(Slot{kSlotUnit, static_cast<int8_t>(team),
+  slots_.push_back(Slot{SlotKind::kUnit, static_cast<int8_t>(team),
                         static_cast<int32_t>(state_.units[team].size())});
   strain_owner_.push_back(-1);
   dead_.push_back(0);

@@ -62,8 +62,10 @@ class Game {
   const Unit* UnitAt(int x, int y) const;
 
  private:
+  // What a global id names.
+  enum class SlotKind : int8_t { kNone, kUnit, kFactory };
   struct Slot {
-    int8_t kind = 0;  // 0 none, 1 unit, 2 factory
+    SlotKind kind = SlotKind::kNone;
     int8_t team = 0;
     int32_t index = 0;
   };

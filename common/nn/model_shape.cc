@@ -104,7 +104,8 @@ bool ModelShape::operator==(const ModelShape& other) const {
          blocks_per_stage == other.blocks_per_stage &&
          se_reduction == other.se_reduction &&
          head_hidden == other.head_hidden &&
-         critic_hidden == other.critic_hidden;
+         critic_hidden == other.critic_hidden &&
+         critic_scaled_pool == other.critic_scaled_pool;
 }
 
 std::string ModelShape::ToString() const {
@@ -115,7 +116,8 @@ std::string ModelShape::ToString() const {
   }
   return absl::StrCat("in=", in_channels, " ", height, "x", width, " stages=[",
                       absl::StrJoin(stages, ","), "] se=", se_reduction,
-                      " head=", head_hidden, " critic=", critic_hidden);
+                      " head=", head_hidden, " critic=", critic_hidden,
+                      critic_scaled_pool ? " pool=scaled_mean" : "");
 }
 
 absl::StatusOr<ModelShape> ResolveModelShape(const proto::ModelConfig& config,
@@ -144,6 +146,17 @@ absl::StatusOr<ModelShape> ResolveModelShape(const proto::ModelConfig& config,
   if (config.has_head_hidden()) shape.head_hidden = config.head_hidden();
   if (config.has_critic_hidden()) shape.critic_hidden = config.critic_hidden();
   if (config.has_se_reduction()) shape.se_reduction = config.se_reduction();
+  if (config.has_critic_pool()) {
+    if (config.critic_pool() == "scaled_mean") {
+      shape.critic_scaled_pool = true;
+    } else if (config.critic_pool() == "mean") {
+      shape.critic_scaled_pool = false;
+    } else {
+      return absl::InvalidArgumentError(
+          absl::StrCat("model.critic_pool: unknown pooling \"",
+                       config.critic_pool(), "\" (known: mean, scaled_mean)"));
+    }
+  }
   if (absl::Status s = Validate(shape); !s.ok()) return s;
   return shape;
 }

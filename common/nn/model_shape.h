@@ -26,6 +26,8 @@ struct ModelShape {
   int se_reduction = 16;   // SE hidden = max(1, channels / se_reduction)
   int head_hidden = 32;    // robot and factory heads: 1x1 C->hidden->out
   int critic_hidden = 64;  // critic: pool -> Linear C->hidden -> 1
+  // Critic pooling: mean over cells, times sqrt(height * width) when set.
+  bool critic_scaled_pool = false;
 
   bool operator==(const ModelShape& other) const;
   bool operator!=(const ModelShape& other) const { return !(*this == other); }

@@ -101,6 +101,33 @@ TEST(NnShapeTest, PresetsAndOverrides) {
   EXPECT_EQ(copy, custom);
 }
 
+TEST(NnShapeTest, CriticPoolScalesTheMeanBySqrtOfTheCells) {
+  proto::ModelConfig config;
+  config.set_critic_pool("scaled_mean");
+  ASSERT_OK_AND_ASSIGN(ModelShape scaled, ResolveModelShape(config, 3, 4, 4));
+  EXPECT_TRUE(scaled.critic_scaled_pool);
+  EXPECT_THAT(scaled.ToString(), HasSubstr("pool=scaled_mean"));
+  ModelShape mean_shape = scaled;
+  mean_shape.critic_scaled_pool = false;
+  EXPECT_NE(mean_shape, scaled);
+  EXPECT_EQ(ParameterCount(mean_shape), ParameterCount(scaled));
+  config.set_critic_pool("max");
+  EXPECT_THAT(ResolveModelShape(config, 3, 4, 4),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("mean, scaled_mean")));
+  // Same weights: the critic's hidden layer sees the pooled features 4x
+  // (sqrt(16)) larger, the policy heads are unchanged.
+  torch::manual_seed(9);
+  PolicyNet a(mean_shape);
+  PolicyNet b(scaled);
+  ASSERT_OK(DeserializeWeights(b, SerializeWeights(a)));
+  const torch::Tensor obs = torch::randn({2, 3, 4, 4});
+  const PolicyOutput oa = a->forward(obs);
+  const PolicyOutput ob = b->forward(obs);
+  EXPECT_TRUE(torch::equal(oa.robot_logits, ob.robot_logits));
+  EXPECT_FALSE(torch::allclose(oa.value, ob.value));
+}
+
 TEST(NnShapeTest, RejectsBadConfigs) {
   proto::ModelConfig config;
   config.set_preset("huge");

@@ -69,7 +69,9 @@ class NetPolicy final : public Policy {
 // its allowed actions (each allowed move direction, each allowed transfer
 // (direction, amount, resource) combination, pickup, dig, self-destruct and
 // NOOP count as one action each), every factory uniformly among its allowed
-// actions. Value 0. Log-probabilities are exact for that distribution.
+// actions. Value 0. Log-probabilities are exact for that distribution
+// (with sum_all_components they also count the unused components, as for a
+// network).
 class UniformPolicy final : public Policy {
  public:
   explicit UniformPolicy(bool sum_all_components = false)

@@ -55,19 +55,15 @@ double RolloutStats::MeanWaterMade() const {
   });
 }
 
-std::vector<std::string> RolloutColumns() {
-  return {"episodes", "episode_return", "episode_length", "win_rate",
-          "ice_dug",  "water_made",     "rollout_seconds"};
-}
-
-std::vector<double> RolloutValues(const RolloutStats& stats) {
-  return {static_cast<double>(stats.episodes.size()),
-          stats.MeanReturn(),
-          stats.MeanLength(),
-          stats.WinRate(),
-          stats.MeanIceDug(),
-          stats.MeanWaterMade(),
-          stats.seconds};
+std::vector<std::pair<std::string, double>> RolloutMetrics(
+    const RolloutStats& stats) {
+  return {{"episodes", static_cast<double>(stats.episodes.size())},
+          {"episode_return", stats.MeanReturn()},
+          {"episode_length", stats.MeanLength()},
+          {"win_rate", stats.WinRate()},
+          {"ice_dug", stats.MeanIceDug()},
+          {"water_made", stats.MeanWaterMade()},
+          {"rollout_seconds", stats.seconds}};
 }
 
 RolloutWorker::RolloutWorker(std::unique_ptr<rl::BatchedEnv> env,

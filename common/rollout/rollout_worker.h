@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -48,7 +49,7 @@ struct EpisodeSummary {
   int64_t opponent = -1;
   GameOutcome outcome = GameOutcome::kDraw;
   double learner_return = 0;  // sum of the learner's rewards in that game
-  int length = 0;             // main-phase turns
+  int length = 0;  // main-phase turns (idle turns of a staggered start too)
   int64_t ice_dug = 0, water_made = 0;  // learner side's totals
 };
 
@@ -64,11 +65,11 @@ struct RolloutStats {
   double MeanWaterMade() const;
 };
 
-// Column names and values of RolloutStats for a metrics log (episodes,
-// episode_return, episode_length, win_rate, ice_dug, water_made,
-// rollout_seconds).
-std::vector<std::string> RolloutColumns();
-std::vector<double> RolloutValues(const RolloutStats& stats);
+// RolloutStats as (column, value) pairs for a metrics log (util::CsvLog):
+// episodes, episode_return, episode_length, win_rate, ice_dug, water_made,
+// rollout_seconds.
+std::vector<std::pair<std::string, double>> RolloutMetrics(
+    const RolloutStats& stats);
 
 class RolloutWorker {
  public:
