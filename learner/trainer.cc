@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <system_error>
 #include <utility>
 
@@ -312,6 +313,9 @@ absl::Status Trainer::Update() {
     }
     log.ppo = PpoUpdate(net_, *optimizer_, batch, c.ppo(), generator,
                         value_norm_.get());
+  } else {
+    // No critic is trained: say so rather than log a perfect-looking 0.
+    log.ppo.explained_variance = std::numeric_limits<double>::quiet_NaN();
   }
   log.update_seconds = util::MonotonicSeconds() - rollout_end;
   ++state_.update;

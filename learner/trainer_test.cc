@@ -1,5 +1,6 @@
 #include "learner/trainer.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -196,6 +197,7 @@ TEST(TrainerTest, BaselinesNeverUpdate) {
     ASSERT_OK(trainer->RunUpdates(2));
     ExpectSameWeights(Weights(*trainer), before);
     EXPECT_EQ(trainer->state().env_steps, 16);
+    EXPECT_TRUE(std::isnan(trainer->logs().back().ppo.explained_variance));
     EXPECT_EQ(CountLines(run_dir + "/metrics_" +
                          std::string(BaselineName(baseline)) + ".csv"),
               3);
