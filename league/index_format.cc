@@ -10,13 +10,13 @@
 #include <string_view>
 #include <utility>
 
-#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
 #include "common/util/crc32.h"
 #include "common/util/status_macros.h"
+#include "common/util/strings.h"
 #include "league/league_config.h"
 #include "league/payoff.h"
 #include "league/records.h"
@@ -30,7 +30,6 @@ namespace {
 using ::luxrl::util::Sv;
 
 using Json = nlohmann::json;
-
 
 constexpr char kFormat[] = "luxrl-league-index";
 

@@ -11,7 +11,6 @@
 #include <utility>
 #include <vector>
 
-#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
@@ -19,6 +18,7 @@
 #include "common/util/check.h"
 #include "common/util/file_system.h"
 #include "common/util/status_macros.h"
+#include "common/util/strings.h"
 #include "league/index_format.h"
 #include "league/journal_format.h"
 #include "league/payoff.h"
@@ -32,7 +32,6 @@ namespace {
 
 using ::luxrl::util::EndsWith;
 using ::luxrl::util::Sv;
-
 
 constexpr char kBlobDir[] = "blobs";
 constexpr char kLockName[] = "LOCK";

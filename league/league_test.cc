@@ -22,10 +22,10 @@
 #include <utility>
 #include <vector>
 
-#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/status_matchers.h"
+#include "common/util/strings.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "league/payoff.h"

@@ -61,11 +61,10 @@ TEST(LeagueRunSettingsTest, FieldsMapAndBadValuesAreNamed) {
     set(b);
     return LeagueSettingsOf(b).status();
   };
-  EXPECT_THAT(bad([](proto::RunConfig& b) {
-                b.mutable_self_play()->set_pool_size(0);
-              }),
-              StatusIs(absl::StatusCode::kInvalidArgument,
-                       HasSubstr("self_play.pool_size")));
+  EXPECT_THAT(
+      bad([](proto::RunConfig& b) { b.mutable_self_play()->set_pool_size(0); }),
+      StatusIs(absl::StatusCode::kInvalidArgument,
+               HasSubstr("self_play.pool_size")));
   EXPECT_THAT(bad([](proto::RunConfig& b) {
                 b.mutable_self_play()->set_eviction("oldest");
               }),
@@ -80,15 +79,13 @@ TEST(LeagueRunSettingsTest, FieldsMapAndBadValuesAreNamed) {
                 b.mutable_league()->set_trueskill_sigma(-1);
               }),
               StatusIs(absl::StatusCode::kInvalidArgument));
-  EXPECT_THAT(bad([](proto::RunConfig& b) {
-                b.mutable_league()->set_payoff_decay(0);
-              }),
-              StatusIs(absl::StatusCode::kInvalidArgument));
-  EXPECT_THAT(bad([](proto::RunConfig& b) {
-                b.mutable_league()->set_endpoint("");
-              }),
-              StatusIs(absl::StatusCode::kInvalidArgument,
-                       HasSubstr("league.endpoint")));
+  EXPECT_THAT(
+      bad([](proto::RunConfig& b) { b.mutable_league()->set_payoff_decay(0); }),
+      StatusIs(absl::StatusCode::kInvalidArgument));
+  EXPECT_THAT(
+      bad([](proto::RunConfig& b) { b.mutable_league()->set_endpoint(""); }),
+      StatusIs(absl::StatusCode::kInvalidArgument,
+               HasSubstr("league.endpoint")));
 }
 
 }  // namespace

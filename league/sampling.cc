@@ -11,7 +11,6 @@
 #include <utility>
 #include <vector>
 
-#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/numbers.h"
@@ -19,6 +18,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
 #include "absl/strings/strip.h"
+#include "common/util/strings.h"
 #include "league/payoff.h"
 #include "league/trueskill.h"
 
@@ -26,7 +26,6 @@ namespace luxrl::league {
 namespace {
 
 using ::luxrl::util::Sv;
-
 
 constexpr SamplingMode kAllModes[] = {
     SamplingMode::kPaper,

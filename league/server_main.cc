@@ -45,8 +45,9 @@ ABSL_FLAG(bool, use_stored_config, true,
 ABSL_FLAG(std::string, config, "",
           "run config in protobuf text format (deploy/configs/); its "
           "self_play and league sections give the settings below");
-ABSL_FLAG(std::optional<int64_t>, pool_limit, std::nullopt,
-          "most non-anchor entries (0 = no limit; default self_play.pool_size)");
+ABSL_FLAG(
+    std::optional<int64_t>, pool_limit, std::nullopt,
+    "most non-anchor entries (0 = no limit; default self_play.pool_size)");
 ABSL_FLAG(std::optional<std::string>, eviction, std::nullopt,
           "fifo or lowest_rating (default self_play.eviction)");
 ABSL_FLAG(std::optional<double>, payoff_decay, std::nullopt,
@@ -139,8 +140,8 @@ int main(int argc, char** argv) {
     // 0 (no limit) is a server-only value; the run config's pool_size >= 1.
     if (*v < 0) {
       return Usage("--pool_limit",
-                   absl::InvalidArgumentError(absl::StrCat(
-                       "must be >= 0 (0 = no limit), got ", *v)));
+                   absl::InvalidArgumentError(
+                       absl::StrCat("must be >= 0 (0 = no limit), got ", *v)));
     }
   }
   if (auto v = absl::GetFlag(FLAGS_eviction)) {

@@ -5,10 +5,10 @@
 #include <cstdio>
 #include <utility>
 
-#include "common/util/clock.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/check.h"
+#include "common/util/clock.h"
 #include "league/trueskill.h"
 
 namespace luxrl::league {

@@ -114,8 +114,7 @@ bool TrainerState::operator==(const TrainerState& o) const {
   return update == o.update && env_steps == o.env_steps &&
          episodes == o.episodes && latest_snapshot_id == o.latest_snapshot_id &&
          snapshots == o.snapshots && model_fingerprint == o.model_fingerprint &&
-         config_hash == o.config_hash &&
-         value_norm.mean == o.value_norm.mean &&
+         config_hash == o.config_hash && value_norm.mean == o.value_norm.mean &&
          value_norm.mean_sq == o.value_norm.mean_sq &&
          value_norm.debias == o.value_norm.debias;
 }

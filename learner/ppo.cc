@@ -356,12 +356,10 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
         old_values = value_norm->Normalize(old_values);
         returns = value_norm->Normalize(returns);
       }
-      const PpoLoss loss =
-          ComputePpoLoss(eval.log_prob, eval.entropy, out.value,
-                         Rows(batch.old_log_probs.reshape({b}), idx, device),
-                         old_values,
-                         Rows(batch.advantages.reshape({b}), idx, device),
-                         returns, config);
+      const PpoLoss loss = ComputePpoLoss(
+          eval.log_prob, eval.entropy, out.value,
+          Rows(batch.old_log_probs.reshape({b}), idx, device), old_values,
+          Rows(batch.advantages.reshape({b}), idx, device), returns, config);
 
       optimizer.zero_grad();
       loss.total.backward();

@@ -219,15 +219,14 @@ TEST(PpoGae, PerStepDiscountsMatchTheScalarOnesAndACurriculumSwitch) {
   const double g = 0.9, l = 0.8;
   const GaeResult scalar =
       ComputeGae(rewards, values, dones, {}, {}, next_value, g, l);
-  const GaeResult per_step = ComputeGae(rewards, values, dones, {}, {},
-                                        next_value, std::vector<double>(5, g),
-                                        std::vector<double>(5, l));
+  const GaeResult per_step =
+      ComputeGae(rewards, values, dones, {}, {}, next_value,
+                 std::vector<double>(5, g), std::vector<double>(5, l));
   EXPECT_TRUE(torch::equal(scalar.advantages, per_step.advantages));
   // Dense (g, l) for steps 0-1, sparse (1, 1) from step 2 on: each step
   // discounts with its own phase.
-  const GaeResult sw =
-      ComputeGae(rewards, values, dones, {}, {}, next_value,
-                 {g, g, 1.0, 1.0, 1.0}, {l, l, 1.0, 1.0, 1.0});
+  const GaeResult sw = ComputeGae(rewards, values, dones, {}, {}, next_value,
+                                  {g, g, 1.0, 1.0, 1.0}, {l, l, 1.0, 1.0, 1.0});
   for (int n = 0; n < 2; ++n) {
     auto r = [&](int t) { return rewards[t][n].item<double>(); };
     auto v = [&](int t) { return values[t][n].item<double>(); };
@@ -556,8 +555,7 @@ TEST(PopArtTest, RescalingPreservesTheDenormalisedValues) {
                           (old_mean - norm.mean()) / norm.std());
   const torch::Tensor after =
       norm.Denormalize(net->forward(obs).value).detach();
-  EXPECT_TRUE(torch::allclose(after, before, 1e-4, 1e-4))
-      << before << after;
+  EXPECT_TRUE(torch::allclose(after, before, 1e-4, 1e-4)) << before << after;
 }
 
 TEST(PpoUpdate, OneUpdateLowersTheLossOnAFixedBatch) {

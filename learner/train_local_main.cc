@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "common/nn/policy_net.h"
-#include "common/config/text_config.h"
 #include "common/config/run_config.h"
+#include "common/config/text_config.h"
+#include "common/nn/policy_net.h"
 #include "learner/trainer.h"
 
 namespace {
@@ -39,7 +39,8 @@ void Usage(std::FILE* out) {
       "  --baseline NAME   play a baseline instead of learning (no updates):\n"
       "                    uniform   = uniform over each robot's allowed "
       "actions,\n"
-      "                    untrained = the seed's freshly initialised network;\n"
+      "                    untrained = the seed's freshly initialised "
+      "network;\n"
       "                    both against themselves, metrics_NAME.csv\n"
       "  --random_policy   the same as --baseline uniform\n"
       "  --print_config    print the resolved config and exit\n",
@@ -129,16 +130,16 @@ int main(int argc, char** argv) {
                  trainer.status().ToString().c_str());
     return 1;
   }
-  std::printf("train_local: run folder %s, %d games, %d steps per update%s\n",
-              config->logging().run_dir().c_str(), config->env().num_envs(),
-              config->ppo().num_steps(),
-              options.baseline == luxrl::learner::Baseline::kNone
-                  ? ""
-                  : (std::string(" (baseline: ") +
-                     std::string(luxrl::learner::BaselineName(
-                         options.baseline)) +
-                     ", no learning)")
-                        .c_str());
+  std::printf(
+      "train_local: run folder %s, %d games, %d steps per update%s\n",
+      config->logging().run_dir().c_str(), config->env().num_envs(),
+      config->ppo().num_steps(),
+      options.baseline == luxrl::learner::Baseline::kNone
+          ? ""
+          : (std::string(" (baseline: ") +
+             std::string(luxrl::learner::BaselineName(options.baseline)) +
+             ", no learning)")
+                .c_str());
   std::fflush(stdout);
   g_trainer = trainer->get();
   std::signal(SIGINT, HandleSignal);

@@ -10,11 +10,11 @@
 #include <system_error>
 #include <utility>
 
-#include "common/util/clock.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
+#include "common/util/clock.h"
 #include "common/util/file_system.h"
 #include "common/util/seed.h"
 #include "common/util/status_macros.h"
@@ -32,8 +32,7 @@ enum SeedPurpose : uint64_t {
 };
 uint64_t SeedFor(const proto::RunConfig& c, int64_t update,
                  SeedPurpose purpose) {
-  return util::MixSeed(c.env().seed(), static_cast<uint64_t>(update),
-                       purpose);
+  return util::MixSeed(c.env().seed(), static_cast<uint64_t>(update), purpose);
 }
 
 // The learner side's steps into PPO storage.
@@ -44,8 +43,8 @@ class StorageSink final : public rollout::StepSink {
     const torch::Tensor zeros = torch::zeros({step.reward.size(0)});
     storage_.Insert(t, step.learner->obs, step.learner->robot_mask,
                     step.learner->factory_mask, step.act->actions,
-                    step.act->log_prob, step.act->value, step.reward,
-                    step.done, zeros, zeros);
+                    step.act->log_prob, step.act->value, step.reward, step.done,
+                    zeros, zeros);
     storage_.gammas[t] = step.phase.gamma;
     storage_.lambdas[t] = step.phase.lambda;
   }
@@ -99,9 +98,9 @@ std::vector<double> MetricsValues(const UpdateLog& log) {
 absl::StatusOr<Baseline> ParseBaseline(std::string_view name) {
   if (name == "uniform") return Baseline::kUniform;
   if (name == "untrained") return Baseline::kUntrained;
-  return absl::InvalidArgumentError(absl::StrCat(
-      "unknown baseline \"", std::string(name),
-      "\"; known: uniform, untrained"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("unknown baseline \"", std::string(name),
+                   "\"; known: uniform, untrained"));
 }
 
 std::string_view BaselineName(Baseline baseline) {
@@ -200,8 +199,7 @@ absl::Status Trainer::Init() {
     league::OpenOptions open;
     open.config = league_config;
     ASSIGN_OR_RETURN(league_, league::League::Open(run_dir + "/league", open));
-    ASSIGN_OR_RETURN(league::SamplerConfig sampler,
-                     config::SamplerConfigOf(c));
+    ASSIGN_OR_RETURN(league::SamplerConfig sampler, config::SamplerConfigOf(c));
     auto pool = std::make_unique<PoolOpponentSource>(
         league_.get(), std::move(sampler), shape, sum_all);
     pool_opponents_ = pool.get();
@@ -212,7 +210,8 @@ absl::Status Trainer::Init() {
     pool_opponents_->set_learner_entry(state_.latest_snapshot_id);
     pool_opponents_->Seed(SeedFor(c, state_.update, kSeedOpponents));
   } else {
-    opponents_ = std::make_unique<rollout::FixedOpponent>(learner_policy_.get());
+    opponents_ =
+        std::make_unique<rollout::FixedOpponent>(learner_policy_.get());
   }
 
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env_config,
@@ -230,13 +229,13 @@ absl::Status Trainer::Init() {
       std::move(env), learner_policy_.get(), opponents_.get());
 
   const std::string csv_path =
-      run_dir + (learning() ? std::string("/metrics.csv")
-                            : absl::StrCat(
-                                  "/metrics_",
-                                  std::string(BaselineName(options_.baseline)),
-                                  ".csv"));
-  absl::StatusOr<std::unique_ptr<util::CsvLog>> csv =
-      util::CsvLog::Open(csv_path, MetricsColumns(), /*append=*/options_.resume);
+      run_dir +
+      (learning() ? std::string("/metrics.csv")
+                  : absl::StrCat("/metrics_",
+                                 std::string(BaselineName(options_.baseline)),
+                                 ".csv"));
+  absl::StatusOr<std::unique_ptr<util::CsvLog>> csv = util::CsvLog::Open(
+      csv_path, MetricsColumns(), /*append=*/options_.resume);
   if (absl::IsFailedPrecondition(csv.status())) {
     // A run from a build with other columns: keep its rows beside the new
     // log rather than refuse to resume.
@@ -291,10 +290,10 @@ absl::Status Trainer::Update() {
   if (learning()) {
     const torch::Tensor next_value =
         learner_policy_->Value(worker_->LearnerView());
-    const GaeResult gae = ComputeGae(
-        storage_->rewards, storage_->values, storage_->dones,
-        storage_->truncated, storage_->truncation_values, next_value,
-        storage_->gammas, storage_->lambdas);
+    const GaeResult gae =
+        ComputeGae(storage_->rewards, storage_->values, storage_->dones,
+                   storage_->truncated, storage_->truncation_values, next_value,
+                   storage_->gammas, storage_->lambdas);
     const PpoBatch batch = MakeBatch(*storage_, gae);
     if (value_norm_ != nullptr) {
       // PopArt: move the statistics, then rescale the critic's output so its
@@ -388,7 +387,8 @@ absl::Status Trainer::Run() {
     if (c.total_env_steps() > 0 && state_.env_steps >= c.total_env_steps()) {
       break;
     }
-    if (c.max_minutes() > 0 && util::MonotonicSeconds() - start >= 60 * c.max_minutes()) {
+    if (c.max_minutes() > 0 &&
+        util::MonotonicSeconds() - start >= 60 * c.max_minutes()) {
       break;
     }
     RETURN_IF_ERROR(Update());

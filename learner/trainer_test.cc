@@ -255,8 +255,8 @@ TEST(TrainerTest, AResumedRunMatchesAnUninterruptedOne) {
     ASSERT_OK(trainer->RunUpdates(2));
     stopped = trainer->state();
     for (const UpdateLog& log : trainer->logs()) {
-      resumed.push_back({log.update, log.env_steps, log.learning_rate,
-                         log.sparse, {}});
+      resumed.push_back(
+          {log.update, log.env_steps, log.learning_rate, log.sparse, {}});
     }
     resumed[1].gammas = trainer->storage().gammas;
   }

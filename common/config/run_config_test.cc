@@ -12,12 +12,12 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "common/config/text_config.h"
 #include "common/nn/model_shape.h"
 #include "common/rl/spec.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "common/config/text_config.h"
 #include "proto/config.pb.h"
 
 namespace luxrl::config {

@@ -11,7 +11,6 @@
 namespace luxrl::lux {
 namespace {
 
-
 int64_t FloorAbs(const JsonNumber& n) {
   if (n.kind != JsonNumber::Kind::kFloat) {
     // |INT64_MIN| does not fit; it exceeds any pool either way.

@@ -264,8 +264,8 @@ PolicyOutput PolicyNetImpl::forward(const torch::Tensor& obs) {
   out.factory_logits = factory_head_->forward(x);
   torch::Tensor pooled = x.mean({2, 3});
   if (shape_.critic_scaled_pool) {
-    pooled = pooled * std::sqrt(static_cast<double>(shape_.height) *
-                                shape_.width);
+    pooled =
+        pooled * std::sqrt(static_cast<double>(shape_.height) * shape_.width);
   }
   out.value = critic_out_->forward(torch::relu(critic_hidden_->forward(pooled)))
                   .squeeze(-1);

@@ -199,7 +199,8 @@ void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
   masks.factory.assign(n, 0u);
 
   for (const lux::Unit& u : s.units[player]) {
-    masks.robot[spec.Cell(u.pos.x, u.pos.y)] = RobotMask(game, player, u, options);
+    masks.robot[spec.Cell(u.pos.x, u.pos.y)] =
+        RobotMask(game, player, u, options);
   }
 
   const auto& factories = s.factories[player];

@@ -409,7 +409,7 @@ TEST_P(PointlessMaskTest, NoTransferOntoAnOpponentRobot) {
   // Right is an opponent factory tile with an opponent unit, left unit C.
   EXPECT_EQ(dirs(6, 4), 0u);
   EXPECT_FALSE(Types(m.robot[Cell(6, 4)]) & Bits({kRobotTransfer}));
-  EXPECT_EQ(dirs(6, 2), Bits({kTLeft}));  // own unit B
+  EXPECT_EQ(dirs(6, 2), Bits({kTLeft}));                  // own unit B
   EXPECT_EQ(dirs(4, 4), Bits({kTCenter, kTUp, kTLeft}));  // not C
 }
 
@@ -424,10 +424,10 @@ TEST_P(PointlessMaskTest, NoAmountThatMovesNothing) {
       {4, 1, 0u, kAllAmounts},  // 95 % of 1 is 0: no resource, no transfer
       {4, 2, Bits({kRIce}), k50 | k75 | k95},  // 25 % of 2 or 3 is 0
       {4, 3, Bits({kRIce}), k50 | k75 | k95},
-      {4, 4, Bits({kRIce}), kAllAmounts},  // 25 % of 4 is 1
-      {5, 0, Bits({kRPower}), kAllAmounts},  // 25 % of 5 power is 1
+      {4, 4, Bits({kRIce}), kAllAmounts},               // 25 % of 4 is 1
+      {5, 0, Bits({kRPower}), kAllAmounts},             // 25 % of 5 power is 1
       {5, 2, Bits({kRIce, kRPower}), k50 | k75 | k95},  // for every resource
-      {100, 1, Bits({kRPower}), kAllAmounts},  // ice 1 is no resource
+      {100, 1, Bits({kRPower}), kAllAmounts},           // ice 1 is no resource
   };
   for (const Case& c : cases) {
     StateBuilder w(kSize, kNight);

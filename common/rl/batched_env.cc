@@ -423,9 +423,9 @@ absl::Status BatchedEnv::IdleTurns(const std::vector<int>& idle,
     return absl::FailedPreconditionError("IdleTurns before a successful Reset");
   }
   if (static_cast<int>(idle.size()) != m.E()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "idle turns: got ", idle.size(), " counts, want one per env (", m.E(),
-        ")"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("idle turns: got ", idle.size(),
+                     " counts, want one per env (", m.E(), ")"));
   }
   for (int e = 0; e < m.E(); ++e) {
     if (idle[e] < 0) {

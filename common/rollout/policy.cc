@@ -35,11 +35,10 @@ PolicyStep NetPolicy::Act(const PlayerBatch& batch, at::Generator& generator) {
   step.actions =
       nn::SampleActions(out.robot_logits, out.factory_logits, batch.robot_mask,
                         batch.factory_mask, /*deterministic=*/false, generator);
-  step.log_prob =
-      nn::EvaluateActions(out.robot_logits, out.factory_logits,
-                          batch.robot_mask, batch.factory_mask, step.actions,
-                          sum_all_components_)
-          .log_prob;
+  step.log_prob = nn::EvaluateActions(out.robot_logits, out.factory_logits,
+                                      batch.robot_mask, batch.factory_mask,
+                                      step.actions, sum_all_components_)
+                      .log_prob;
   step.value = value_transform_ ? value_transform_(out.value) : out.value;
   return step;
 }
@@ -66,7 +65,8 @@ torch::Tensor UniformRobotLogits(const torch::Tensor& robot_mask,
       ComponentCount(allowed, RobotComponent::kTransferDirection) *
       ComponentCount(allowed, RobotComponent::kAmount) *
       ComponentCount(allowed, RobotComponent::kResource);
-  torch::Tensor counts = torch::ones({b, rl::kRobotActionTypes, height * width});
+  torch::Tensor counts =
+      torch::ones({b, rl::kRobotActionTypes, height * width});
   counts.select(1, rl::kRobotMove).copy_(moves);
   counts.select(1, rl::kRobotTransfer).copy_(transfers);
   // A forbidden type is masked anyway; log(1) keeps its logit finite.
@@ -81,8 +81,7 @@ PolicyStep UniformPolicy::Act(const PlayerBatch& batch,
   torch::NoGradGuard no_grad;
   const int64_t b = batch.size();
   const int64_t h = batch.obs.size(2), w = batch.obs.size(3);
-  const torch::Tensor robot_logits =
-      UniformRobotLogits(batch.robot_mask, h, w);
+  const torch::Tensor robot_logits = UniformRobotLogits(batch.robot_mask, h, w);
   const torch::Tensor factory_logits =
       torch::zeros({b, rl::kFactoryLogits, h, w});
   PolicyStep step;

@@ -5,8 +5,8 @@
 #include <map>
 #include <utility>
 
-#include "common/util/clock.h"
 #include "common/util/check.h"
+#include "common/util/clock.h"
 #include "common/util/status_macros.h"
 
 namespace luxrl::rollout {
@@ -28,9 +28,8 @@ GameOutcome OutcomeFor(int winner, int side) {
 }  // namespace
 
 double RolloutStats::MeanReturn() const {
-  return MeanOf(episodes, [](const EpisodeSummary& e) {
-    return e.learner_return;
-  });
+  return MeanOf(episodes,
+                [](const EpisodeSummary& e) { return e.learner_return; });
 }
 double RolloutStats::MeanLength() const {
   return MeanOf(episodes, [](const EpisodeSummary& e) {
@@ -87,8 +86,8 @@ absl::Status RolloutWorker::Reset(int stagger_turns) {
   if (stagger_turns > 0) {
     std::vector<int> idle(num_envs);
     for (int e = 0; e < num_envs; ++e) {
-      idle[e] = static_cast<int>(static_cast<int64_t>(e) * stagger_turns /
-                                 num_envs);
+      idle[e] =
+          static_cast<int>(static_cast<int64_t>(e) * stagger_turns / num_envs);
     }
     RETURN_IF_ERROR(env_->IdleTurns(idle, step_));
   }

@@ -66,8 +66,7 @@ class CheckingPolicy final : public Policy {
           masks.factory.data(), {spec.num_cells()}, torch::kUInt8);
       EXPECT_TRUE(torch::equal(batch.robot_mask[k], robot.to(torch::kLong)))
           << "robot mask of env " << e << " player " << player;
-      EXPECT_TRUE(
-          torch::equal(batch.factory_mask[k], factory.to(torch::kLong)))
+      EXPECT_TRUE(torch::equal(batch.factory_mask[k], factory.to(torch::kLong)))
           << "factory mask of env " << e << " player " << player;
     }
     ++calls_;
@@ -303,8 +302,8 @@ TEST(UniformPolicyTest, IsUniformOverTheAllowedJointActions) {
   at::Generator generator = Generator(5);
   const PolicyStep step = uniform.Act(batch, generator);
   // Every draw has probability exactly 1/12.
-  EXPECT_TRUE(torch::allclose(step.log_prob,
-                              torch::full({kDraws}, -std::log(12.0f))));
+  EXPECT_TRUE(
+      torch::allclose(step.log_prob, torch::full({kDraws}, -std::log(12.0f))));
   std::map<std::vector<int64_t>, int> counts;
   const torch::Tensor a = step.actions.robot.select(1, 1);
   for (int i = 0; i < kDraws; ++i) {

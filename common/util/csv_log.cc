@@ -47,8 +47,7 @@ absl::StatusOr<std::unique_ptr<CsvLog>> CsvLog::Open(
     std::fclose(file);
     return absl::DataLossError(absl::StrCat("cannot write ", path));
   }
-  return std::unique_ptr<CsvLog>(
-      new CsvLog(path, std::move(columns), file));
+  return std::unique_ptr<CsvLog>(new CsvLog(path, std::move(columns), file));
 }
 
 CsvLog::~CsvLog() { std::fclose(file_); }

@@ -15,12 +15,12 @@
 #include <utility>
 #include <vector>
 
-#include "common/util/strings.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
 #include "common/util/status_macros.h"
+#include "common/util/strings.h"
 
 namespace luxrl::util {
 namespace {
@@ -28,7 +28,6 @@ namespace {
 using ::luxrl::util::Sv;
 
 constexpr char kTempSuffix[] = ".tmp";
-
 
 absl::Status PosixError(std::string_view op, const std::string& path,
                         int error_number) {

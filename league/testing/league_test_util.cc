@@ -1,7 +1,5 @@
 #include "league/testing/league_test_util.h"
 
-#include "common/util/testing/shared_data.h"
-
 #include <unistd.h>
 
 #include <cstdint>
@@ -18,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/status_matchers.h"
+#include "common/util/testing/shared_data.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
 
@@ -79,7 +78,6 @@ absl::StatusOr<std::unique_ptr<util::AppendFile>> ForwardingFs::OpenAppendFile(
 absl::Status ForwardingFs::Truncate(const std::string& path, int64_t size) {
   return real_->Truncate(path, size);
 }
-
 
 // ---------------------------------------------------------------------------
 // TrueSkill reference vectors

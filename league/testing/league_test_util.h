@@ -69,7 +69,6 @@ class ForwardingFs : public util::FileSystem {
   absl::Status Truncate(const std::string& path, int64_t size) override;
 
  protected:
-
   util::FileSystem* real_ = util::PosixFileSystem();
 };
 
@@ -94,11 +93,10 @@ Rating RatingOf(const nlohmann::json& j);
 
 // Skips the current test when the reference vectors are absent (fails it
 // with LUXRL_REQUIRE_SHARED=1, common/util/testing/shared_data.h).
-#define LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS()                      \
-  LUXRL_SKIP_OR_FAIL_IF(                                           \
-      ::luxrl::league::testing::TrueSkillCases().empty(),          \
-      "TrueSkill reference vectors not found at " +                \
-          ::luxrl::league::testing::TrueSkillVectorPath())
+#define LEAGUE_SKIP_IF_NO_TRUESKILL_VECTORS()                               \
+  LUXRL_SKIP_OR_FAIL_IF(::luxrl::league::testing::TrueSkillCases().empty(), \
+                        "TrueSkill reference vectors not found at " +       \
+                            ::luxrl::league::testing::TrueSkillVectorPath())
 
 // ---------------------------------------------------------------------------
 // Servers.
