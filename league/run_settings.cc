@@ -7,6 +7,23 @@
 
 namespace luxrl::league {
 
+absl::StatusOr<SamplerConfig> DefaultSamplerOf(
+    const proto::SelfPlayConfig& self_play) {
+  absl::StatusOr<std::vector<MixtureComponent>> mixture =
+      ParseMixture(self_play.mixture());
+  if (!mixture.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("self_play.mixture: ", mixture.status().message()));
+  }
+  SamplerConfig sampler;
+  sampler.mixture = *std::move(mixture);
+  if (absl::Status s = ValidateSamplerConfig(sampler); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("self_play.mixture: ", s.message()));
+  }
+  return sampler;
+}
+
 absl::StatusOr<LeagueRunSettings> LeagueSettingsOf(
     const proto::RunConfig& config) {
   const proto::SelfPlayConfig& self_play = config.self_play();
@@ -33,17 +50,9 @@ absl::StatusOr<LeagueRunSettings> LeagueSettingsOf(
     return absl::InvalidArgumentError(
         absl::StrCat("league / self_play: ", s.message()));
   }
-  absl::StatusOr<std::vector<MixtureComponent>> mixture =
-      ParseMixture(self_play.mixture());
-  if (!mixture.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("self_play.mixture: ", mixture.status().message()));
-  }
-  out.default_sampler.mixture = *std::move(mixture);
-  if (absl::Status s = ValidateSamplerConfig(out.default_sampler); !s.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("self_play.mixture: ", s.message()));
-  }
+  absl::StatusOr<SamplerConfig> sampler = DefaultSamplerOf(self_play);
+  if (!sampler.ok()) return sampler.status();
+  out.default_sampler = *std::move(sampler);
   out.endpoint = service.endpoint();
   if (out.endpoint.empty()) {
     return absl::InvalidArgumentError("league.endpoint is empty");

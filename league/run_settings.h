@@ -26,6 +26,11 @@ struct LeagueRunSettings {
   uint64_t seed = 0;
 };
 
+// The sampler of self_play.mixture (validated); InvalidArgument naming
+// "self_play.mixture". exclude_requester keeps its default.
+absl::StatusOr<SamplerConfig> DefaultSamplerOf(
+    const proto::SelfPlayConfig& self_play);
+
 // InvalidArgument naming the field for a pool size < 1, an unknown eviction
 // or mixture, a bad TrueSkill env or decay (LeagueConfig::Validate), an empty
 // endpoint.

@@ -155,26 +155,8 @@ void CheckLeague(const proto::SelfPlayConfig& s, Errors& errors) {
   }
 }
 
-absl::StatusOr<league::SamplerConfig> MakeSamplerConfig(
-    const proto::SelfPlayConfig& s) {
-  absl::StatusOr<std::vector<league::MixtureComponent>> mixture =
-      league::ParseMixture(s.mixture());
-  if (!mixture.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("self_play.mixture: ", mixture.status().message()));
-  }
-  league::SamplerConfig sampler;
-  sampler.mixture = *std::move(mixture);
-  absl::Status valid = league::ValidateSamplerConfig(sampler);
-  if (!valid.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("self_play.mixture: ", valid.message()));
-  }
-  return sampler;
-}
-
 void CheckSelfPlay(const proto::SelfPlayConfig& s, Errors& errors) {
-  absl::StatusOr<league::SamplerConfig> sampler = MakeSamplerConfig(s);
+  absl::StatusOr<league::SamplerConfig> sampler = league::DefaultSamplerOf(s);
   if (!sampler.ok()) errors.Add(std::string(sampler.status().message()));
   errors.IntAtLeast("self_play.snapshot_every_updates",
                     s.snapshot_every_updates(), 1);
@@ -306,7 +288,7 @@ absl::StatusOr<league::LeagueConfig> LeagueConfigOf(
 
 absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
     const proto::RunConfig& config) {
-  return MakeSamplerConfig(config.self_play());
+  return league::DefaultSamplerOf(config.self_play());
 }
 
 std::string ModelFingerprint(const proto::RunConfig& config) {
