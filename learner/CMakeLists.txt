@@ -36,9 +36,18 @@ luxrl_cc_binary(
   DEPS learner_trainer
 )
 
+# Critic diagnostics: explained variance next to its ceiling (README
+# "Training").
+luxrl_cc_binary(
+  NAME value_check
+  SRCS value_check_main.cc
+  DEPS learner_checkpoint learner_ppo rollout_worker config_run luxrl_seed
+       absl::str_format absl::strings
+)
+
 luxrl_cc_test(
   NAME learner_test
   SRCS ppo_test.cc trainer_test.cc
-  DEPS learner_trainer luxrl_status_matchers
+  DEPS learner_trainer luxrl_status_matchers luxrl_file_system_testing
   TIMEOUT 600
 )

@@ -16,7 +16,8 @@
 //   day_countdown cycle_length [turns until the day/night flip, 1..],
 //   lichen_owner 100 [+-lichen by strain owner], team_water/team_metal 1000
 //   [own - opponent], team_units 50 [own - opponent robots], queue_head_type 6
-//   [+-(type + 1)], queue_head_direction 4 [+-direction].
+//   [+-(type + 1)], queue_head_direction 4 [+-direction], own_factories 5
+//   [own count], opponent_factories 5 [-opponent's count].
 //
 // Transport format (`EncodedPlanes::values`, a sequence of int16 tokens):
 //   Header: for each plane p in spec order, its scale s_p (int32 >= 1) as two
@@ -95,6 +96,9 @@ int32_t PlaneScale(Plane plane, const lux::EnvConfig& c) {
       return 1000;
     case Plane::kTeamUnitCount:
       return 50;
+    case Plane::kOwnFactoryCount:
+    case Plane::kOpponentFactoryCount:
+      return 5;
     case Plane::kQueueHeadType:
       return 6;
     case Plane::kQueueHeadDirection:
@@ -116,6 +120,8 @@ bool IsDense(Plane plane) {
     case Plane::kTeamWaterTotal:
     case Plane::kTeamMetalTotal:
     case Plane::kTeamUnitCount:
+    case Plane::kOwnFactoryCount:
+    case Plane::kOpponentFactoryCount:
       return true;
     default:
       return false;
@@ -241,6 +247,13 @@ void Featurize(const Spec& spec, const lux::Game& game, int player,
   if (int p = at(Plane::kTeamUnitCount); p >= 0) {
     sink.Fill(p, static_cast<int32_t>(s.units[player].size()) -
                      static_cast<int32_t>(s.units[opp].size()));
+  }
+
+  if (int p = at(Plane::kOwnFactoryCount); p >= 0) {
+    sink.Fill(p, static_cast<int32_t>(s.factories[player].size()));
+  }
+  if (int p = at(Plane::kOpponentFactoryCount); p >= 0) {
+    sink.Fill(p, -static_cast<int32_t>(s.factories[opp].size()));
   }
 
   // ---- Whole-board planes.

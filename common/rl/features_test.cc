@@ -400,6 +400,23 @@ TEST(FeaturesTest, TeamTotalsSumEveryFactoryAndRobot) {
   EXPECT_EQ(v0.NonZero(Plane::kTeamUnitCount), 24 * 24);
 }
 
+TEST(FeaturesTest, FactoryCountsAreBroadcastPerSide) {
+  StateBuilder sb(24, 0, 3);
+  sb.AddFactory(0, 3, 3, {0, 0, 500, 20});
+  sb.AddFactory(0, 3, 10, {0, 0, 250, 30});
+  sb.AddFactory(1, 20, 20, {0, 0, 1000, 5});
+  const lux::Game game = sb.Build();
+  const Spec spec = MakeSpec(24, {"own_factories", "opponent_factories"});
+  const View v0(spec, game, 0);
+  const View v1(spec, game, 1);
+  EXPECT_EQ(v0.At(Plane::kOwnFactoryCount, 0, 0), Q(2, 5));
+  EXPECT_EQ(v0.At(Plane::kOpponentFactoryCount, 23, 23), -Q(1, 5));
+  EXPECT_EQ(v1.At(Plane::kOwnFactoryCount, 12, 7), Q(1, 5));
+  EXPECT_EQ(v1.At(Plane::kOpponentFactoryCount, 7, 12), -Q(2, 5));
+  EXPECT_EQ(v0.NonZero(Plane::kOwnFactoryCount), 24 * 24);
+  EXPECT_EQ(v1.NonZero(Plane::kOpponentFactoryCount), 24 * 24);
+}
+
 // ---- Whole-state properties.
 
 // A random main-phase state: random board, 2..5 factories a side, up to
@@ -566,6 +583,19 @@ std::vector<lux::Game> RandomStates(uint64_t seed, int count, int size,
   return games;
 }
 
+// The plane that holds, in the other player's view, what `plane` holds in
+// this one (itself except for the own/opponent pairs).
+Plane MirrorOf(Plane plane) {
+  switch (plane) {
+    case Plane::kOwnFactoryCount:
+      return Plane::kOpponentFactoryCount;
+    case Plane::kOpponentFactoryCount:
+      return Plane::kOwnFactoryCount;
+    default:
+      return plane;
+  }
+}
+
 TEST(FeaturesTest, OpponentsViewNegatesTheSignedPlanes) {
   const Spec spec = MakeSpec(24, AllPlaneNames());
   for (const lux::Game& game : RandomStates(1, 20, 24, 40)) {
@@ -573,9 +603,11 @@ TEST(FeaturesTest, OpponentsViewNegatesTheSignedPlanes) {
     const View v1(spec, game, 1);
     for (int p = 0; p < spec.num_planes(); ++p) {
       const bool negated = IsSigned(spec.planes()[p]);
+      const int mirror = spec.PlaneIndex(MirrorOf(spec.planes()[p]));
+      ASSERT_GE(mirror, 0);
       for (int i = 0; i < spec.num_cells(); ++i) {
         const float a = v0.data()[p * spec.num_cells() + i];
-        const float b = v1.data()[p * spec.num_cells() + i];
+        const float b = v1.data()[mirror * spec.num_cells() + i];
         ASSERT_EQ(a, negated ? -b : b) << PlaneTable()[p].name << " cell " << i;
       }
     }

@@ -74,6 +74,10 @@ const std::vector<PlaneInfo>& PlaneTable() {
        "/6"},
       {Plane::kQueueHeadDirection, "queue_head_direction",
        "robot's queue front direction (0..4), signed by owner", "/4"},
+      {Plane::kOwnFactoryCount, "own_factories",
+       "own factory count, broadcast", "/5"},
+      {Plane::kOpponentFactoryCount, "opponent_factories",
+       "minus the opponent's factory count, broadcast", "/5"},
   };
   return *table;
 }

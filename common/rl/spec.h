@@ -58,6 +58,8 @@ enum class Plane : uint8_t {
   kQueueHeadType,  // robot's queue front: (type + 1) / 6, 0 when empty, sign by
                    // owner
   kQueueHeadDirection,  // queue front direction / 4
+  kOwnFactoryCount,      // own factories, broadcast, /5
+  kOpponentFactoryCount,  // minus the opponent's factories, broadcast, /5
   kCount,
 };
 

@@ -65,14 +65,61 @@ std::vector<std::pair<std::string, double>> RolloutMetrics(
           {"rollout_seconds", stats.seconds}};
 }
 
+PlayerBatch GatherPlayers(const rl::BatchedStep& step, const rl::Spec& spec,
+                          const std::vector<int64_t>& envs,
+                          const std::vector<int>& players) {
+  LUXRL_CHECK(envs.size() == players.size());
+  const int64_t cells = spec.num_cells();
+  const int64_t rows_in_step =
+      static_cast<int64_t>(step.dones.size()) * 2;  // E games x 2 players
+  std::vector<int64_t> rows(envs.size());
+  for (size_t k = 0; k < envs.size(); ++k) rows[k] = envs[k] * 2 + players[k];
+  const torch::Tensor index = torch::tensor(rows);
+  // index_select copies: the step's buffers change with the next step.
+  PlayerBatch batch;
+  batch.obs = torch::from_blob(const_cast<float*>(step.obs.data()),
+                               {rows_in_step, spec.num_planes(), spec.height(),
+                                spec.width()})
+                  .index_select(0, index);
+  batch.robot_mask =
+      torch::from_blob(const_cast<uint32_t*>(step.robot_mask.data()),
+                       {rows_in_step, cells}, torch::kInt32)
+          .index_select(0, index)
+          .to(torch::kInt64);
+  batch.factory_mask =
+      torch::from_blob(const_cast<uint8_t*>(step.factory_mask.data()),
+                       {rows_in_step, cells}, torch::kUInt8)
+          .index_select(0, index)
+          .to(torch::kInt64);
+  return batch;
+}
+
+void WriteChoices(const nn::SampledActions& actions, const rl::Spec& spec,
+                  const std::vector<int64_t>& envs,
+                  const std::vector<int>& players,
+                  std::vector<rl::RobotChoice>& robot,
+                  std::vector<int8_t>& factory) {
+  const int64_t cells = spec.num_cells();
+  const torch::Tensor r = actions.robot.to(torch::kInt8).contiguous();
+  const torch::Tensor f = actions.factory.to(torch::kInt8).contiguous();
+  const int8_t* rp = r.data_ptr<int8_t>();
+  const int8_t* fp = f.data_ptr<int8_t>();
+  for (size_t k = 0; k < envs.size(); ++k) {
+    const size_t base = (static_cast<size_t>(envs[k]) * 2 + players[k]) * cells;
+    LUXRL_CHECK(base + cells <= robot.size() && base + cells <= factory.size());
+    for (int64_t cell = 0; cell < cells; ++cell) {
+      const int8_t* a = rp + (k * cells + cell) * 5;
+      robot[base + cell] = rl::RobotChoice{a[0], a[1], a[2], a[3], a[4]};
+      factory[base + cell] = fp[k * cells + cell];
+    }
+  }
+}
+
 RolloutWorker::RolloutWorker(std::unique_ptr<rl::BatchedEnv> env,
                              Policy* learner, OpponentSource* opponents)
     : env_(std::move(env)), learner_(learner), opponents_(opponents) {
   LUXRL_CHECK(env_ != nullptr && learner_ != nullptr && opponents_ != nullptr);
   const rl::Spec& spec = env_->spec();
-  channels_ = spec.num_planes();
-  height_ = spec.height();
-  width_ = spec.width();
   const size_t choices =
       static_cast<size_t>(env_->num_envs()) * 2 * spec.num_cells();
   robot_.resize(choices);
@@ -104,53 +151,10 @@ absl::Status RolloutWorker::Reset(int stagger_turns) {
   return absl::OkStatus();
 }
 
-PlayerBatch RolloutWorker::Gather(const std::vector<int64_t>& envs,
-                                  const std::vector<int>& players) const {
-  const int64_t num_envs = env_->num_envs();
-  const int64_t cells = height_ * width_;
-  std::vector<int64_t> rows(envs.size());
-  for (size_t k = 0; k < envs.size(); ++k) rows[k] = envs[k] * 2 + players[k];
-  const torch::Tensor index = torch::tensor(rows);
-  // The step buffers outlive the views only until the next step: copy.
-  PlayerBatch batch;
-  batch.obs = torch::from_blob(const_cast<float*>(step_.obs.data()),
-                               {num_envs * 2, channels_, height_, width_})
-                  .index_select(0, index);
-  batch.robot_mask =
-      torch::from_blob(const_cast<uint32_t*>(step_.robot_mask.data()),
-                       {num_envs * 2, cells}, torch::kInt32)
-          .index_select(0, index)
-          .to(torch::kInt64);
-  batch.factory_mask =
-      torch::from_blob(const_cast<uint8_t*>(step_.factory_mask.data()),
-                       {num_envs * 2, cells}, torch::kUInt8)
-          .index_select(0, index)
-          .to(torch::kInt64);
-  return batch;
-}
-
 PlayerBatch RolloutWorker::LearnerView() const {
   std::vector<int64_t> envs(env_->num_envs());
   for (size_t e = 0; e < envs.size(); ++e) envs[e] = static_cast<int64_t>(e);
-  return Gather(envs, learner_side_);
-}
-
-void RolloutWorker::WriteChoices(const nn::SampledActions& actions,
-                                 const std::vector<int64_t>& envs,
-                                 const std::vector<int>& players) {
-  const int64_t cells = height_ * width_;
-  const torch::Tensor r = actions.robot.to(torch::kInt8).contiguous();
-  const torch::Tensor f = actions.factory.to(torch::kInt8).contiguous();
-  const int8_t* rp = r.data_ptr<int8_t>();
-  const int8_t* fp = f.data_ptr<int8_t>();
-  for (size_t k = 0; k < envs.size(); ++k) {
-    const size_t base = (static_cast<size_t>(envs[k]) * 2 + players[k]) * cells;
-    for (int64_t cell = 0; cell < cells; ++cell) {
-      const int8_t* a = rp + (k * cells + cell) * 5;
-      robot_[base + cell] = rl::RobotChoice{a[0], a[1], a[2], a[3], a[4]};
-      factory_[base + cell] = fp[k * cells + cell];
-    }
-  }
+  return GatherPlayers(step_, env_->spec(), envs, learner_side_);
 }
 
 absl::StatusOr<RolloutStats> RolloutWorker::Collect(int64_t num_steps,
@@ -168,7 +172,8 @@ absl::StatusOr<RolloutStats> RolloutWorker::Collect(int64_t num_steps,
   for (int64_t t = 0; t < num_steps; ++t) {
     const PlayerBatch learner = LearnerView();
     const PolicyStep act = learner_->Act(learner, generator);
-    WriteChoices(act.actions, all_envs, learner_side_);
+    WriteChoices(act.actions, env_->spec(), all_envs, learner_side_, robot_,
+                 factory_);
 
     std::map<int64_t, std::vector<int64_t>> groups;
     for (int e = 0; e < num_envs; ++e) groups[opponent_of_env_[e]].push_back(e);
@@ -178,8 +183,9 @@ absl::StatusOr<RolloutStats> RolloutWorker::Collect(int64_t num_steps,
         players[k] = 1 - learner_side_[envs[k]];
       }
       ASSIGN_OR_RETURN(Policy * opponent, opponents_->PolicyOf(id));
-      const PolicyStep o = opponent->Act(Gather(envs, players), generator);
-      WriteChoices(o.actions, envs, players);
+      const PolicyStep o = opponent->Act(
+          GatherPlayers(step_, env_->spec(), envs, players), generator);
+      WriteChoices(o.actions, env_->spec(), envs, players, robot_, factory_);
     }
 
     ready_ = false;  // a failed step leaves the env without games

@@ -71,6 +71,20 @@ struct RolloutStats {
 std::vector<std::pair<std::string, double>> RolloutMetrics(
     const RolloutStats& stats);
 
+// Rows (envs[k], players[k]) of a step's buffers as a PlayerBatch (copied:
+// the step's buffers change with the next step). `spec` is the env's.
+PlayerBatch GatherPlayers(const rl::BatchedStep& step, const rl::Spec& spec,
+                          const std::vector<int64_t>& envs,
+                          const std::vector<int>& players);
+
+// Writes row k of `actions` as the choices of player players[k] in game
+// envs[k]: robot and factory are [E][2][H*W] (BatchedEnv::Step's inputs).
+void WriteChoices(const nn::SampledActions& actions, const rl::Spec& spec,
+                  const std::vector<int64_t>& envs,
+                  const std::vector<int>& players,
+                  std::vector<rl::RobotChoice>& robot,
+                  std::vector<int8_t>& factory);
+
 class RolloutWorker {
  public:
   RolloutWorker(std::unique_ptr<rl::BatchedEnv> env, Policy* learner,
@@ -95,17 +109,11 @@ class RolloutWorker {
   void set_learner(Policy* learner) { learner_ = learner; }
 
  private:
-  PlayerBatch Gather(const std::vector<int64_t>& envs,
-                     const std::vector<int>& players) const;
-  void WriteChoices(const nn::SampledActions& actions,
-                    const std::vector<int64_t>& envs,
-                    const std::vector<int>& players);
 
   std::unique_ptr<rl::BatchedEnv> env_;
   Policy* learner_;
   OpponentSource* opponents_;
   rl::BatchedStep step_;
-  int64_t channels_ = 0, height_ = 0, width_ = 0;
   std::vector<int> learner_side_;
   std::vector<int64_t> opponent_of_env_;
   std::vector<double> episode_return_;
