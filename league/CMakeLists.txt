@@ -129,6 +129,7 @@ luxrl_cc_library(
   SRCS testing/league_test_util.cc
   HDRS testing/league_test_util.h
   DEPS league_server_lib league_trueskill league_pool luxrl_file_system
+       luxrl_file_system_testing
        luxrl_shared_data_testing luxrl_status_matchers
        nlohmann_json::nlohmann_json GTest::gtest absl::status absl::statusor
        absl::strings

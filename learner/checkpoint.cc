@@ -142,8 +142,9 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
   files->DeleteRecursively(final_path).IgnoreError();
   if (absl::Status renamed = files->Rename(temp_path, final_path);
       !renamed.ok()) {
-    return absl::InternalError(absl::StrCat(
-        "renaming ", temp_path, " to ", final_path, ": ", renamed.message()));
+    return absl::Status(renamed.code(),
+                        absl::StrCat("renaming ", temp_path, " to ",
+                                     final_path, ": ", renamed.message()));
   }
   RETURN_IF_ERROR(files->WriteFileAtomic(dir + "/" + kLatest, name + "\n"));
 

@@ -5,9 +5,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <filesystem>
 #include <limits>
-#include <system_error>
+#include <optional>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -126,24 +125,50 @@ absl::StatusOr<std::unique_ptr<Trainer>> Trainer::Create(
   return trainer;
 }
 
+util::FileSystem* Trainer::files() const {
+  return options_.file_system != nullptr ? options_.file_system
+                                         : util::PosixFileSystem();
+}
+
+bool Trainer::SnapshotUpdate(int64_t update) const {
+  return update % options_.config.self_play().snapshot_every_updates() == 0;
+}
+
 absl::Status Trainer::Init() {
   const proto::RunConfig& c = options_.config;
   if (c.torch_threads() > 0) at::set_num_threads(c.torch_threads());
   const std::string run_dir = c.logging().run_dir();
-  std::error_code error;
-  std::filesystem::create_directories(run_dir + "/checkpoints", error);
-  if (error) {
+  const std::string checkpoint_dir = run_dir + "/checkpoints";
+  if (absl::Status made = files()->CreateDir(checkpoint_dir); !made.ok()) {
     return absl::PermissionDeniedError(absl::StrCat(
-        "cannot create run folder ", run_dir, ": ", error.message()));
+        "cannot create run folder ", checkpoint_dir, ": ", made.message()));
   }
-  const bool has_run =
-      std::filesystem::exists(run_dir + "/checkpoints/LATEST") ||
-      std::filesystem::exists(run_dir + "/league/index.json");
-  if (has_run && !options_.resume && learning()) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "run folder ", run_dir,
-        " already holds a run; pass --resume to continue it or choose another "
-        "logging.run_dir"));
+  const bool has_checkpoint =
+      files()->FileSize(checkpoint_dir + "/LATEST").ok();
+  const bool has_league = files()->FileSize(run_dir + "/league/index.json").ok();
+  if (learning() && !options_.resume && (has_checkpoint || has_league)) {
+    return absl::FailedPreconditionError(
+        has_checkpoint
+            ? absl::StrCat("run folder ", run_dir,
+                           " already holds a run; pass --resume to continue "
+                           "it or choose another logging.run_dir")
+            : absl::StrCat(
+                  "run folder ", run_dir,
+                  " holds a league but no checkpoint (the run stopped before "
+                  "its first checkpoint); pass --resume to start it again "
+                  "from update 0 on that league, or delete ",
+                  run_dir, " or choose another logging.run_dir"));
+  }
+  if (learning()) {
+    // Found now rather than after the first update's work.
+    const std::string probe = checkpoint_dir + "/.write_probe";
+    if (absl::Status written = files()->WriteFileAtomic(probe, "probe\n");
+        !written.ok()) {
+      return absl::PermissionDeniedError(
+          absl::StrCat("checkpoint folder ", checkpoint_dir,
+                       " is not writable: ", written.message()));
+    }
+    files()->Delete(probe).IgnoreError();
   }
 
   ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(c));
@@ -160,14 +185,22 @@ absl::Status Trainer::Init() {
     value_norm_ = std::make_unique<ValueNormalizer>(c.ppo().value_norm_beta());
   }
 
-  if (options_.resume) {
+  if (options_.resume && has_checkpoint) {
     ASSIGN_OR_RETURN(
-        state_, ReadLatestCheckpoint(run_dir + "/checkpoints", net_,
-                                     *optimizer_, state_.model_fingerprint));
+        state_, ReadLatestCheckpoint(checkpoint_dir, net_, *optimizer_,
+                                     state_.model_fingerprint, files()));
     if (value_norm_ != nullptr) value_norm_->set_moments(state_.value_norm);
     // Snapshots from now on carry this run's config (--set may differ).
     state_.config_hash = config::ConfigHash(c);
     last_checkpoint_update_ = state_.update;
+  } else if (options_.resume && !(learning() && has_league)) {
+    return absl::NotFoundError(absl::StrCat(
+        "nothing to resume in ", run_dir, ": no checkpoint (no ",
+        checkpoint_dir, "/LATEST) and no league"));
+  } else if (options_.resume && options_.console != nullptr) {
+    *options_.console << "train_local: " << run_dir
+                      << " has no checkpoint yet; starting from update 0 on "
+                         "its league\n";
   }
 
   const bool sum_all = c.ppo().sum_all_components();
@@ -198,15 +231,16 @@ absl::Status Trainer::Init() {
                      config::LeagueConfigOf(c));
     league::OpenOptions open;
     open.config = league_config;
+    open.fs = options_.file_system;
     ASSIGN_OR_RETURN(league_, league::League::Open(run_dir + "/league", open));
     ASSIGN_OR_RETURN(league::SamplerConfig sampler, config::SamplerConfigOf(c));
     auto pool = std::make_unique<PoolOpponentSource>(
         league_.get(), std::move(sampler), shape, sum_all);
     pool_opponents_ = pool.get();
     opponents_ = std::move(pool);
-    RETURN_IF_ERROR(util::PosixFileSystem()->WriteFileAtomic(
-        run_dir + "/config.textproto", config::ToTextConfig(c)));
-    if (state_.latest_snapshot_id < 0) RETURN_IF_ERROR(RegisterSnapshot());
+    RETURN_IF_ERROR(files()->WriteFileAtomic(run_dir + "/config.textproto",
+                                             config::ToTextConfig(c)));
+    RETURN_IF_ERROR(ReconcileLeague());
     pool_opponents_->set_learner_entry(state_.latest_snapshot_id);
     pool_opponents_->Seed(SeedFor(c, state_.update, kSeedOpponents));
   } else {
@@ -252,9 +286,39 @@ absl::Status Trainer::Init() {
   return worker_->Reset(c.env().stagger_turns());
 }
 
+// The league may hold snapshots this checkpoint does not know: the one of
+// the checkpoint's own update (Update writes the checkpoint, then registers)
+// and, from builds that registered first, snapshots of later updates, which
+// the resumed run will play again.
+absl::Status Trainer::ReconcileLeague() {
+  std::optional<int64_t> own;
+  for (const league::Entry& e : league_->List()) {
+    if (e.anchor || e.player_id != kLearnerPlayerId) continue;
+    if (e.policy_version > state_.update) {
+      RETURN_IF_ERROR(league_->Remove(e.id));
+      if (options_.console != nullptr) {
+        *options_.console << "train_local: removed league entry " << e.id
+                          << " (snapshot of update " << e.policy_version
+                          << "): it is newer than the checkpoint of update "
+                          << state_.update << " this run resumes from\n";
+      }
+    } else if (e.policy_version == state_.update) {
+      own = e.id;
+    }
+  }
+  if (!SnapshotUpdate(state_.update)) return absl::OkStatus();
+  if (!own.has_value()) return RegisterSnapshot();
+  if (*own != state_.latest_snapshot_id) {
+    // Registered after the checkpoint was written: what the run did next.
+    state_.latest_snapshot_id = *own;
+    ++state_.snapshots;
+  }
+  return absl::OkStatus();
+}
+
 absl::Status Trainer::RegisterSnapshot() {
   league::CheckpointInfo info;
-  info.player_id = "main";
+  info.player_id = std::string(kLearnerPlayerId);
   info.policy_version = state_.update;
   info.env_steps = state_.env_steps;
   info.config_hash = state_.config_hash;
@@ -318,8 +382,12 @@ absl::Status Trainer::Update() {
   }
   log.update_seconds = util::MonotonicSeconds() - rollout_end;
   ++state_.update;
-  if (learning() &&
-      state_.update % c.self_play().snapshot_every_updates() == 0) {
+  // Checkpoint before snapshot: a crash in between leaves a checkpoint whose
+  // resume registers (or adopts) the same snapshot; the other order leaves
+  // a snapshot that the resumed run, playing the update anew, contradicts.
+  const bool snapshot = learning() && SnapshotUpdate(state_.update);
+  if (snapshot) {
+    RETURN_IF_ERROR(SaveCheckpoint());
     RETURN_IF_ERROR(RegisterSnapshot());
   }
 
@@ -341,7 +409,7 @@ absl::Status Trainer::Update() {
       league_ == nullptr ? 0 : static_cast<int64_t>(league_->size());
   logs_.push_back(log);
   WriteLog(log);
-  if (learning() &&
+  if (learning() && !snapshot &&
       state_.update % c.logging().checkpoint_every_updates() == 0) {
     RETURN_IF_ERROR(SaveCheckpoint());
   }
@@ -369,7 +437,7 @@ void Trainer::WriteLog(const UpdateLog& log) {
 absl::Status Trainer::SaveCheckpoint() {
   RETURN_IF_ERROR(
       WriteCheckpoint(options_.config.logging().run_dir() + "/checkpoints",
-                      net_, *optimizer_, state_));
+                      net_, *optimizer_, state_, /*keep=*/3, files()));
   last_checkpoint_update_ = state_.update;
   return absl::OkStatus();
 }

@@ -10,10 +10,13 @@
 // (the resolved config), checkpoints/ (learner/checkpoint.h), league/.
 // Resume: the newest checkpoint restores weights, optimizer, value
 // normalisation and counters (the curriculum follows the restored env-step
-// count); the pool is the league folder as it is (snapshots registered
-// after that checkpoint stay in it: reconciling them is issue "Hardening",
-// item 1). Games in progress are not saved, so a resumed run
-// starts new games, seeded from (env.seed, update), and matches an
+// count). Crash safety: an update that registers a snapshot writes its
+// checkpoint first, so the league never holds a snapshot of an update past
+// the newest checkpoint but the checkpoint's own; on resume that one is
+// adopted (or registered, when the crash came first), and entries of later
+// updates (left by older builds) are removed with a message. A run that died
+// before its first checkpoint resumes from update 0 on its league. Games in
+// progress are not saved, so a resumed run starts new games, seeded from (env.seed, update), and matches an
 // uninterrupted run at that update boundary in counters, curriculum phase and
 // learning rate, not in the games after it.
 //
@@ -44,6 +47,7 @@
 #include "common/rollout/opponents.h"
 #include "common/rollout/rollout_worker.h"
 #include "common/util/csv_log.h"
+#include "common/util/file_system.h"
 #include "league/league.h"
 #include "learner/checkpoint.h"
 #include "learner/pool_opponents.h"
@@ -51,6 +55,9 @@
 #include "proto/config.pb.h"
 
 namespace luxrl::learner {
+
+// The league player id of the learner's snapshots.
+inline constexpr std::string_view kLearnerPlayerId = "main";
 
 enum class Baseline { kNone, kUniform, kUntrained };
 // "uniform" / "untrained" (InvalidArgument listing them otherwise).
@@ -65,6 +72,9 @@ struct TrainerOptions {
   Baseline baseline = Baseline::kNone;
   // Progress lines (nullptr = none).
   std::ostream* console = nullptr;
+  // Does the IO of checkpoints, the league and config.textproto (not
+  // owned; nullptr: util::PosixFileSystem()). Tests inject faults here.
+  util::FileSystem* file_system = nullptr;
 };
 
 // One update's figures (also a metrics.csv row).
@@ -115,6 +125,9 @@ class Trainer {
   absl::Status Init();
   absl::Status Update();
   absl::Status RegisterSnapshot();
+  absl::Status ReconcileLeague();
+  bool SnapshotUpdate(int64_t update) const;
+  util::FileSystem* files() const;
   void WriteLog(const UpdateLog& log);
   bool learning() const { return options_.baseline == Baseline::kNone; }
 

@@ -3,10 +3,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <sstream>
 #include <string>
 
 #include "common/config/run_config.h"
 #include "common/util/status_matchers.h"
+#include "common/util/testing/file_systems.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
@@ -15,6 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::luxrl::StatusIs;
 
 std::string NewRunDir(const std::string& name) {
   const ::testing::TestInfo* info =
@@ -139,6 +143,153 @@ TEST(TrainerTest, ResumeContinuesWithIdenticalCountersAndWeights) {
   }
   // A resumed run is a function of the checkpoint and the config.
   ExpectSameWeights(continued[0], continued[1]);
+}
+
+// The learner's snapshots in the league: version -> id.
+std::map<int64_t, int64_t> LearnerSnapshots(Trainer& trainer) {
+  std::map<int64_t, int64_t> versions;
+  for (const league::Entry& e : trainer.league().List()) {
+    if (e.player_id != kLearnerPlayerId) continue;
+    EXPECT_TRUE(versions.emplace(e.policy_version, e.id).second)
+        << "two snapshots of update " << e.policy_version;
+  }
+  return versions;
+}
+
+// Hardening item 1: the old order (snapshot durable in the league, then the
+// checkpoint) left, after a crash between the two, a league that the resumed
+// run's replay of that update contradicted (ALREADY_EXISTS on every retry).
+// Here the process "dies" at each mutating file operation of an update that
+// registers a snapshot (update 2; checkpoints every update) and resumes.
+TEST(TrainerTest, ACrashAtAnyWriteOfASnapshotUpdateResumes) {
+  auto config_for = [](const std::string& dir) {
+    proto::RunConfig c = TinyConfig(dir);
+    c.mutable_self_play()->set_snapshot_every_updates(2);
+    return c;
+  };
+  // Where update 2's operations begin and end.
+  int64_t update2_begin = 0, update2_end = 0;
+  {
+    util::testing::CrashingFileSystem counting(-1);
+    TrainerOptions options;
+    options.config = config_for(NewRunDir("count"));
+    options.file_system = &counting;
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(1));
+    update2_begin = counting.operations();
+    ASSERT_OK(trainer->RunUpdates(1));
+    update2_end = counting.operations();
+  }
+  ASSERT_GT(update2_end - update2_begin, 5);
+  for (int64_t crash_at = update2_begin; crash_at < update2_end; ++crash_at) {
+    SCOPED_TRACE(absl::StrCat("crash before operation ", crash_at));
+    const std::string run_dir = NewRunDir(absl::StrCat("crash", crash_at));
+    {
+      util::testing::CrashingFileSystem crashing(crash_at);
+      TrainerOptions options;
+      options.config = config_for(run_dir);
+      options.file_system = &crashing;
+      ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                           Trainer::Create(options));
+      ASSERT_OK(trainer->RunUpdates(1));
+      EXPECT_THAT(trainer->RunUpdates(1), StatusIs(absl::StatusCode::kUnavailable));
+      ASSERT_TRUE(crashing.crashed());
+    }
+    TrainerOptions resume;
+    resume.config = config_for(run_dir);
+    resume.resume = true;
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(resume));
+    const int64_t resumed_at = trainer->state().update;
+    EXPECT_TRUE(resumed_at == 1 || resumed_at == 2) << resumed_at;
+    ASSERT_OK(trainer->RunUpdates(static_cast<int>(4 - resumed_at)));
+    // As an uninterrupted run: snapshots of updates 0, 2, 4, one each, the
+    // newest the learner's.
+    const std::map<int64_t, int64_t> snapshots = LearnerSnapshots(*trainer);
+    EXPECT_EQ(snapshots.size(), 3u);
+    for (int64_t version : {0, 2, 4}) EXPECT_EQ(snapshots.count(version), 1u);
+    EXPECT_EQ(trainer->state().update, 4);
+    EXPECT_EQ(trainer->state().snapshots, 3);
+    ASSERT_EQ(snapshots.count(4), 1u);
+    EXPECT_EQ(trainer->state().latest_snapshot_id, snapshots.at(4));
+  }
+}
+
+// A league left by a build that registered before checkpointing: snapshots
+// of updates past the checkpoint are removed, with a message.
+TEST(TrainerTest, ResumeRemovesSnapshotsNewerThanTheCheckpoint) {
+  const std::string run_dir = NewRunDir("run");
+  TrainerOptions options;
+  options.config = TinyConfig(run_dir);
+  {
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(2));
+    league::CheckpointInfo info;
+    info.player_id = std::string(kLearnerPlayerId);
+    info.policy_version = 3;  // an update the checkpoint never reached
+    info.config_hash = "x";
+    ASSERT_OK(trainer->league().Register(info, "weights of update 3").status());
+  }
+  std::ostringstream console;
+  options.resume = true;
+  options.console = &console;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  EXPECT_THAT(console.str(),
+              HasSubstr("(snapshot of update 3): it is newer than the "
+                        "checkpoint of update 2"));
+  EXPECT_EQ(LearnerSnapshots(*trainer).count(3), 0u);
+  ASSERT_OK(trainer->RunUpdates(1));
+  EXPECT_EQ(LearnerSnapshots(*trainer).count(3), 1u);
+}
+
+// Hardening item 5: a run that died before its first checkpoint.
+TEST(TrainerTest, ARunWithALeagueButNoCheckpointCanStartAgain) {
+  const std::string run_dir = NewRunDir("run");
+  TrainerOptions options;
+  options.config = TinyConfig(run_dir);
+  options.config.mutable_logging()->set_checkpoint_every_updates(100);
+  options.config.mutable_self_play()->set_snapshot_every_updates(100);
+  {
+    ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                         Trainer::Create(options));
+    ASSERT_OK(trainer->RunUpdates(1));  // no checkpoint: "killed" here
+  }
+  ASSERT_FALSE(fs::exists(run_dir + "/checkpoints/LATEST"));
+  EXPECT_THAT(Trainer::Create(options).status(),
+              StatusIs(absl::StatusCode::kFailedPrecondition,
+                       HasSubstr("holds a league but no checkpoint")));
+  std::ostringstream console;
+  options.resume = true;
+  options.console = &console;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  EXPECT_THAT(console.str(), HasSubstr("starting from update 0"));
+  EXPECT_EQ(trainer->state().update, 0);
+  EXPECT_EQ(LearnerSnapshots(*trainer).size(), 1u);  // update 0's, adopted
+  ASSERT_OK(trainer->RunUpdates(1));
+}
+
+TEST(TrainerTest, AnUnwritableCheckpointFolderIsFoundAtStart) {
+  // A file system that refuses every write under checkpoints/.
+  class ReadOnlyCheckpoints : public util::testing::ForwardingFileSystem {
+   public:
+    absl::Status WriteFileAtomic(const std::string& path,
+                                 std::string_view data) override {
+      if (path.find("/checkpoints/") != std::string::npos) {
+        return absl::PermissionDeniedError("open " + path + ": read-only");
+      }
+      return real_->WriteFileAtomic(path, data);
+    }
+  } read_only;
+  TrainerOptions options;
+  options.config = TinyConfig(NewRunDir("run"));
+  options.file_system = &read_only;
+  EXPECT_THAT(Trainer::Create(options).status(),
+              StatusIs(absl::StatusCode::kPermissionDenied,
+                       HasSubstr("is not writable")));
 }
 
 TEST(TrainerTest, AFreshRunIsAFunctionOfTheConfig) {

@@ -61,6 +61,15 @@ luxrl_cc_library(
 target_compile_definitions(luxrl_shared_data_testing PRIVATE
                            "LUXRL_SHARED_DIR_DEFAULT=\"${LUXRL_SHARED_DIR}\"")
 
+# Test support: a forwarding and a crash-simulating file system.
+luxrl_cc_library(
+  NAME luxrl_file_system_testing
+  SRCS testing/file_systems.cc
+  HDRS testing/file_systems.h
+  DEPS luxrl_file_system luxrl_status luxrl_strings absl::status absl::statusor
+       absl::strings
+)
+
 luxrl_cc_library(
   NAME luxrl_csv_log
   SRCS csv_log.cc

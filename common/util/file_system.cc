@@ -29,6 +29,16 @@ using ::luxrl::util::Sv;
 
 constexpr char kTempSuffix[] = ".tmp";
 
+const char* FileKind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a folder";
+  if (S_ISLNK(mode)) return "a symbolic link";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "not a regular file";
+}
+
 absl::Status PosixError(std::string_view op, const std::string& path,
                         int error_number) {
   return absl::ErrnoToStatus(error_number, absl::StrCat(Sv(op), " ", path));
@@ -120,10 +130,29 @@ class PosixFs : public FileSystem {
 
   absl::Status WriteFileAtomic(const std::string& path,
                                std::string_view data) override {
+    // rename(2) would replace a device node, a FIFO or a link with a
+    // regular file: only regular files (or nothing) are replaced.
+    struct stat st;
+    if (lstat(path.c_str(), &st) == 0) {
+      if (!S_ISREG(st.st_mode)) {
+        return absl::FailedPreconditionError(
+            absl::StrCat("refusing to replace ", path, ": it is ",
+                         FileKind(st.st_mode), ", not a regular file"));
+      }
+    } else if (errno != ENOENT) {
+      return PosixError("lstat", path, errno);
+    }
     const std::string temp = path + kTempSuffix;
-    const int fd =
-        open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0) return PosixError("open", temp, errno);
+    // A temp file left by a crash, or planted, is removed (a link itself,
+    // not what it points to); the new one is created exclusively and not
+    // through a link, so the data cannot land anywhere but in `temp`.
+    if (unlink(temp.c_str()) != 0 && errno != ENOENT) {
+      return PosixError("unlink", temp, errno);
+    }
+    const int fd = open(temp.c_str(),
+                        O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC,
+                        0644);
+    if (fd < 0) return PosixError("create", temp, errno);
     absl::Status status = WriteAll(fd, data, temp);
     if (status.ok() && fsync(fd) != 0)
       status = PosixError("fsync", temp, errno);

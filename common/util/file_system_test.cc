@@ -1,5 +1,6 @@
 #include "common/util/file_system.h"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <memory>
@@ -16,6 +17,7 @@ namespace luxrl::util {
 namespace {
 
 using ::testing::ElementsAre;
+using ::testing::HasSubstr;
 
 // A fresh folder path for this test (not created).
 std::string TestDir() {
@@ -59,6 +61,42 @@ TEST(PosixFileSystemTest, RenameFolder) {
   EXPECT_THAT(fs->ReadFile(dir + "/to/f"), IsOkAndHolds(std::string("1")));
   EXPECT_THAT(fs->Rename(dir + "/from", dir + "/to"),
               StatusIs(absl::StatusCode::kNotFound));
+  ASSERT_OK(fs->DeleteRecursively(dir));
+}
+
+// Hardening item 4: a planted FILE.tmp symlink made the atomic write
+// overwrite the link's target, and the final rename replaced special files.
+TEST(PosixFileSystemTest, AtomicWriteDoesNotFollowAPlantedTempLink) {
+  FileSystem* fs = PosixFileSystem();
+  const std::string dir = TestDir();
+  ASSERT_OK(fs->CreateDir(dir));
+  ASSERT_OK(fs->WriteFileAtomic(dir + "/victim", "precious"));
+  ASSERT_EQ(symlink((dir + "/victim").c_str(), (dir + "/out.tmp").c_str()), 0);
+  ASSERT_OK(fs->WriteFileAtomic(dir + "/out", "new data"));
+  EXPECT_THAT(fs->ReadFile(dir + "/victim"),
+              IsOkAndHolds(std::string("precious")));
+  EXPECT_THAT(fs->ReadFile(dir + "/out"), IsOkAndHolds(std::string("new data")));
+  struct stat st;
+  ASSERT_EQ(lstat((dir + "/out").c_str(), &st), 0);
+  EXPECT_TRUE(S_ISREG(st.st_mode));
+  EXPECT_THAT(fs->List(dir), IsOkAndHolds(ElementsAre("out", "victim")));
+  ASSERT_OK(fs->DeleteRecursively(dir));
+}
+
+TEST(PosixFileSystemTest, AtomicWriteRefusesToReplaceWhatIsNotARegularFile) {
+  FileSystem* fs = PosixFileSystem();
+  const std::string dir = TestDir();
+  ASSERT_OK(fs->CreateDir(dir + "/folder"));
+  ASSERT_OK(fs->WriteFileAtomic(dir + "/target", "kept"));
+  ASSERT_EQ(symlink((dir + "/target").c_str(), (dir + "/link").c_str()), 0);
+  ASSERT_EQ(mkfifo((dir + "/fifo").c_str(), 0600), 0);
+  for (const char* name : {"folder", "link", "fifo"}) {
+    EXPECT_THAT(fs->WriteFileAtomic(dir + "/" + name, "x"),
+                StatusIs(absl::StatusCode::kFailedPrecondition,
+                         HasSubstr("not a regular file")))
+        << name;
+  }
+  EXPECT_THAT(fs->ReadFile(dir + "/target"), IsOkAndHolds(std::string("kept")));
   ASSERT_OK(fs->DeleteRecursively(dir));
 }
 

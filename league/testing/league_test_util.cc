@@ -36,48 +36,6 @@ std::string NewTestFolder(const std::string& prefix,
 // ForwardingFs
 // ---------------------------------------------------------------------------
 
-absl::Status ForwardingFs::CreateDir(const std::string& path) {
-  return real_->CreateDir(path);
-}
-absl::Status ForwardingFs::WriteFileAtomic(const std::string& path,
-                                           std::string_view data) {
-  return real_->WriteFileAtomic(path, data);
-}
-absl::StatusOr<std::string> ForwardingFs::ReadFile(const std::string& path) {
-  return real_->ReadFile(path);
-}
-absl::StatusOr<int64_t> ForwardingFs::FileSize(const std::string& path) {
-  return real_->FileSize(path);
-}
-absl::Status ForwardingFs::Delete(const std::string& path) {
-  return real_->Delete(path);
-}
-absl::Status ForwardingFs::DeleteRecursively(const std::string& path) {
-  return real_->DeleteRecursively(path);
-}
-absl::Status ForwardingFs::Rename(const std::string& from,
-                                  const std::string& to) {
-  return real_->Rename(from, to);
-}
-absl::StatusOr<std::vector<std::string>> ForwardingFs::List(
-    const std::string& dir) {
-  return real_->List(dir);
-}
-absl::StatusOr<std::unique_ptr<util::FileLock>> ForwardingFs::Lock(
-    const std::string& path) {
-  return real_->Lock(path);
-}
-absl::StatusOr<std::unique_ptr<util::AppendFile>> ForwardingFs::NewAppendFile(
-    const std::string& path) {
-  return real_->NewAppendFile(path);
-}
-absl::StatusOr<std::unique_ptr<util::AppendFile>> ForwardingFs::OpenAppendFile(
-    const std::string& path) {
-  return real_->OpenAppendFile(path);
-}
-absl::Status ForwardingFs::Truncate(const std::string& path, int64_t size) {
-  return real_->Truncate(path, size);
-}
 
 // ---------------------------------------------------------------------------
 // TrueSkill reference vectors

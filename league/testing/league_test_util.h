@@ -27,6 +27,7 @@
 #include "common/util/testing/shared_data.h"
 #include "gtest/gtest.h"
 #include "league/league.h"
+#include "common/util/testing/file_systems.h"
 #include "league/server.h"
 #include "league/service.h"
 #include "league/trueskill.h"
@@ -48,29 +49,7 @@ std::string NewTestFolder(const std::string& prefix,
 // ---------------------------------------------------------------------------
 
 // The real file system; tests override the calls they intercept.
-class ForwardingFs : public util::FileSystem {
- public:
-  absl::Status CreateDir(const std::string& path) override;
-  absl::Status WriteFileAtomic(const std::string& path,
-                               std::string_view data) override;
-  absl::StatusOr<std::string> ReadFile(const std::string& path) override;
-  absl::StatusOr<int64_t> FileSize(const std::string& path) override;
-  absl::Status Delete(const std::string& path) override;
-  absl::Status DeleteRecursively(const std::string& path) override;
-  absl::Status Rename(const std::string& from, const std::string& to) override;
-  absl::StatusOr<std::vector<std::string>> List(
-      const std::string& dir) override;
-  absl::StatusOr<std::unique_ptr<util::FileLock>> Lock(
-      const std::string& path) override;
-  absl::StatusOr<std::unique_ptr<util::AppendFile>> NewAppendFile(
-      const std::string& path) override;
-  absl::StatusOr<std::unique_ptr<util::AppendFile>> OpenAppendFile(
-      const std::string& path) override;
-  absl::Status Truncate(const std::string& path, int64_t size) override;
-
- protected:
-  util::FileSystem* real_ = util::PosixFileSystem();
-};
+using ForwardingFs = util::testing::ForwardingFileSystem;
 
 // ---------------------------------------------------------------------------
 // TrueSkill reference vectors.
