@@ -9,8 +9,8 @@ luxrl_cc_library(
   NAME learner_checkpoint
   SRCS checkpoint.cc
   HDRS checkpoint.h
-  DEPS learner_ppo luxrl_file_system nlohmann_json::nlohmann_json
-       absl::strings
+  DEPS learner_ppo luxrl_crc32 luxrl_file_system
+       nlohmann_json::nlohmann_json absl::strings
 )
 
 # train_local's opponents: the in-process league pool.
@@ -47,7 +47,7 @@ luxrl_cc_binary(
 
 luxrl_cc_test(
   NAME learner_test
-  SRCS ppo_test.cc trainer_test.cc
+  SRCS checkpoint_test.cc ppo_test.cc trainer_test.cc
   DEPS learner_trainer luxrl_status_matchers luxrl_file_system_testing
   TIMEOUT 600
 )

@@ -1,11 +1,16 @@
 #include "learner/checkpoint.h"
 
 #include <algorithm>
+#include <map>
+#include <utility>
 #include <sstream>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
+#include "common/util/crc32.h"
 #include "common/util/file_system.h"
 #include "common/util/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -108,6 +113,72 @@ absl::StatusOr<TrainerState> StateFromJson(const std::string& text,
   }
 }
 
+constexpr const char* kManifest = "MANIFEST";
+constexpr const char* kCheckpointFiles[] = {"model.pt", "optimizer.pt",
+                                            "state.json"};
+
+// {"format", "version", "files": {name: {"size", "crc32"}}}.
+std::string ManifestJson(const std::vector<std::pair<std::string,
+                                                     const std::string*>>&
+                             files) {
+  nlohmann::json j;
+  j["format"] = "luxrl-checkpoint-manifest";
+  j["version"] = 1;
+  for (const auto& [name, data] : files) {
+    j["files"][name] = {{"size", data->size()},
+                        {"crc32", util::Crc32(*data)}};
+  }
+  return j.dump(2) + "\n";
+}
+
+// The checkpoint's files, each checked against the MANIFEST; DataLoss naming
+// the first mismatch.
+absl::StatusOr<std::map<std::string, std::string>> ReadVerifiedFiles(
+    util::FileSystem* files, const std::string& path) {
+  absl::StatusOr<std::string> manifest_text =
+      files->ReadFile(path + "/" + kManifest);
+  if (!manifest_text.ok()) {
+    return absl::DataLossError(absl::StrCat(
+        "no readable ", kManifest, " (", manifest_text.status().message(),
+        ")"));
+  }
+  nlohmann::json manifest =
+      nlohmann::json::parse(*manifest_text, nullptr, /*allow_exceptions=*/false);
+  if (manifest.is_discarded() || !manifest.is_object() ||
+      manifest.value("format", nlohmann::json()) !=
+          "luxrl-checkpoint-manifest" ||
+      manifest.value("version", nlohmann::json()) != 1 ||
+      !manifest.contains("files") || !manifest["files"].is_object()) {
+    return absl::DataLossError(
+        absl::StrCat(kManifest, " is not a version-1 checkpoint manifest"));
+  }
+  std::map<std::string, std::string> contents;
+  for (const char* name : kCheckpointFiles) {
+    const nlohmann::json& entry = manifest["files"].value(name, nlohmann::json());
+    if (!entry.is_object() || !entry.contains("size") ||
+        !entry["size"].is_number_unsigned() || !entry.contains("crc32") ||
+        !entry["crc32"].is_number_unsigned()) {
+      return absl::DataLossError(
+          absl::StrCat(kManifest, " has no valid entry for ", name));
+    }
+    ASSIGN_OR_RETURN(std::string data, files->ReadFile(path + "/" + name));
+    const uint64_t size = entry["size"].get<uint64_t>();
+    const uint64_t crc = entry["crc32"].get<uint64_t>();
+    if (data.size() != size) {
+      return absl::DataLossError(absl::StrCat(name, " has ", data.size(),
+                                              " bytes, the manifest says ",
+                                              size));
+    }
+    if (util::Crc32(data) != crc) {
+      return absl::DataLossError(
+          absl::StrCat(name, " does not match its checksum (damaged or "
+                             "edited)"));
+    }
+    contents.emplace(name, std::move(data));
+  }
+  return contents;
+}
+
 }  // namespace
 
 bool TrainerState::operator==(const TrainerState& o) const {
@@ -132,13 +203,19 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
   files->DeleteRecursively(temp_path).IgnoreError();
   RETURN_IF_ERROR(files->CreateDir(temp_path));
   ASSIGN_OR_RETURN(std::string optimizer_bytes, SerializeOptimizer(optimizer));
+  const std::string model_bytes = nn::SerializeWeights(net);
+  const std::string state_text = StateToJson(state);
   // Each file is written with fsync; the folder rename publishes them.
-  RETURN_IF_ERROR(files->WriteFileAtomic(temp_path + "/model.pt",
-                                         nn::SerializeWeights(net)));
+  RETURN_IF_ERROR(files->WriteFileAtomic(temp_path + "/model.pt", model_bytes));
   RETURN_IF_ERROR(
       files->WriteFileAtomic(temp_path + "/optimizer.pt", optimizer_bytes));
   RETURN_IF_ERROR(
-      files->WriteFileAtomic(temp_path + "/state.json", StateToJson(state)));
+      files->WriteFileAtomic(temp_path + "/state.json", state_text));
+  RETURN_IF_ERROR(files->WriteFileAtomic(
+      temp_path + "/" + kManifest,
+      ManifestJson({{"model.pt", &model_bytes},
+                    {"optimizer.pt", &optimizer_bytes},
+                    {"state.json", &state_text}})));
   files->DeleteRecursively(final_path).IgnoreError();
   if (absl::Status renamed = files->Rename(temp_path, final_path);
       !renamed.ok()) {
@@ -165,42 +242,88 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
   return absl::OkStatus();
 }
 
-absl::StatusOr<TrainerState> ReadLatestCheckpoint(
+bool HasCheckpoint(const std::string& dir, util::FileSystem* file_system) {
+  util::FileSystem* files =
+      file_system != nullptr ? file_system : util::PosixFileSystem();
+  if (files->FileSize(dir + "/" + kLatest).ok()) return true;
+  absl::StatusOr<std::vector<std::string>> names = files->List(dir);
+  if (!names.ok()) return false;
+  return std::any_of(names->begin(), names->end(), [](const std::string& n) {
+    return absl::StartsWith(n, "ckpt-") && !absl::EndsWith(n, ".tmp");
+  });
+}
+
+absl::StatusOr<LoadedCheckpoint> ReadLatestCheckpoint(
     const std::string& dir, nn::PolicyNet& net,
     torch::optim::Optimizer& optimizer, const std::string& expected_fingerprint,
     util::FileSystem* file_system) {
   util::FileSystem* files =
       file_system != nullptr ? file_system : util::PosixFileSystem();
+  // Candidates: the one LATEST names, then every ckpt-* folder newest first.
+  std::vector<std::string> candidates;
+  LoadedCheckpoint loaded;
   absl::StatusOr<std::string> latest = files->ReadFile(dir + "/" + kLatest);
-  if (absl::IsNotFound(latest.status())) {
-    return absl::NotFoundError(
-        absl::StrCat("no checkpoint in ", dir, " (no ", kLatest, " file)"));
+  if (latest.ok()) {
+    const std::string name(absl::StripAsciiWhitespace(*latest));
+    if (absl::StartsWith(name, "ckpt-") &&
+        name.find('/') == std::string::npos) {
+      candidates.push_back(name);
+    } else {
+      loaded.skipped.push_back(
+          absl::StrCat(kLatest, " names \"", name, "\", not a checkpoint"));
+    }
+  } else {
+    loaded.skipped.push_back(
+        absl::StrCat(kLatest, ": ", latest.status().message()));
   }
-  if (!latest.ok()) return latest.status();
-  const std::string name(absl::StripAsciiWhitespace(*latest));
-  if (!absl::StartsWith(name, "ckpt-") || name.find('/') != std::string::npos) {
-    return absl::DataLossError(
-        absl::StrCat(dir, "/", kLatest, " names \"", name, "\""));
+  absl::StatusOr<std::vector<std::string>> names = files->List(dir);
+  if (names.ok()) {
+    std::vector<std::string> folders;
+    for (const std::string& n : *names) {
+      if (absl::StartsWith(n, "ckpt-") && !absl::EndsWith(n, ".tmp")) {
+        folders.push_back(n);
+      }
+    }
+    std::sort(folders.rbegin(), folders.rend());
+    for (const std::string& n : folders) {
+      if (candidates.empty() || n != candidates.front()) {
+        candidates.push_back(n);
+      }
+    }
   }
-  const std::string path = dir + "/" + name;
-  ASSIGN_OR_RETURN(std::string state_text,
-                   files->ReadFile(path + "/state.json"));
-  ASSIGN_OR_RETURN(TrainerState state,
-                   StateFromJson(state_text, path + "/state.json"));
-  if (state.model_fingerprint != expected_fingerprint) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "checkpoint ", path, " holds another model: it was trained with\n  ",
-        state.model_fingerprint, "\nbut the config asks for\n  ",
-        expected_fingerprint));
+  if (candidates.empty()) {
+    return absl::NotFoundError(absl::StrCat(
+        "no checkpoint in ", dir, " (no ", kLatest, " file, no ckpt-* folder)"));
   }
-  ASSIGN_OR_RETURN(std::string model_bytes,
-                   files->ReadFile(path + "/model.pt"));
-  RETURN_IF_ERROR(nn::DeserializeWeights(net, model_bytes));
-  ASSIGN_OR_RETURN(std::string optimizer_bytes,
-                   files->ReadFile(path + "/optimizer.pt"));
-  RETURN_IF_ERROR(
-      DeserializeOptimizer(optimizer, optimizer_bytes, path + "/optimizer.pt"));
-  return state;
+  for (const std::string& name : candidates) {
+    const std::string path = dir + "/" + name;
+    absl::StatusOr<std::map<std::string, std::string>> contents =
+        ReadVerifiedFiles(files, path);
+    absl::StatusOr<TrainerState> state =
+        contents.ok() ? StateFromJson(contents->at("state.json"),
+                                      path + "/state.json")
+                      : absl::StatusOr<TrainerState>(contents.status());
+    if (!state.ok()) {
+      loaded.skipped.push_back(
+          absl::StrCat(path, ": ", state.status().message()));
+      continue;
+    }
+    if (state->model_fingerprint != expected_fingerprint) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "checkpoint ", path, " holds another model: it was trained with\n  ",
+          state->model_fingerprint, "\nbut the config asks for\n  ",
+          expected_fingerprint));
+    }
+    RETURN_IF_ERROR(nn::DeserializeWeights(net, contents->at("model.pt")));
+    RETURN_IF_ERROR(DeserializeOptimizer(
+        optimizer, contents->at("optimizer.pt"), path + "/optimizer.pt"));
+    loaded.state = *std::move(state);
+    loaded.path = path;
+    return loaded;
+  }
+  return absl::DataLossError(absl::StrCat("no intact checkpoint in ", dir,
+                                          ":\n  ",
+                                          absl::StrJoin(loaded.skipped, "\n  ")));
 }
 
 }  // namespace luxrl::learner

@@ -5,12 +5,19 @@
 // pointer file <dir>/LATEST is replaced (temp + fsync + rename). A crash at
 // any point leaves LATEST naming a complete checkpoint (or none yet).
 //
+// Integrity: each checkpoint folder has a MANIFEST (JSON: every file's size
+// and CRC-32), written last; a checkpoint is used only when every file
+// matches it. Reading takes the one LATEST names; when LATEST is missing,
+// unreadable, dangling or names a damaged checkpoint, the newest intact
+// ckpt-* folder is used instead and the reason is reported.
+//
 // Thread-safety: none (the trainer's thread).
 #ifndef LUXRL_LEARNER_CHECKPOINT_H_
 #define LUXRL_LEARNER_CHECKPOINT_H_
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -45,11 +52,27 @@ absl::Status WriteCheckpoint(const std::string& dir, nn::PolicyNet& net,
                              const TrainerState& state, int keep = 3,
                              util::FileSystem* file_system = nullptr);
 
-// Loads the checkpoint LATEST names into `net` and `optimizer` and returns
-// its state. NotFound when there is none; FailedPrecondition when its model
-// fingerprint differs from `expected_fingerprint` (naming both); DataLoss
-// for unreadable files. `file_system` as for WriteCheckpoint.
-absl::StatusOr<TrainerState> ReadLatestCheckpoint(
+// Whether `dir` holds anything ReadLatestCheckpoint would try: a LATEST file
+// or a ckpt-* folder (intact or not).
+bool HasCheckpoint(const std::string& dir,
+                   util::FileSystem* file_system = nullptr);
+
+// What ReadLatestCheckpoint loaded.
+struct LoadedCheckpoint {
+  TrainerState state;
+  std::string path;  // the checkpoint folder used
+  // Why the checkpoint LATEST names (and any newer one) was not used, one
+  // line each; empty when LATEST named an intact checkpoint.
+  std::vector<std::string> skipped;
+};
+
+// Loads the newest intact checkpoint (see above) into `net` and `optimizer`.
+// NotFound when there is no checkpoint at all; DataLoss, listing each
+// checkpoint and what is wrong with it, when none is intact;
+// FailedPrecondition when the chosen checkpoint's model fingerprint differs
+// from `expected_fingerprint` (naming both; no fallback: that is a config
+// mismatch, not damage). `file_system` as for WriteCheckpoint.
+absl::StatusOr<LoadedCheckpoint> ReadLatestCheckpoint(
     const std::string& dir, nn::PolicyNet& net,
     torch::optim::Optimizer& optimizer, const std::string& expected_fingerprint,
     util::FileSystem* file_system = nullptr);

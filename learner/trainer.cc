@@ -143,8 +143,7 @@ absl::Status Trainer::Init() {
     return absl::PermissionDeniedError(absl::StrCat(
         "cannot create run folder ", checkpoint_dir, ": ", made.message()));
   }
-  const bool has_checkpoint =
-      files()->FileSize(checkpoint_dir + "/LATEST").ok();
+  const bool has_checkpoint = HasCheckpoint(checkpoint_dir, files());
   const bool has_league = files()->FileSize(run_dir + "/league/index.json").ok();
   if (learning() && !options_.resume && (has_checkpoint || has_league)) {
     return absl::FailedPreconditionError(
@@ -187,8 +186,17 @@ absl::Status Trainer::Init() {
 
   if (options_.resume && has_checkpoint) {
     ASSIGN_OR_RETURN(
-        state_, ReadLatestCheckpoint(checkpoint_dir, net_, *optimizer_,
-                                     state_.model_fingerprint, files()));
+        LoadedCheckpoint loaded,
+        ReadLatestCheckpoint(checkpoint_dir, net_, *optimizer_,
+                             state_.model_fingerprint, files()));
+    if (!loaded.skipped.empty() && options_.console != nullptr) {
+      *options_.console << "train_local: resuming from " << loaded.path
+                        << ", the newest intact checkpoint; skipped:\n";
+      for (const std::string& why : loaded.skipped) {
+        *options_.console << "  " << why << "\n";
+      }
+    }
+    state_ = std::move(loaded.state);
     if (value_norm_ != nullptr) value_norm_->set_moments(state_.value_norm);
     // Snapshots from now on carry this run's config (--set may differ).
     state_.config_hash = config::ConfigHash(c);

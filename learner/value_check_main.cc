@@ -209,9 +209,13 @@ absl::Status Run(const Options& options) {
   if (!options.run_dir.empty()) {
     torch::optim::Adam optimizer(net->parameters());
     ASSIGN_OR_RETURN(
-        TrainerState state,
+        LoadedCheckpoint loaded,
         ReadLatestCheckpoint(options.run_dir + "/checkpoints", net, optimizer,
                              config::ModelFingerprint(config)));
+    for (const std::string& why : loaded.skipped) {
+      std::fprintf(stderr, "value_check: skipped %s\n", why.c_str());
+    }
+    const TrainerState& state = loaded.state;
     if (config.ppo().value_norm()) {
       norm.set_moments(state.value_norm);
       to_env_scale = [&norm](const torch::Tensor& v) {
