@@ -132,7 +132,8 @@ absl::StatusOr<LeagueConfig> ParseConfig(const Json& body) {
   return config;
 }
 
-absl::StatusOr<Entry> ParseEntry(const Json& e, const std::string& where) {
+absl::StatusOr<Entry> ParseEntry(const Json& e, const std::string& where,
+                                 const TrueSkillEnv& env) {
   Entry entry;
   ASSIGN_OR_RETURN(entry.id, GetInt(e, "id", where, 0));
   ASSIGN_OR_RETURN(entry.player_id, GetString(e, "player_id", where));
@@ -154,7 +155,8 @@ absl::StatusOr<Entry> ParseEntry(const Json& e, const std::string& where) {
   if (!IsSha256Hex(entry.blob_sha256)) {
     return Corrupt(where + ".blob_sha256", "expected 64 lower-case hex digits");
   }
-  if (absl::Status s = ValidateRating(entry.rating, "rating"); !s.ok()) {
+  if (absl::Status s = ValidateStoredRating(env, entry.rating, "rating");
+      !s.ok()) {
     return AsCorrupt(where, s);
   }
   return entry;
@@ -414,7 +416,8 @@ absl::StatusOr<LoadedIndex> ParseIndexJson(const std::string& text) {
   int64_t non_anchors = 0;
   for (size_t i = 0; i < entries->size(); ++i) {
     const std::string where = absl::StrCat("body.entries[", i, "]");
-    ASSIGN_OR_RETURN(Entry entry, ParseEntry((*entries)[i], where));
+    ASSIGN_OR_RETURN(Entry entry,
+                     ParseEntry((*entries)[i], where, config.trueskill));
     if (!state.entries.empty() && entry.id <= state.entries.rbegin()->first) {
       return Corrupt(where + ".id", "ids must be strictly increasing");
     }

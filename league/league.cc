@@ -413,8 +413,6 @@ absl::StatusOr<int64_t> League::AddEntry(const CheckpointInfo& info,
                                          std::string_view blob,
                                          const Rating& rating, bool anchor) {
   RETURN_IF_ERROR(ValidateInfo(info));
-  RETURN_IF_ERROR(
-      ValidateRating(rating, anchor ? "anchor rating" : "initial rating"));
   if (static_cast<int64_t>(blob.size()) > max_blob_bytes_) {
     return absl::InvalidArgumentError(absl::StrCat(
         "blob has ", blob.size(), " bytes; the limit is ", max_blob_bytes_));
@@ -493,6 +491,10 @@ absl::StatusOr<int64_t> League::AddEntry(const CheckpointInfo& info,
 absl::StatusOr<int64_t> League::Register(const CheckpointInfo& info,
                                          std::string_view blob,
                                          std::optional<Rating> initial_rating) {
+  if (initial_rating.has_value()) {
+    RETURN_IF_ERROR(ValidateNewRating(config_.trueskill, *initial_rating,
+                                      "initial rating"));
+  }
   return AddEntry(info, blob,
                   initial_rating.value_or(config_.trueskill.NewRating()),
                   /*anchor=*/false);
@@ -501,6 +503,8 @@ absl::StatusOr<int64_t> League::Register(const CheckpointInfo& info,
 absl::StatusOr<int64_t> League::AddAnchor(const CheckpointInfo& info,
                                           std::string_view blob,
                                           const Rating& rating) {
+  RETURN_IF_ERROR(
+      ValidateNewRating(config_.trueskill, rating, "anchor rating"));
   return AddEntry(info, blob, rating, /*anchor=*/true);
 }
 

@@ -99,16 +99,20 @@ class League {
   // policy_version exists and everything else (env_steps, config_hash,
   // blob content, anchor flag = false) is equal, returns that entry's id and
   // changes nothing; if something differs, AlreadyExists. InvalidArgument
-  // for bad info (see CheckpointInfo), a blob over max_blob_bytes, or a bad
-  // initial rating (finite mu, finite sigma > 0). IO errors: nothing changed.
+  // for bad info (see CheckpointInfo), a blob over max_blob_bytes, or an
+  // initial rating that is not finite or outside the bounds of
+  // ValidateNewRating (league/validation.h: within 30 env.sigma of env.mu,
+  // sigma in [env.sigma / 1000, 100 env.sigma], rateable against a new
+  // entry), so that reports can always update it. IO errors: nothing changed.
   absl::StatusOr<int64_t> Register(
       const CheckpointInfo& info, std::string_view blob,
       std::optional<Rating> initial_rating = std::nullopt);
 
   // Adds an anchor: an entry with the fixed `rating` that is never evicted
   // and never re-rated (ReportResult only updates its opponent). The blob
-  // may be empty (e.g. a scripted bot). Same validation and idempotent retry
-  // rule as Register (the rating must match too).
+  // may be empty (e.g. a scripted bot). Same validation (the rating's bounds
+  // included) and idempotent retry rule as Register (the rating must match
+  // too).
   absl::StatusOr<int64_t> AddAnchor(const CheckpointInfo& info,
                                     std::string_view blob,
                                     const Rating& rating);

@@ -454,6 +454,66 @@ TEST(LeagueTest, RejectsBadRegistrations) {
   ASSERT_OK(league->Register(Info(1), std::string(10, 'b')).status());
 }
 
+// Hardening item 8: a rating handed in from outside must be one that
+// reports can update; the bounds are relative to the league's TrueSkill env
+// (league/validation.h): |mu - env.mu| <= 30 env.sigma, sigma in
+// [1e-3, 100] env.sigma, and rateable against a new entry in every outcome.
+TEST(LeagueTest, RatingsNoReportCouldUpdateAreRejected) {
+  const std::string folder = NewFolder();
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
+  const TrueSkillEnv env;  // the env of Options()
+  const std::vector<Rating> poison = {
+      {1e308, 1e-308},  // the issue's example: every report with it failed
+      {1e300, 1e-300},
+      {25, 5e-324},
+      {-25, 1e20},
+      {env.mu + 1e4, 1},  // no report against the pool could reach it
+      {env.mu - 1e4, 1},
+      {env.mu + 31 * env.sigma, env.sigma},
+      {env.mu, 1e4},  // the library's variance comes out negative
+      {env.mu, 101 * env.sigma},
+      {env.mu, 1e-6},  // too certain to ever move
+      {env.mu, 0.9e-3 * env.sigma},
+  };
+  for (const Rating& r : poison) {
+    SCOPED_TRACE(absl::StrCat("rating (", r.mu, ", ", r.sigma, ")"));
+    EXPECT_THAT(league->Register(Info(1), "b", r),
+                StatusIs(absl::StatusCode::kInvalidArgument,
+                         HasSubstr("initial rating")));
+    EXPECT_THAT(league->AddAnchor(Info(1, "bot"), "b", r),
+                StatusIs(absl::StatusCode::kInvalidArgument,
+                         HasSubstr("anchor rating")));
+  }
+  EXPECT_EQ(league->size(), 0u);
+  EXPECT_EQ(league->next_id(), 0);
+  // Every corner of the bounds is accepted, and a report against a new entry
+  // moves it in every outcome.
+  int64_t version = 0;
+  for (const double mu : {env.mu - 30 * env.sigma, env.mu + 30 * env.sigma}) {
+    for (const double sigma : {1e-3 * env.sigma, 100 * env.sigma}) {
+      SCOPED_TRACE(absl::StrCat("corner (", mu, ", ", sigma, ")"));
+      ASSERT_OK_AND_ASSIGN(
+          const int64_t corner,
+          league->Register(Info(version++), "c", Rating{mu, sigma}));
+      ASSERT_OK_AND_ASSIGN(const int64_t fresh,
+                           league->Register(Info(version++), "f"));
+      ASSERT_OK(
+          league->AddAnchor(Info(version++, "bot"), "a", Rating{mu, sigma})
+              .status());
+      for (const Outcome outcome :
+           {Outcome::kWin, Outcome::kLoss, Outcome::kDraw}) {
+        const Rating before = league->Get(corner)->rating;
+        ASSERT_OK(league->ReportResult(corner, fresh, outcome));
+        const Rating after = league->Get(corner)->rating;
+        EXPECT_TRUE(after.mu != before.mu || after.sigma != before.sigma);
+      }
+    }
+  }
+  // The env's own new rating and ordinary ones are fine, of course.
+  ASSERT_OK(league->Register(Info(100), "n", env.NewRating()).status());
+  ASSERT_OK(league->AddAnchor(Info(101, "bot"), "n", Rating{40, 0.5}).status());
+}
+
 TEST(LeagueTest, BadOptions) {
   OpenOptions options = Options(-1);
   EXPECT_THAT(
@@ -704,12 +764,14 @@ TEST(LeagueTest, RejectedReportsChangeNothing) {
   const std::string folder = NewFolder();
   ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
   const TrueSkillEnv env;
-  ASSERT_OK(league->Register(Info(0), "a", Rating{25, env.sigma}).status());
-  ASSERT_OK(league->Register(Info(1), "b", Rating{1000, env.sigma}).status());
-  // The library raises when 25 beats 1000.
-  ASSERT_THAT(
-      Rate1vs1(env, Rating{25, env.sigma}, Rating{1000, env.sigma}, false),
-      StatusIs(absl::StatusCode::kOutOfRange));
+  // Each can play a new entry, but not each other: the library raises when
+  // -125 beats 175 (a gap of 50 c).
+  const Rating low{env.mu - 150, 0.5};
+  const Rating high{env.mu + 150, 0.5};
+  ASSERT_OK(league->Register(Info(0), "a", low).status());
+  ASSERT_OK(league->Register(Info(1), "b", high).status());
+  ASSERT_THAT(Rate1vs1(env, low, high, false),
+              StatusIs(absl::StatusCode::kOutOfRange));
   const std::string disk = ReadText(folder + "/index.json");
   EXPECT_THAT(league->ReportResult(0, 1, Outcome::kWin),
               StatusIs(absl::StatusCode::kOutOfRange,
@@ -723,7 +785,7 @@ TEST(LeagueTest, RejectedReportsChangeNothing) {
               StatusIs(absl::StatusCode::kNotFound, HasSubstr("7")));
   EXPECT_EQ(league->payoff().num_pairs(), 0u);
   EXPECT_EQ(league->Get(0)->games, 0);
-  ExpectSameRating(league->Get(1)->rating, Rating{1000, env.sigma});
+  ExpectSameRating(league->Get(1)->rating, high);
   EXPECT_EQ(league->counters().games_reported, 0);
   EXPECT_EQ(league->counters().reports_rejected, 4);
   // No write at all for rejected reports (no index write, no journal
@@ -929,10 +991,12 @@ TEST(LeagueTest, IndexRoundTripsAwkwardStringsAndDoubles) {
     ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
     CheckpointInfo quotes = Info(1, R"(a "quoted" \ player)");
     quotes.config_hash = R"(","body_crc32":"x)";
-    ASSERT_OK(league->Register(quotes, "q", Rating{-0.0, 5e-324}).status());
-    ASSERT_OK(league->Register(Info(2), "r", Rating{1e300, 1e-300}).status());
+    // Doubles without a short exact form (within the rating bounds).
+    ASSERT_OK(league->Register(quotes, "q", Rating{-0.0, 0.1 + 0.2}).status());
+    ASSERT_OK(
+        league->Register(Info(2), "r", Rating{25 + 1e-14, 1e-1 / 3}).status());
     ASSERT_OK(league->Register(Info(3), "s", Rating{0.1, 1.0 / 3}).status());
-    ASSERT_OK(league->AddAnchor(Info(4), "t", Rating{-25, 1e20}).status());
+    ASSERT_OK(league->AddAnchor(Info(4), "t", Rating{-25, 800.0 / 3}).status());
     index = league->SerializeIndex();
     // Valid JSON that nlohmann reads back to the same values.
     const Json parsed = Json::parse(index);
@@ -946,9 +1010,10 @@ TEST(LeagueTest, IndexRoundTripsAwkwardStringsAndDoubles) {
   ASSERT_OK_AND_ASSIGN(Entry e, league->Get(0));
   EXPECT_EQ(e.config_hash, R"(","body_crc32":"x)");
   EXPECT_TRUE(std::signbit(e.rating.mu));
-  EXPECT_EQ(e.rating.sigma, 5e-324);
-  EXPECT_EQ(league->Get(1)->rating.mu, 1e300);
-  EXPECT_EQ(league->Get(3)->rating.sigma, 1e20);
+  EXPECT_EQ(e.rating.sigma, 0.1 + 0.2);
+  EXPECT_EQ(league->Get(1)->rating.mu, 25 + 1e-14);
+  EXPECT_EQ(league->Get(1)->rating.sigma, 1e-1 / 3);
+  EXPECT_EQ(league->Get(3)->rating.sigma, 800.0 / 3);
 }
 
 TEST(LeagueTest, OpenChecksTheConfigAndCreateIfMissing) {
@@ -1023,6 +1088,18 @@ TEST(LeagueTest, CorruptIndexIsAClearError) {
   edit([](Json& b) { b["entries"][0].erase("mu"); },
        "body.entries[0]: missing field \"mu\"");
   edit([](Json& b) { b["entries"][0]["sigma"] = 0.0; }, "sigma");
+  // Ratings TrueSkill cannot hold (sigma^-2 overflows): no report could
+  // ever update them.
+  edit(
+      [](Json& b) {
+        b["entries"][0]["mu"] = 1e308;
+        b["entries"][0]["sigma"] = 1e-308;
+      },
+      "body.entries[0]: rating (1e+308, 1e-308)");
+  edit([](Json& b) { b["entries"][1]["sigma"] = 1e-200; },
+       "body.entries[1]: rating");
+  edit([](Json& b) { b["entries"][1]["sigma"] = 1e200; },
+       "body.entries[1]: rating");
   edit([](Json& b) { b["entries"][0]["mu"] = "25"; },
        "body.entries[0].mu: expected a number");
   edit([](Json& b) { b["entries"][0]["anchor"] = 1; },

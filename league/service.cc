@@ -9,20 +9,20 @@
 #include "absl/strings/str_cat.h"
 #include "common/util/check.h"
 #include "common/util/clock.h"
+#include "common/util/status_macros.h"
 #include "league/trueskill.h"
+#include "league/validation.h"
 
 namespace luxrl::league {
 namespace {
 
+// A rating a client hands in, within the bounds of league/validation.h.
 absl::StatusOr<Rating> RatingFromProto(const proto::RatingMsg& msg,
-                                       std::string_view what) {
-  if (!std::isfinite(msg.mu()) || !std::isfinite(msg.sigma()) ||
-      !(msg.sigma() > 0)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        std::string(what), " needs a finite mu and a finite sigma > 0, got (",
-        msg.mu(), ", ", msg.sigma(), ")"));
-  }
-  return Rating{msg.mu(), msg.sigma()};
+                                       const TrueSkillEnv& env,
+                                       const char* what) {
+  const Rating rating{msg.mu(), msg.sigma()};
+  RETURN_IF_ERROR(ValidateNewRating(env, rating, what));
+  return rating;
 }
 
 std::string ReasonName(absl::StatusCode code) {
@@ -292,8 +292,8 @@ proto::LeagueReply LeagueService::Register(
       return fail(absl::InvalidArgumentError(
           "an anchor takes anchor_rating, not initial_rating"));
     }
-    absl::StatusOr<Rating> rating =
-        RatingFromProto(request.anchor_rating(), "anchor_rating");
+    absl::StatusOr<Rating> rating = RatingFromProto(
+        request.anchor_rating(), league_->config().trueskill, "anchor_rating");
     if (!rating.ok()) return fail(rating.status());
     id = league_->AddAnchor(info, request.blob(), *rating);
   } else {
@@ -304,7 +304,8 @@ proto::LeagueReply LeagueService::Register(
     std::optional<Rating> initial;
     if (request.has_initial_rating()) {
       absl::StatusOr<Rating> rating =
-          RatingFromProto(request.initial_rating(), "initial_rating");
+          RatingFromProto(request.initial_rating(), league_->config().trueskill,
+                          "initial_rating");
       if (!rating.ok()) return fail(rating.status());
       initial = *rating;
     }
@@ -351,7 +352,8 @@ proto::LeagueReply LeagueService::Sample(
   Requester requester{-1, league_->config().trueskill.NewRating()};
   if (!request.has_requester_id() && request.has_requester_rating()) {
     absl::StatusOr<Rating> rating =
-        RatingFromProto(request.requester_rating(), "requester_rating");
+        RatingFromProto(request.requester_rating(), league_->config().trueskill,
+                        "requester_rating");
     if (!rating.ok()) return fail(rating.status());
     requester.rating = *rating;
   }

@@ -987,16 +987,32 @@ TEST_F(LeagueServiceTest, RejectsBadRatings) {
   RegisterN(1);
   const auto kInvalid = absl::StatusCode::kInvalidArgument;
   const std::vector<std::pair<double, double>> bad = {
-      {kNaN, 1},  {kInf, 1}, {-kInf, 1}, {25, kNaN},
-      {25, kInf}, {25, -1},  {25, 0}};
+      {kNaN, 1},
+      {kInf, 1},
+      {-kInf, 1},
+      {25, kNaN},
+      {25, kInf},
+      {25, -1},
+      {25, 0},
+      // Finite ratings that no report could ever update (hardening item 8):
+      // bounded relative to the league's env (league/validation.h).
+      {1e308, 1e-308},
+      {25 + 1e4, 1},
+      {25, 1e4},
+      {25, 1e-6}};
   for (const auto& [mu, sigma] : bad) {
     SCOPED_TRACE(absl::StrCat("mu ", mu, " sigma ", sigma));
     proto::LeagueRequest initial = RegisterRequest(5);
     initial.mutable_register_checkpoint()->mutable_initial_rating()->set_mu(mu);
     initial.mutable_register_checkpoint()->mutable_initial_rating()->set_sigma(
         sigma);
-    ExpectRejected(initial, kInvalid);
-    ExpectRejected(AnchorRequest(6, mu, sigma), kInvalid);
+    ExpectRejected(initial, kInvalid, "initial_rating");
+    ExpectRejected(AnchorRequest(6, mu, sigma), kInvalid, "anchor_rating");
+    proto::LeagueRequest sample = SampleRequest(1, "1:trueskill_quality");
+    sample.mutable_sample_opponent()->mutable_requester_rating()->set_mu(mu);
+    sample.mutable_sample_opponent()->mutable_requester_rating()->set_sigma(
+        sigma);
+    ExpectRejected(sample, kInvalid, "requester_rating");
   }
   // An anchor needs its rating.
   proto::LeagueRequest no_rating = AnchorRequest(6, 20, 1);
