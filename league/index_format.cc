@@ -372,10 +372,10 @@ absl::StatusOr<LoadedIndex> ParseIndexJson(const std::string& text) {
                                               "\", got \"", format, "\""));
   }
   ASSIGN_OR_RETURN(int64_t version, GetInt(index, "version", "top", 0));
-  if (version != 1 && version != kIndexFormatVersion) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        kIndexFileName, " has format version ", version,
-        "; this build reads versions 1 and ", kIndexFormatVersion));
+  if (version < 1 || version > kIndexFormatVersion) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(kIndexFileName, " has format version ", version,
+                     "; this build reads versions 1 to ", kIndexFormatVersion));
   }
   ASSIGN_OR_RETURN(std::string checksum, GetString(index, "body_crc32", "top"));
   ASSIGN_OR_RETURN(const Json* body, Member(index, "body", "top"));

@@ -23,8 +23,10 @@
 namespace luxrl::league {
 
 inline constexpr char kIndexFileName[] = "index.json";
-// The version written; version 1 (no journal) is still read.
-inline constexpr int64_t kIndexFormatVersion = 2;
+// The version written; versions 1 (no journal) and 2 (a journal created by
+// the first report of its generation) are still read. Version 3: the
+// journal of the index's generation exists whenever index.json names it.
+inline constexpr int64_t kIndexFormatVersion = 3;
 
 struct LeagueCounters {
   int64_t registered = 0;      // checkpoints added by Register
@@ -53,7 +55,7 @@ struct LoadedIndex {
   LeagueConfig config;
   LeagueState state;
   int64_t generation = 0;  // journal_generation (0 for version 1)
-  int64_t version = 0;     // 1 or 2
+  int64_t version = 0;     // 1, 2 or 3
 };
 
 // The index text of `state` stamped with journal generation `generation`.

@@ -107,26 +107,55 @@ std::string EncodeJournalRecord(int64_t reports_rejected,
   return record;
 }
 
-bool IntactJournalRecordAt(std::string_view text, size_t pos,
-                           std::string_view* payload, size_t* end) {
+namespace {
+
+// The checks of IntactJournalRecordAt in order; nullopt when the record is
+// intact (then sets `payload` and `end`), else what is wrong.
+std::optional<std::string> CheckRecordAt(std::string_view text, size_t pos,
+                                         std::string_view* payload,
+                                         size_t* end) {
   if (pos > text.size() || text.size() - pos < kJournalRecordHeaderBytes) {
-    return false;
+    return absl::StrCat(pos > text.size() ? 0 : text.size() - pos,
+                        " bytes, shorter than a record header (cut short)");
   }
-  if (GetLe<uint32_t>(text, pos) != kRecordMagic) return false;
+  if (GetLe<uint32_t>(text, pos) != kRecordMagic) {
+    return std::string("no record magic (damaged or never written)");
+  }
   const size_t length = GetLe<uint32_t>(text, pos + 4);
-  if (length > kMaxJournalPayloadBytes ||
-      text.size() - pos - kJournalRecordHeaderBytes < length) {
-    return false;
+  if (length > kMaxJournalPayloadBytes) {
+    return absl::StrCat("a record length of ", length,
+                        " bytes, over the limit (damaged)");
+  }
+  const size_t present = text.size() - pos - kJournalRecordHeaderBytes;
+  if (present < length) {
+    return absl::StrCat("a record of ", length, " payload bytes with only ",
+                        present, " present (cut short)");
   }
   const std::string_view body =
       text.substr(pos + kJournalRecordHeaderBytes, length);
   if (RecordCrc(text.substr(pos + 4, 4), body) !=
       GetLe<uint32_t>(text, pos + 8)) {
-    return false;
+    return std::string(
+        "a whole record whose CRC-32 does not match (damaged, or a write "
+        "that never completed)");
   }
   *payload = body;
   *end = pos + kJournalRecordHeaderBytes + length;
-  return true;
+  return std::nullopt;
+}
+
+}  // namespace
+
+bool IntactJournalRecordAt(std::string_view text, size_t pos,
+                           std::string_view* payload, size_t* end) {
+  return !CheckRecordAt(text, pos, payload, end).has_value();
+}
+
+std::string DescribeJournalRecordAt(std::string_view text, size_t pos) {
+  std::string_view unused_payload;
+  size_t unused_end = 0;
+  return CheckRecordAt(text, pos, &unused_payload, &unused_end)
+      .value_or("an intact record");
 }
 
 std::optional<size_t> NextIntactJournalRecord(std::string_view text,
@@ -186,10 +215,10 @@ std::string JournalFileName(int64_t generation) {
   return absl::StrCat(kJournalPrefix, generation);
 }
 
-std::optional<int64_t> ParseJournalFileName(std::string_view name) {
-  const std::string_view prefix = kJournalPrefix;
-  if (name.substr(0, prefix.size()) != prefix) return std::nullopt;
-  const std::string_view digits = name.substr(prefix.size());
+namespace {
+
+// A decimal number without leading zeros, at most 18 digits.
+std::optional<int64_t> ParseDecimal(std::string_view digits) {
   if (digits.empty() || digits.size() > 18 ||
       (digits.size() > 1 && digits[0] == '0')) {
     return std::nullopt;
@@ -200,6 +229,35 @@ std::optional<int64_t> ParseJournalFileName(std::string_view name) {
     value = value * 10 + (c - '0');
   }
   return value;
+}
+
+constexpr char kMovedAsideSuffix[] = ".unexpected";
+
+}  // namespace
+
+std::optional<int64_t> ParseJournalFileName(std::string_view name) {
+  const std::string_view prefix = kJournalPrefix;
+  if (name.substr(0, prefix.size()) != prefix) return std::nullopt;
+  return ParseDecimal(name.substr(prefix.size()));
+}
+
+std::string MovedAsideJournalFileName(int64_t generation, int64_t k) {
+  std::string name =
+      absl::StrCat(JournalFileName(generation), kMovedAsideSuffix);
+  if (k > 0) absl::StrAppend(&name, "-", k);
+  return name;
+}
+
+std::optional<int64_t> ParseMovedAsideJournalFileName(std::string_view name) {
+  const size_t suffix = name.find(kMovedAsideSuffix);
+  if (suffix == std::string_view::npos) return std::nullopt;
+  const std::string_view rest =
+      name.substr(suffix + std::string_view(kMovedAsideSuffix).size());
+  if (!rest.empty() &&
+      (rest[0] != '-' || !ParseDecimal(rest.substr(1)).has_value())) {
+    return std::nullopt;
+  }
+  return ParseJournalFileName(name.substr(0, suffix));
 }
 
 }  // namespace luxrl::league

@@ -47,6 +47,10 @@ std::string EncodeJournalRecord(int64_t reports_rejected,
 bool IntactJournalRecordAt(std::string_view text, size_t pos,
                            std::string_view* payload, size_t* end);
 
+// Why no intact record starts at `pos` of `text` (for the log), e.g. "3
+// bytes, shorter than a record header". "an intact record" if one does.
+std::string DescribeJournalRecordAt(std::string_view text, size_t pos);
+
 // The offset of the first intact record that starts after `pos`; nullopt
 // if there is none.
 std::optional<size_t> NextIntactJournalRecord(std::string_view text,
@@ -61,6 +65,13 @@ std::string JournalFileName(int64_t generation);
 // The generation of a file named journal.<G> (decimal, no leading zeros, at
 // most 18 digits); nullopt for other names.
 std::optional<int64_t> ParseJournalFileName(std::string_view name);
+
+// A journal Open() moved aside (league/FORMAT.md, "Recovery"):
+// journal.<G>.unexpected, or journal.<G>.unexpected-<k> (k >= 1) when that
+// name was taken.
+std::string MovedAsideJournalFileName(int64_t generation, int64_t k);
+// The generation G of such a name; nullopt for other names.
+std::optional<int64_t> ParseMovedAsideJournalFileName(std::string_view name);
 
 }  // namespace luxrl::league
 

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
 #include "common/util/crc32.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
@@ -84,6 +85,29 @@ TEST(JournalFormatTest, DamageIsDetected) {
   EXPECT_FALSE(IntactJournalRecordAt(text, text.size() + 1, &payload, &end));
 }
 
+TEST(JournalFormatTest, DescribesWhatIsWrongWithARecord) {
+  const std::string one = EncodeJournalRecord(0, 0, SomeReports());
+  EXPECT_EQ(DescribeJournalRecordAt(one, 0), "an intact record");
+  EXPECT_THAT(DescribeJournalRecordAt(one.substr(0, 5), 0),
+              HasSubstr("5 bytes, shorter than a record header"));
+  EXPECT_THAT(DescribeJournalRecordAt(one.substr(0, 30), 0),
+              HasSubstr(absl::StrCat("a record of ",
+                                     one.size() - kJournalRecordHeaderBytes,
+                                     " payload bytes with only 18 present")));
+  std::string flipped = one;
+  flipped[20] ^= 1;
+  EXPECT_THAT(DescribeJournalRecordAt(flipped, 0),
+              HasSubstr("a whole record whose CRC-32 does not match"));
+  flipped[0] = 'X';
+  EXPECT_THAT(DescribeJournalRecordAt(flipped, 0), HasSubstr("magic"));
+  std::string long_length = one;
+  long_length[7] = '\x7f';
+  EXPECT_THAT(DescribeJournalRecordAt(long_length, 0),
+              HasSubstr("over the limit"));
+  EXPECT_THAT(DescribeJournalRecordAt(one, one.size() + 1),
+              HasSubstr("0 bytes"));
+}
+
 TEST(JournalFormatTest, RejectsLayoutsTheWriterNeverProduces) {
   EXPECT_THAT(DecodeJournalPayload(std::string(19, '\0')),
               StatusIs(absl::StatusCode::kDataLoss, HasSubstr("fixed part")));
@@ -106,6 +130,19 @@ TEST(JournalFormatTest, FileNames) {
   EXPECT_EQ(ParseJournalFileName("journal.0"), std::optional<int64_t>(0));
   for (const char* bad : {"journal.", "journal.01", "journal.1x", "index.json",
                           "journal.1234567890123456789", "journal.-1"}) {
+    EXPECT_EQ(ParseJournalFileName(bad), std::nullopt) << bad;
+  }
+  // Journals set aside by Open().
+  EXPECT_EQ(MovedAsideJournalFileName(7, 0), "journal.7.unexpected");
+  EXPECT_EQ(MovedAsideJournalFileName(7, 2), "journal.7.unexpected-2");
+  EXPECT_EQ(ParseMovedAsideJournalFileName("journal.7.unexpected"),
+            std::optional<int64_t>(7));
+  EXPECT_EQ(ParseMovedAsideJournalFileName("journal.12.unexpected-3"),
+            std::optional<int64_t>(12));
+  for (const char* bad : {"journal.7.unexpected-", "journal.7.unexpected-01",
+                          "journal.7.unexpectedx", "journal.x.unexpected",
+                          "journal..unexpected", "journal.7.unexpected-1-2"}) {
+    EXPECT_EQ(ParseMovedAsideJournalFileName(bad), std::nullopt) << bad;
     EXPECT_EQ(ParseJournalFileName(bad), std::nullopt) << bad;
   }
 }

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -146,16 +148,30 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
   std::unique_ptr<util::FileLock> lock = *std::move(locked);
   RETURN_IF_ERROR(fs->CreateDir(blob_dir));
   ASSIGN_OR_RETURN(std::vector<std::string> blob_names, fs->List(blob_dir));
-  // Journals by generation.
+  // Journals by generation, and the highest generation seen (journals set
+  // aside included: generations are never reused).
   std::map<int64_t, std::string> journals;
-  {
-    ASSIGN_OR_RETURN(std::vector<std::string> names, fs->List(folder));
-    for (const std::string& name : names) {
-      if (std::optional<int64_t> g = ParseJournalFileName(name)) {
-        journals.emplace(*g, name);
-      }
+  int64_t max_generation = 0;
+  ASSIGN_OR_RETURN(const std::vector<std::string> names, fs->List(folder));
+  for (const std::string& name : names) {
+    if (std::optional<int64_t> g = ParseJournalFileName(name)) {
+      journals.emplace(*g, name);
+      max_generation = std::max(max_generation, *g);
+    } else if (std::optional<int64_t> g =
+                   ParseMovedAsideJournalFileName(name)) {
+      max_generation = std::max(max_generation, *g);
     }
   }
+  // Journal sizes; an unknown size counts as records (never deleted).
+  auto journal_size = [&](int64_t g) -> int64_t {
+    absl::StatusOr<int64_t> size = fs->FileSize(JournalPathFor(folder, g));
+    return size.ok() ? *size : -1;
+  };
+  const std::function<void(const std::string&)> log =
+      options.log ? options.log : [](const std::string& line) {
+        std::fprintf(stderr, "league: %s\n", line.c_str());
+      };
+  RecoveryCounters recovery;
 
   absl::StatusOr<std::string> text = fs->ReadFile(index_path);
   if (!text.ok() && !absl::IsNotFound(text.status())) return text.status();
@@ -175,17 +191,31 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
           index_path, " is missing but ", blob_dir, " holds ", blobs,
           " blob(s); refusing to start an empty league over them"));
     }
-    if (!journals.empty()) {
-      return absl::DataLossError(absl::StrCat(
-          index_path, " is missing but ", folder, " holds ", journals.size(),
-          " journal file(s) (", journals.begin()->second,
-          "...); refusing to start an empty league over them"));
+    // Empty journals are left by an interrupted creation (below).
+    std::vector<std::string> with_records;
+    for (const auto& [g, name] : journals) {
+      if (journal_size(g) != 0) with_records.push_back(name);
+    }
+    if (!with_records.empty()) {
+      return absl::DataLossError(
+          absl::StrCat(index_path, " is missing but ", folder, " holds ",
+                       with_records.size(), " journal file(s) with records (",
+                       with_records.front(),
+                       "...); refusing to start an empty league over them"));
     }
     if (absl::Status s = config.Validate(); !s.ok()) {  // use_stored_config
       return absl::InvalidArgumentError(
           absl::StrCat("league config: ", s.message()));
     }
     ASSIGN_OR_RETURN(state.payoff, PayoffTable::Create(config.payoff_decay));
+    // The journal first: index.json never names a journal that is not there.
+    // (Above every generation seen, should leftovers name any.)
+    if (!journals.empty() || max_generation > 0) {
+      generation = max_generation + 1;
+    }
+    RETURN_IF_ERROR(
+        fs->NewAppendFile(JournalPathFor(folder, generation)).status());
+    journal_exists = true;
     RETURN_IF_ERROR(fs->WriteFileAtomic(
         index_path,
         ::luxrl::league::SerializeIndex(config, state, generation)));
@@ -200,9 +230,10 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
     }
     state = std::move(loaded.state);
     generation = loaded.generation;
-    // A version 1 index is upgraded by the first mutation's full write
-    // before any journal follows it.
-    journal_restart = loaded.version < 2;
+    // A version 1 or 2 index is upgraded by the first mutation's full write
+    // (version 1: before any journal follows it; version 2: so that the
+    // journal's existence is guaranteed from then on).
+    journal_restart = loaded.version < kIndexFormatVersion;
     // Every blob must be there with its size.
     std::map<std::string, int64_t> sizes;
     for (const auto& [id, entry] : state.entries) {
@@ -231,32 +262,88 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
       }
     }
     // The reports acknowledged since the index was written.
-    if (auto it = journals.find(generation); it != journals.end()) {
-      const std::string path = JournalPathFor(folder, generation);
+    const std::string path = JournalPathFor(folder, generation);
+    if (journals.count(generation) > 0) {
       ASSIGN_OR_RETURN(std::string journal, fs->ReadFile(path));
       ASSIGN_OR_RETURN(const size_t intact,
                        ReplayJournal(config, path, journal, state));
       journal_exists = true;
       journal_bytes = static_cast<int64_t>(intact);
       if (intact < journal.size()) {
-        // A torn, unacknowledged write: cut it off. If that fails, never
+        // A torn, unacknowledged write (or damage to the last record, which
+        // looks the same): cut it off, and say so. If the cut fails, never
         // append after it: the next mutation starts a new generation.
-        if (!fs->Truncate(path, journal_bytes).ok()) journal_restart = true;
+        const size_t dropped = journal.size() - intact;
+        recovery.torn_tails_dropped = 1;
+        recovery.torn_tail_bytes_dropped = static_cast<int64_t>(dropped);
+        std::string line = absl::StrCat(
+            path, ": dropped a torn tail of ", dropped, " bytes at offset ",
+            intact, " (", DescribeJournalRecordAt(journal, intact),
+            "); a write that was never acknowledged, or damage to the last "
+            "record");
+        if (absl::Status cut = fs->Truncate(path, journal_bytes); !cut.ok()) {
+          journal_restart = true;
+          absl::StrAppend(&line, "; cutting it off failed (", cut.ToString(),
+                          "), so the next mutation starts a new journal");
+        }
+        log(line);
       }
+    } else if (loaded.version >= 3) {
+      return absl::DataLossError(absl::StrCat(
+          path, " is missing: ", index_path, " (journal generation ",
+          generation,
+          ") is always followed by it, so the reports acknowledged since "
+          "index.json was written are lost. Restore it if you can; to open "
+          "the league without them, create it empty (touch ",
+          path, ")"));
     }
   }
 
-  // Leftovers of interrupted writes, orphans of dropped entries, journals of
-  // other generations (a crash between an index write and the deletion of
-  // the old journal). Failures here are harmless (the next Open tries
-  // again; generations are never reused).
-  int64_t max_generation = generation;
+  // Journals of other generations. Older ones with records: a crash between
+  // an index write and the deletion of the old journal (their reports are
+  // in the index). Empty ones: an interrupted full write or creation. Newer
+  // ones with records hold reports the index does not (e.g. index.json
+  // restored from an older copy): moved aside, never replayed or deleted.
+  // Failures here are harmless (the next Open tries again; generations are
+  // never reused).
+  std::set<std::string> taken(names.begin(), names.end());
   for (const auto& [g, name] : journals) {
-    max_generation = std::max(max_generation, g);
-    if (g != generation) {
-      fs->Delete(absl::StrCat(folder, "/", name)).IgnoreError();
+    if (g == generation) continue;
+    const std::string path = absl::StrCat(folder, "/", name);
+    const int64_t size = journal_size(g);
+    const std::string described = absl::StrCat(
+        path, " (",
+        size < 0 ? std::string("size unknown") : absl::StrCat(size, " bytes"),
+        ", generation ", g, "; index.json's is ", generation, ")");
+    if (size == 0 || g < generation) {
+      if (size == 0) {
+        ++recovery.empty_journals_deleted;
+      } else {
+        ++recovery.stale_journals_deleted;
+      }
+      const absl::Status deleted = fs->Delete(path);
+      log(absl::StrCat(
+          "deleted ", described,
+          size == 0 ? ": empty" : ": older, its reports are in the index",
+          deleted.ok() ? "" : absl::StrCat("; failed: ", deleted.ToString())));
+      continue;
     }
+    std::string aside;
+    for (int64_t k = 0; aside.empty() || taken.count(aside) > 0; ++k) {
+      aside = MovedAsideJournalFileName(g, k);
+    }
+    taken.insert(aside);
+    const std::string aside_path = absl::StrCat(folder, "/", aside);
+    const absl::Status moved = fs->Rename(path, aside_path);
+    if (moved.ok()) ++recovery.journals_moved_aside;
+    log(absl::StrCat(
+        described,
+        " is newer than the index: its reports are not in the "
+        "league; ",
+        moved.ok() ? "moved it aside to " : "moving it aside to ", aside_path,
+        moved.ok() ? "" : absl::StrCat(" failed: ", moved.ToString())));
   }
+  max_generation = std::max(max_generation, generation);
   std::set<std::string> referenced;
   for (const auto& [id, entry] : state.entries) {
     referenced.insert(entry.blob_sha256);
@@ -277,6 +364,7 @@ absl::StatusOr<std::unique_ptr<League>> League::Open(
   league->journal_exists_ = journal_exists;
   league->journal_bytes_ = journal_bytes;
   league->journal_restart_ = journal_restart;
+  league->recovery_ = recovery;
   return league;
 }
 
@@ -293,17 +381,23 @@ absl::Status League::WriteIndex(const State& state) {
   // The old journal is never appended to again: after the rename the new
   // index supersedes it, and after a failure the next write starts over.
   journal_.reset();
-  if (absl::Status status = fs_->WriteFileAtomic(
-          IndexPath(),
-          ::luxrl::league::SerializeIndex(config_, state, generation));
-      !status.ok()) {
+  // The new generation's journal exists (empty, durable) before index.json
+  // names it, so a missing journal always means lost reports. A failure
+  // below leaves it empty: the next Open deletes it.
+  absl::Status status =
+      fs_->NewAppendFile(JournalPathFor(folder_, generation)).status();
+  if (status.ok()) {
+    status = fs_->WriteFileAtomic(IndexPath(), ::luxrl::league::SerializeIndex(
+                                                   config_, state, generation));
+  }
+  if (!status.ok()) {
     journal_restart_ = true;
     return status;
   }
   const std::string old_journal = JournalPath();
   const bool had_journal = journal_exists_;
   generation_ = generation;
-  journal_exists_ = false;
+  journal_exists_ = true;
   journal_bytes_ = 0;
   journal_restart_ = false;
   // Its reports are in the new index; an orphan left by a failure here is

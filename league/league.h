@@ -19,6 +19,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -60,6 +61,31 @@ struct OpenOptions {
   int64_t journal_compact_bytes = int64_t{1} << 20;
   // nullptr: util::PosixFileSystem(). Must outlive the League.
   util::FileSystem* fs = nullptr;
+  // Receives one line (no newline) for everything Open() repairs or finds
+  // amiss without failing (see RecoveryCounters); empty: each line goes to
+  // stderr as "league: <line>".
+  std::function<void(const std::string& line)> log;
+};
+
+// What Open() repaired or set aside in the folder (league/FORMAT.md,
+// "Recovery"); each is also logged through OpenOptions::log. Not stored:
+// they describe this Open().
+struct RecoveryCounters {
+  // A torn or damaged tail of the current journal cut off (0 or 1), and its
+  // bytes: reports that were never acknowledged, or damage to the last
+  // record (which looks the same).
+  int64_t torn_tails_dropped = 0;
+  int64_t torn_tail_bytes_dropped = 0;
+  // Journals of older generations with records, deleted: the index holds
+  // their reports (a crash between an index write and the deletion).
+  int64_t stale_journals_deleted = 0;
+  // Empty journals of other generations (or without an index), deleted:
+  // left by an interrupted full write or creation.
+  int64_t empty_journals_deleted = 0;
+  // Journals of newer generations with records, renamed to
+  // journal.<G>.unexpected[-k] and never replayed: reports the index does
+  // not hold (e.g. index.json restored from an older copy).
+  int64_t journals_moved_aside = 0;
 };
 
 struct SampledOpponent {
@@ -76,12 +102,16 @@ class League {
   // Opens the league stored in `folder`, or creates an empty one there (see
   // OpenOptions). Validates the whole index (see league/FORMAT.md),
   // replays the journal of its generation (truncating a torn tail), removes
-  // leftover temp files, orphan blobs and journals of other generations,
-  // and takes the folder's LOCK. Errors: InvalidArgument for bad options;
-  // NotFound without an index and create_if_missing = false; DataLoss for a
-  // corrupt or inconsistent index or journal, a missing or truncated blob,
-  // or blobs or journals without an index (an empty league is never created
-  // over them); FailedPrecondition for a config
+  // leftover temp files and orphan blobs, deletes journals of other
+  // generations whose reports the index holds (or that hold none) and moves
+  // newer ones with records aside, logging and counting each repair
+  // (recovery()), and takes the folder's LOCK. Errors: InvalidArgument for
+  // bad options; NotFound without an index and create_if_missing = false;
+  // DataLoss for a corrupt or inconsistent index or journal, a missing
+  // journal (version 3 index: acknowledged reports are lost; the message
+  // says how to open the league without them), a missing or truncated
+  // blob, or blobs or journals with records without an index (an empty
+  // league is never created over them); FailedPrecondition for a config
   // mismatch, a newer index version, or a folder locked by another League;
   // IO errors as the FileSystem returns them.
   static absl::StatusOr<std::unique_ptr<League>> Open(
@@ -185,6 +215,8 @@ class League {
 
   const PayoffTable& payoff() const { return state_.payoff; }
   const LeagueCounters& counters() const { return state_.counters; }
+  // What Open() repaired (see RecoveryCounters).
+  const RecoveryCounters& recovery() const { return recovery_; }
   const LeagueConfig& config() const { return config_; }
   // The id the next new entry gets.
   int64_t next_id() const { return state_.next_id; }
@@ -266,7 +298,7 @@ class League {
   // tried or seen on disk.
   int64_t next_generation_ = 1;
   // Whether journal.<generation_> exists (else the first append creates
-  // it).
+  // it; only after a version 1 or 2 index).
   bool journal_exists_ = false;
   // Bytes of intact records in it.
   int64_t journal_bytes_ = 0;
@@ -275,6 +307,7 @@ class League {
   bool journal_restart_ = false;
   // Open while appending; nullptr until the first append of a generation.
   std::unique_ptr<util::AppendFile> journal_;
+  RecoveryCounters recovery_;
 };
 
 }  // namespace luxrl::league

@@ -45,6 +45,8 @@ namespace fs = std::filesystem;
 using ::luxrl::league::testing::ForwardingFs;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
+using ::testing::IsEmpty;
+using ::testing::SizeIs;
 using Json = nlohmann::json;
 
 // ---------------------------------------------------------------------------
@@ -181,6 +183,14 @@ std::vector<std::string> JournalFiles(const std::string& folder) {
   }
   std::sort(names.begin(), names.end());
   return names;
+}
+
+// Expects the folder's only journal to be the league's current one, empty
+// (right after a full write: created before index.json names it).
+void ExpectOnlyAnEmptyJournal(const League& league) {
+  EXPECT_THAT(JournalFiles(league.folder()),
+              ElementsAre(fs::path(league.JournalPath()).filename().string()));
+  EXPECT_EQ(fs::file_size(league.JournalPath()), 0u);
 }
 
 // Wraps the real file system and fails chosen operations.
@@ -791,7 +801,7 @@ TEST(LeagueTest, RejectedReportsChangeNothing) {
   // No write at all for rejected reports (no index write, no journal
   // record); the count rides along with the next mutation.
   EXPECT_EQ(ReadText(folder + "/index.json"), disk);
-  EXPECT_TRUE(JournalFiles(folder).empty());
+  ExpectOnlyAnEmptyJournal(*league);
   EXPECT_EQ(league->journal_bytes(), 0);
   league->CountRejectedRequest();
   EXPECT_EQ(league->counters().requests_rejected, 1);
@@ -1047,7 +1057,7 @@ TEST(LeagueTest, CorruptIndexIsAClearError) {
     ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options(10)));
     Populate(*league);
     ASSERT_OK(league->Compact());  // the index alone holds the state
-    EXPECT_TRUE(JournalFiles(folder).empty());
+    ExpectOnlyAnEmptyJournal(*league);
   }
   const std::string path = folder + "/index.json";
   const std::string good = ReadText(path);
@@ -1140,9 +1150,9 @@ TEST(LeagueTest, CorruptIndexIsAClearError) {
 
   // A newer format version.
   Json index = Json::parse(good);
-  index["version"] = 3;
+  index["version"] = 4;
   WriteText(path, index.dump());
-  expect_open(absl::StatusCode::kFailedPrecondition, "format version 3");
+  expect_open(absl::StatusCode::kFailedPrecondition, "format version 4");
   index["version"] = 0;
   WriteText(path, index.dump());
   expect_open(absl::StatusCode::kFailedPrecondition, "format version 0");
@@ -1427,7 +1437,7 @@ TEST(LeagueJournalTest, ReportsSurviveReopenWithAndWithoutCompaction) {
       // Today's behaviour: an index write per stored batch, no journal.
       EXPECT_EQ(counting.index_writes(), index_writes + stored_batches);
       EXPECT_EQ(counting.appends(), appends);
-      EXPECT_TRUE(JournalFiles(folder).empty());
+      ExpectOnlyAnEmptyJournal(*league);
       EXPECT_EQ(ReadText(folder + "/index.json"), live.index);
     } else if (compact == kDefaultCompact) {
       // One append per stored batch, no index write, one generation.
@@ -1471,10 +1481,11 @@ TEST(LeagueJournalTest, CompactionStartsANewGenerationAndDeletesTheOldJournal) {
   for (int v = 0; v < 3; ++v) {
     ASSERT_OK(league->Register(Info(v), BlobFor(v)).status());
   }
-  // Each full write starts a generation; the journal is created lazily.
+  // Each full write starts a generation and creates its (empty) journal
+  // first; the old one is deleted.
   EXPECT_EQ(league->journal_generation(), 3);
   EXPECT_EQ(league->JournalPath(), folder + "/journal.3");
-  EXPECT_TRUE(JournalFiles(folder).empty());
+  ExpectOnlyAnEmptyJournal(*league);
   const std::string index = ReadText(folder + "/index.json");
   EXPECT_EQ(index, league->SerializeIndex());
   // 49 bytes a report: four stay in the journal...
@@ -1489,7 +1500,7 @@ TEST(LeagueJournalTest, CompactionStartsANewGenerationAndDeletesTheOldJournal) {
   ASSERT_OK(league->ReportResult(2, 0, Outcome::kLoss));
   EXPECT_EQ(league->journal_generation(), 4);
   EXPECT_EQ(league->journal_bytes(), 0);
-  EXPECT_TRUE(JournalFiles(folder).empty());
+  ExpectOnlyAnEmptyJournal(*league);
   EXPECT_EQ(ReadText(folder + "/index.json"), league->SerializeIndex());
   EXPECT_EQ(Json::parse(
                 ReadText(folder + "/index.json"))["body"]["journal_generation"],
@@ -1499,7 +1510,7 @@ TEST(LeagueJournalTest, CompactionStartsANewGenerationAndDeletesTheOldJournal) {
   // Compact() by hand.
   ASSERT_OK(league->Compact());
   EXPECT_EQ(league->journal_generation(), 5);
-  EXPECT_TRUE(JournalFiles(folder).empty());
+  ExpectOnlyAnEmptyJournal(*league);
   const std::string compacted = league->SerializeIndex();
   EXPECT_EQ(ReadText(folder + "/index.json"), compacted);
   // A Compact() of an empty journal is harmless.
@@ -1559,7 +1570,16 @@ JournalCase NewJournalCase() {
   return c;
 }
 
-TEST(LeagueJournalTest, TornTailIsTruncated) {
+// OpenOptions that collect the league's log lines in `lines`.
+OpenOptions LoggingOptions(std::vector<std::string>* lines) {
+  OpenOptions options = Options();
+  options.log = [lines](const std::string& line) { lines->push_back(line); };
+  return options;
+}
+
+// Hardening item 3: a dropped tail is cut off as before, but logged (naming
+// the file, the offset, the bytes and why) and counted in recovery().
+TEST(LeagueJournalTest, TornTailIsTruncatedLoggedAndCounted) {
   const JournalCase j = NewJournalCase();
   ASSERT_FALSE(HasFatalFailure());
   ASSERT_EQ(j.good.size(), 3u * 49);
@@ -1582,23 +1602,48 @@ TEST(LeagueJournalTest, TornTailIsTruncated) {
   for (const auto& [name, tail] : tails) {
     SCOPED_TRACE(name);
     WriteText(j.path, j.good + tail);
+    std::vector<std::string> log;
     {
-      ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+      ASSERT_OK_AND_ASSIGN(auto league,
+                           League::Open(j.folder, LoggingOptions(&log)));
       EXPECT_EQ(league->SerializeIndex(), j.states[3]);
       EXPECT_EQ(league->journal_bytes(), static_cast<int64_t>(j.good.size()));
+      EXPECT_EQ(league->recovery().torn_tails_dropped, 1);
+      EXPECT_EQ(league->recovery().torn_tail_bytes_dropped,
+                static_cast<int64_t>(tail.size()));
     }
     EXPECT_EQ(ReadText(j.path), j.good);  // cut off
+    ASSERT_THAT(log, SizeIs(1));
+    EXPECT_THAT(log[0], AllOf(HasSubstr(j.path), HasSubstr("dropped"),
+                              HasSubstr(absl::StrCat(tail.size(), " bytes")),
+                              HasSubstr("at offset 147")));
   }
   // Damage inside the last record alone looks the same: that report is
-  // dropped (documented).
+  // dropped (documented), and the log says the record was whole.
   std::string last_damaged = j.good;
   last_damaged[j.good.size() - 3] ^= 0x40;
   WriteText(j.path, last_damaged);
+  std::vector<std::string> log;
   {
-    ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+    ASSERT_OK_AND_ASSIGN(auto league,
+                         League::Open(j.folder, LoggingOptions(&log)));
     EXPECT_EQ(league->SerializeIndex(), j.states[2]);
+    EXPECT_EQ(league->recovery().torn_tail_bytes_dropped, 49);
   }
   EXPECT_EQ(ReadText(j.path), j.good.substr(0, 2 * 49));
+  ASSERT_THAT(log, SizeIs(1));
+  EXPECT_THAT(log[0], AllOf(HasSubstr("49 bytes at offset 98"),
+                            HasSubstr("CRC-32"), HasSubstr("whole record")));
+  // An intact journal: nothing logged, nothing counted.
+  log.clear();
+  WriteText(j.path, j.good);
+  {
+    ASSERT_OK_AND_ASSIGN(auto league,
+                         League::Open(j.folder, LoggingOptions(&log)));
+    EXPECT_EQ(league->recovery().torn_tails_dropped, 0);
+    EXPECT_EQ(league->recovery().torn_tail_bytes_dropped, 0);
+  }
+  EXPECT_THAT(log, IsEmpty());
   // After a cut the journal goes on.
   WriteText(j.path, j.good + next.substr(0, 30));
   LeagueSnapshot live;
@@ -1684,24 +1729,54 @@ TEST(LeagueJournalTest, CorruptJournalIsDataLoss) {
   EXPECT_EQ(league->SerializeIndex(), j.states[3]);
 }
 
-TEST(LeagueJournalTest, OrphanJournalsAreDeletedAndGenerationsNeverReused) {
+// Hardening item 3: journals of other generations are deleted only where
+// the index holds their reports (or they hold none); a newer one with
+// records is moved aside, never deleted, and both are logged and counted.
+TEST(LeagueJournalTest, UnexpectedJournalsAreMovedAsideNotDeleted) {
   const JournalCase j = NewJournalCase();
   ASSERT_FALSE(HasFatalFailure());
-  // An older generation (a crash between the index rename and the delete)
-  // and a newer one (a failed delete of a failed generation): neither is
-  // replayed; both are deleted. Other names are left alone.
+  // An older generation (a crash between the index rename and its delete):
+  // its reports are in the index. A newer, empty one (created for a full
+  // write whose index write failed). A newer one with records: reports the
+  // index does not hold (e.g. index.json restored from an old copy). Other
+  // names are left alone.
   WriteText(j.folder + "/journal.2", j.good);
+  WriteText(j.folder + "/journal.9", "");
   WriteText(j.folder + "/journal.8", j.good);
   WriteText(j.folder + "/journal.007", "not ours");
   WriteText(j.folder + "/journal.x", "not ours");
-  ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+  std::vector<std::string> log;
+  ASSERT_OK_AND_ASSIGN(auto league,
+                       League::Open(j.folder, LoggingOptions(&log)));
   EXPECT_EQ(league->SerializeIndex(), j.states[3]);
   EXPECT_THAT(JournalFiles(j.folder),
-              ElementsAre("journal.007", "journal.3", "journal.x"));
+              ElementsAre("journal.007", "journal.3", "journal.8.unexpected",
+                          "journal.x"));
+  EXPECT_EQ(ReadText(j.folder + "/journal.8.unexpected"), j.good);
+  EXPECT_EQ(league->recovery().journals_moved_aside, 1);
+  EXPECT_EQ(league->recovery().stale_journals_deleted, 1);
+  EXPECT_EQ(league->recovery().empty_journals_deleted, 1);
+  EXPECT_THAT(
+      log, ElementsAre(
+               AllOf(HasSubstr("journal.2"), HasSubstr("deleted")),
+               AllOf(HasSubstr("journal.8"), HasSubstr("journal.8.unexpected"),
+                     HasSubstr("147 bytes"), HasSubstr("index.json's is 3")),
+               HasSubstr("journal.9")));
   // The next generation skips the numbers seen.
   ASSERT_OK(league->Compact());
-  EXPECT_EQ(league->journal_generation(), 9);
-  EXPECT_THAT(JournalFiles(j.folder), ElementsAre("journal.007", "journal.x"));
+  EXPECT_EQ(league->journal_generation(), 10);
+  EXPECT_THAT(JournalFiles(j.folder),
+              ElementsAre("journal.007", "journal.10", "journal.8.unexpected",
+                          "journal.x"));
+  league.reset();
+  // Moved aside again under a free name; generations still never reused.
+  WriteText(j.folder + "/journal.11", j.good);
+  WriteText(j.folder + "/journal.11.unexpected", "an earlier one");
+  ASSERT_OK_AND_ASSIGN(league, League::Open(j.folder, Options()));
+  EXPECT_EQ(ReadText(j.folder + "/journal.11.unexpected-1"), j.good);
+  EXPECT_EQ(ReadText(j.folder + "/journal.11.unexpected"), "an earlier one");
+  ASSERT_OK(league->Compact());
+  EXPECT_EQ(league->journal_generation(), 12);
   league.reset();
 
   // A journal without an index: the index was lost.
@@ -1715,36 +1790,79 @@ TEST(LeagueJournalTest, OrphanJournalsAreDeletedAndGenerationsNeverReused) {
   EXPECT_EQ(ReadText(lost + "/journal.0"), j.good);
 }
 
-TEST(LeagueJournalTest, VersionOneIndexOpensAsGenerationZero) {
-  const std::string folder = NewFolder();
-  std::string index;
-  {
-    ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
-    Populate(*league);
-    ASSERT_OK(league->Compact());
-    index = league->SerializeIndex();
-  }
-  SetIndexVersion(folder, 1);
-  FaultyFs counting;
-  const OpenOptions options = JournalOptions(kDefaultCompact, &counting);
-  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
-  EXPECT_EQ(league->journal_generation(), 0);
-  EXPECT_EQ(StateOf(league->SerializeIndex()), StateOf(index));
-  // The first report upgrades the index to version 2 with a full write
-  // before any journal follows it.
-  const int index_writes = counting.index_writes();
-  ASSERT_OK(league->ReportResult(1, 2, Outcome::kWin));
-  EXPECT_EQ(counting.index_writes(), index_writes + 1);
-  EXPECT_EQ(league->journal_generation(), 1);
-  EXPECT_EQ(Json::parse(ReadText(folder + "/index.json"))["version"], 2);
-  EXPECT_TRUE(JournalFiles(folder).empty());
-  ASSERT_OK(league->ReportResult(2, 1, Outcome::kWin));
-  EXPECT_EQ(counting.index_writes(), index_writes + 1);
-  EXPECT_THAT(JournalFiles(folder), ElementsAre("journal.1"));
-  const LeagueSnapshot live = SnapshotOf(*league);
+// Hardening item 3: the journal of the index's generation exists from the
+// moment index.json names it (format version 3), so a missing one is lost
+// reports, not "no reports yet": DataLoss that says how to go on.
+TEST(LeagueJournalTest, AMissingJournalIsDataLoss) {
+  const JournalCase j = NewJournalCase();
+  ASSERT_FALSE(HasFatalFailure());
+  const std::string index = ReadText(j.folder + "/index.json");
+  fs::remove(j.path);  // three acknowledged reports
+  EXPECT_THAT(League::Open(j.folder, Options()),
+              StatusIs(absl::StatusCode::kDataLoss,
+                       AllOf(HasSubstr(j.path), HasSubstr("missing"),
+                             HasSubstr("create it empty"))));
+  // Nothing changed on disk.
+  EXPECT_FALSE(fs::exists(j.path));
+  EXPECT_EQ(ReadText(j.folder + "/index.json"), index);
+  // Accepting the loss: an empty journal opens the index as it is.
+  WriteText(j.path, "");
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(j.folder, Options()));
+  EXPECT_EQ(league->SerializeIndex(), index);
+  EXPECT_EQ(league->counters().games_reported, 0);
+  // A generation without reports yet has its (empty) journal too.
+  ASSERT_OK(league->Compact());
+  const std::string path = league->JournalPath();
+  EXPECT_TRUE(fs::exists(path));
+  EXPECT_EQ(fs::file_size(path), 0u);
   league.reset();
-  ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
-  ExpectSameLeague(*league, live);
+  ASSERT_OK_AND_ASSIGN(league, League::Open(j.folder, Options()));
+  league.reset();
+  fs::remove(path);
+  EXPECT_THAT(League::Open(j.folder, Options()),
+              StatusIs(absl::StatusCode::kDataLoss, HasSubstr(path)));
+}
+
+// Version 1 (no journal) and 2 (the journal created by the first report of
+// its generation) indexes open, without their journal too, and the first
+// mutation rewrites them as version 3.
+TEST(LeagueJournalTest, OlderIndexVersionsAreUpgradedByTheFirstMutation) {
+  for (const int version : {1, 2}) {
+    SCOPED_TRACE(absl::StrCat("version ", version));
+    const std::string folder = NewFolder(absl::StrCat("_v", version));
+    std::string index;
+    int64_t generation = 0;
+    {
+      ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, Options()));
+      Populate(*league);
+      ASSERT_OK(league->Compact());
+      index = league->SerializeIndex();
+      generation = league->journal_generation();
+      // What such a build left after a full write: no journal.
+      fs::remove(league->JournalPath());
+    }
+    SetIndexVersion(folder, version);
+    FaultyFs counting;
+    const OpenOptions options = JournalOptions(kDefaultCompact, &counting);
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, options));
+    EXPECT_EQ(league->journal_generation(), version == 1 ? 0 : generation);
+    EXPECT_EQ(StateOf(league->SerializeIndex()), StateOf(index));
+    // The first report is a full write (for version 1 before any journal
+    // follows it) in a generation never used.
+    const int index_writes = counting.index_writes();
+    ASSERT_OK(league->ReportResult(1, 2, Outcome::kWin));
+    EXPECT_EQ(counting.index_writes(), index_writes + 1);
+    EXPECT_EQ(league->journal_generation(), version == 1 ? 1 : generation + 1);
+    EXPECT_EQ(Json::parse(ReadText(folder + "/index.json"))["version"], 3);
+    ExpectOnlyAnEmptyJournal(*league);
+    ASSERT_OK(league->ReportResult(2, 1, Outcome::kWin));
+    EXPECT_EQ(counting.index_writes(), index_writes + 1);
+    EXPECT_EQ(league->journal_bytes(), 49);
+    const LeagueSnapshot live = SnapshotOf(*league);
+    league.reset();
+    ASSERT_OK_AND_ASSIGN(league, League::Open(folder, options));
+    ExpectSameLeague(*league, live);
+  }
 }
 
 TEST(LeagueJournalTest, JournalFailuresLeaveMemoryUnchanged) {

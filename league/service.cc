@@ -477,6 +477,7 @@ proto::LeagueReply LeagueService::Stats() {
       " beta=", config.trueskill.beta, " tau=", config.trueskill.tau,
       " draw_probability=", config.trueskill.draw_probability, ")"));
   const LeagueCounters& c = league_->counters();
+  const RecoveryCounters& r = league_->recovery();
   const std::pair<const char*, int64_t> league_counters[] = {
       {"league.registered", c.registered},
       {"league.anchors_added", c.anchors_added},
@@ -485,6 +486,12 @@ proto::LeagueReply LeagueService::Stats() {
       {"league.games_reported", c.games_reported},
       {"league.reports_rejected", c.reports_rejected},
       {"league.requests_rejected", c.requests_rejected},
+      // What League::Open() repaired (league/league.h, RecoveryCounters).
+      {"league.recovery.torn_tails_dropped", r.torn_tails_dropped},
+      {"league.recovery.torn_tail_bytes_dropped", r.torn_tail_bytes_dropped},
+      {"league.recovery.stale_journals_deleted", r.stale_journals_deleted},
+      {"league.recovery.empty_journals_deleted", r.empty_journals_deleted},
+      {"league.recovery.journals_moved_aside", r.journals_moved_aside},
   };
   for (const auto& [name, value] : league_counters) {
     proto::CounterMsg* counter = body->add_counters();

@@ -75,6 +75,9 @@ class LeagueService {
   // the error's code in lower case for requests that parsed), "commits"
   // (ReportResults calls), "reports.accepted", "reports.rejected",
   // "batches" and "batched_requests" (HandleBatch calls and their sizes).
+  // A Stats request reports these after the league's own counters
+  // ("league.<counter>", LeagueCounters) and what League::Open() repaired
+  // ("league.recovery.<counter>", RecoveryCounters).
   const std::map<std::string, int64_t>& counters() const { return counters_; }
   // Adds `delta` to a counter (the server counts transport-level problems,
   // e.g. badly framed messages, here too).

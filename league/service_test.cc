@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <memory>
@@ -815,6 +816,33 @@ TEST_F(LeagueServiceTest, Stats) {
   EXPECT_EQ(has("reports.accepted"), 1);
   EXPECT_EQ(has("custom.thing"), 5);
   EXPECT_GE(has("requests.stats"), 0);
+}
+
+// Hardening item 3: what League::Open() repaired shows in the stats.
+TEST(LeagueServiceRecoveryTest, StatsCountADroppedJournalTail) {
+  const std::string folder = NewFolder();
+  std::string journal;
+  {
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, LeagueOptions()));
+    for (int i = 0; i < 2; ++i) {
+      ASSERT_OK(league->Register({"main", i, 0, ""}, BlobFor(i)).status());
+    }
+    ASSERT_OK(league->ReportResult(0, 1, Outcome::kWin));
+    journal = league->JournalPath();
+  }
+  std::ofstream(journal, std::ios::app) << "torn";
+  ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, LeagueOptions()));
+  LeagueService service(league.get(), ServiceOptions());
+  const proto::LeagueReply reply =
+      ParseReply(service.Handle(StatsRequest().SerializeAsString()));
+  std::map<std::string, int64_t> counters;
+  for (const proto::CounterMsg& c : reply.stats().counters()) {
+    counters[c.name()] = c.value();
+  }
+  EXPECT_EQ(counters["league.games_reported"], 1);
+  EXPECT_EQ(counters["league.recovery.torn_tails_dropped"], 1);
+  EXPECT_EQ(counters["league.recovery.torn_tail_bytes_dropped"], 4);
+  EXPECT_EQ(counters.count("league.recovery.journals_moved_aside"), 1u);
 }
 
 // ---------------------------------------------------------------------------
