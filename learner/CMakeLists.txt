@@ -51,3 +51,13 @@ luxrl_cc_test(
   DEPS learner_trainer luxrl_status_matchers luxrl_file_system_testing
   TIMEOUT 600
 )
+
+# value_check end to end on a tiny untrained net: the copies of a game stay
+# one state up to the branch turn (it fails otherwise) and the table prints.
+add_test(NAME value_check_smoke
+         COMMAND value_check --set model.stage_channels=4
+                 --set model.blocks_per_stage=1 --set model.head_hidden=8
+                 --set model.critic_hidden=8 --set torch_threads=1
+                 --maps 1 --branches 2 --turns 3,60)
+set_tests_properties(value_check_smoke PROPERTIES
+                     PASS_REGULAR_EXPRESSION "pooled +4 +8 " TIMEOUT 300)

@@ -221,7 +221,9 @@ absl::Status ValidateRunConfig(const proto::RunConfig& config) {
 }
 
 std::vector<std::string> FeatureNames(const proto::RunConfig& config) {
-  if (config.features().planes().empty()) return rl::DefaultFeatureNames();
+  if (config.features().planes().empty()) {
+    return rl::PaperPlusGlobalFeatureNames();
+  }
   return {config.features().planes().begin(), config.features().planes().end()};
 }
 

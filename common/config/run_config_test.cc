@@ -101,7 +101,8 @@ TEST(RunConfigDefaults, EmptyConfigIsThePapersRunWithTheSmallModel) {
   EXPECT_EQ(c.logging().run_dir(), "runs/local");
   EXPECT_EQ(c.total_env_steps(), 0);
   EXPECT_THAT(ValidateRunConfig(c), IsOk());
-  EXPECT_EQ(FeatureNames(c), rl::DefaultFeatureNames());
+  EXPECT_EQ(FeatureNames(c), rl::PaperPlusGlobalFeatureNames());
+  EXPECT_EQ(c.model().critic_pool(), "scaled_mean");
 }
 
 TEST(RunConfigDefaults, EmptyPathAndEmptyFileLoadTheDefaults) {
@@ -575,7 +576,7 @@ TEST(RunConfigMapping, BatchedEnvConfigOfDefaults) {
   EXPECT_EQ(e.num_envs, 8);
   EXPECT_EQ(e.num_threads, 1);
   EXPECT_EQ(e.seed, 1u);
-  EXPECT_EQ(e.features, rl::DefaultFeatureNames());
+  EXPECT_EQ(e.features, rl::PaperPlusGlobalFeatureNames());
   EXPECT_EQ(e.placement.policy, rl::PlacementPolicy::kPublished);
   EXPECT_TRUE(e.decode.skip_unchanged_queue);
   EXPECT_EQ(e.env.map_size, 48);
@@ -713,7 +714,8 @@ TEST(RunConfigMapping, SamplerConfigOf) {
 
 TEST(RunConfigMapping, ModelShapeOf) {
   ASSERT_OK_AND_ASSIGN(nn::ModelShape small, ModelShapeOf(proto::RunConfig()));
-  EXPECT_EQ(small.in_channels, 17);
+  EXPECT_EQ(small.in_channels, 20);  // the paper's 17 + 3 global planes
+  EXPECT_TRUE(small.critic_scaled_pool);
   EXPECT_EQ(small.height, 48);
   EXPECT_EQ(small.width, 48);
   EXPECT_THAT(small.stage_channels, ElementsAre(32));
@@ -750,7 +752,7 @@ TEST(RunConfigFingerprint, EqualForEqualShapeAndFeatures) {
        "features.planes=" +
            [] {
              std::string all;
-             for (const std::string& n : rl::DefaultFeatureNames()) {
+             for (const std::string& n : rl::PaperPlusGlobalFeatureNames()) {
                all += (all.empty() ? "" : ",") + n;
              }
              return all;

@@ -146,16 +146,15 @@ absl::StatusOr<ModelShape> ResolveModelShape(const proto::ModelConfig& config,
   if (config.has_head_hidden()) shape.head_hidden = config.head_hidden();
   if (config.has_critic_hidden()) shape.critic_hidden = config.critic_hidden();
   if (config.has_se_reduction()) shape.se_reduction = config.se_reduction();
-  if (config.has_critic_pool()) {
-    if (config.critic_pool() == "scaled_mean") {
-      shape.critic_scaled_pool = true;
-    } else if (config.critic_pool() == "mean") {
-      shape.critic_scaled_pool = false;
-    } else {
-      return absl::InvalidArgumentError(
-          absl::StrCat("model.critic_pool: unknown pooling \"",
-                       config.critic_pool(), "\" (known: mean, scaled_mean)"));
-    }
+  // Unset means the config's default (scaled_mean), not the preset's.
+  if (config.critic_pool() == "scaled_mean") {
+    shape.critic_scaled_pool = true;
+  } else if (config.critic_pool() == "mean") {
+    shape.critic_scaled_pool = false;
+  } else {
+    return absl::InvalidArgumentError(
+        absl::StrCat("model.critic_pool: unknown pooling \"",
+                     config.critic_pool(), "\" (known: mean, scaled_mean)"));
   }
   if (absl::Status s = Validate(shape); !s.ok()) return s;
   return shape;

@@ -37,7 +37,8 @@ struct ModelShape {
 
 // Presets: "small" (CPU: one stage of 32 channels, 4 blocks, head 32, critic
 // 64) and "paper" (32/64/128/256, 2 blocks each, head 64, critic 128, the
-// best published run: about 3.6M parameters).
+// best published run: about 3.6M parameters). The critic pool comes from
+// config.critic_pool (default scaled_mean), not from the preset.
 // InvalidArgument for an unknown preset (listing the known ones) or a shape
 // field out of range (1..16 stages of channels 1..4096, blocks 0..64,
 // reduction 1..4096, hidden 1..4096, in_channels 1..4096, map 1..128).

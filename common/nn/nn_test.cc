@@ -71,8 +71,10 @@ TEST(NnShapeTest, PresetsAndOverrides) {
   EXPECT_EQ(small.head_hidden, 32);
   EXPECT_EQ(small.critic_hidden, 64);
   EXPECT_EQ(small.se_reduction, 16);
+  EXPECT_TRUE(small.critic_scaled_pool);  // the config's default
   EXPECT_EQ(small.ToString(),
-            "in=17 48x48 stages=[32x4] se=16 head=32 critic=64");
+            "in=17 48x48 stages=[32x4] se=16 head=32 critic=64 "
+            "pool=scaled_mean");
 
   config.set_preset("paper");
   ASSERT_OK_AND_ASSIGN(ModelShape paper, ResolveModelShape(config, 22, 32, 40));
@@ -82,7 +84,7 @@ TEST(NnShapeTest, PresetsAndOverrides) {
   EXPECT_EQ(paper.critic_hidden, 128);
   EXPECT_EQ(paper.ToString(),
             "in=22 32x40 stages=[32x2,64x2,128x2,256x2] se=16 head=64 "
-            "critic=128");
+            "critic=128 pool=scaled_mean");
   EXPECT_NE(paper, small);
 
   config.add_stage_channels(48);

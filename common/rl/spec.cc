@@ -98,6 +98,15 @@ std::vector<std::string> PublishedFeatureNames() {
   return names;
 }
 
+std::vector<std::string> PaperPlusGlobalFeatureNames() {
+  std::vector<std::string> names = DefaultFeatureNames();
+  for (Plane plane : {Plane::kTurnProgress, Plane::kOwnFactoryCount,
+                      Plane::kOpponentFactoryCount}) {
+    names.emplace_back(PlaneTable()[static_cast<size_t>(plane)].name);
+  }
+  return names;
+}
+
 absl::StatusOr<Spec> Spec::Create(
     int map_size, const std::vector<std::string>& feature_names) {
   if (map_size < 5 || map_size > 1024) {

@@ -78,6 +78,10 @@ std::vector<std::string> DefaultFeatureNames();
 // The published code's 22 planes (the paper's 17 plus the five "has/will"
 // extras).
 std::vector<std::string> PublishedFeatureNames();
+// The run config's default (common/config): the paper's 17 plus
+// turn_progress, own_factories and opponent_factories, the global quantities
+// the return depends on most (README "Training": the critic).
+std::vector<std::string> PaperPlusGlobalFeatureNames();
 
 // Robot action per cell: MultiDiscrete [6, 4, 5, 4, 3] = 22 logits, in this
 // order.
