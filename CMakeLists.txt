@@ -71,5 +71,6 @@ add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(league)
 add_subdirectory(learner)
+add_subdirectory(tests)
 
 luxrl_check_dependencies()

@@ -7,8 +7,8 @@ luxrl_cc_library(
 
 luxrl_cc_library(
   NAME lux_json
-  SRCS action_json.cc obs_json.cc
-  HDRS action_json.h obs_json.h
+  SRCS action_json.cc json_fields.cc obs_json.cc
+  HDRS action_json.h json_fields.h obs_json.h
   DEPS lux_engine luxrl_status nlohmann_json::nlohmann_json
 )
 
@@ -40,10 +40,20 @@ luxrl_cc_test(
   DEPS lux_json lux_testing luxrl_status_matchers
 )
 
+# Gzip files cut where a test wants and files in a folder per test, for the
+# readers of traces and map corpora.
+luxrl_cc_library(
+  NAME lux_gzip_testing
+  SRCS testing/gzip_files.cc
+  HDRS testing/gzip_files.h
+  DEPS luxrl_check ZLIB::ZLIB GTest::gtest absl::strings
+)
+
 luxrl_cc_test(
   NAME lux_json_test
-  SRCS config_test.cc action_json_test.cc obs_json_test.cc
-  DEPS lux_conformance luxrl_status_matchers
+  SRCS config_test.cc action_json_test.cc obs_json_test.cc trace_test.cc
+       map_corpus_test.cc
+  DEPS lux_conformance lux_map_corpus lux_gzip_testing luxrl_status_matchers
 )
 
 luxrl_cc_test(
@@ -75,10 +85,20 @@ luxrl_cc_library(
   DEPS lux_engine
 )
 
+# The recorded map corpus: records read with their types checked, and the
+# difference of a generated map from one.
+luxrl_cc_library(
+  NAME lux_map_corpus
+  SRCS map_corpus.cc
+  HDRS map_corpus.h
+  DEPS lux_mapgen lux_conformance luxrl_status nlohmann_json::nlohmann_json
+       absl::status absl::statusor absl::strings
+)
+
 luxrl_cc_binary(
   NAME lux_map
   SRCS lux_map.cc
-  DEPS lux_mapgen lux_conformance luxrl_png
+  DEPS lux_mapgen lux_map_corpus luxrl_png
 )
 
 luxrl_cc_binary(
@@ -90,7 +110,7 @@ luxrl_cc_binary(
 luxrl_cc_test(
   NAME lux_mapgen_test
   SRCS mapgen_test.cc
-  DEPS lux_mapgen lux_conformance luxrl_status_matchers
+  DEPS lux_mapgen lux_map_corpus luxrl_status_matchers
        luxrl_shared_data_testing
   LABELS conformance
 )

@@ -1,35 +1,31 @@
 // lux_map: the official engine's map for a seed, and a checker against a
 // recorded corpus.
 //
-//   lux_map SEED                 prints the map: type, distribution, symmetry,
-//   factories per
-//                                team, counts, and an ASCII picture of rubble,
-//                                ice and ore
+//   lux_map SEED
+//       prints the map: type, distribution, symmetry, factories per team,
+//       counts, and an ASCII picture of rubble, ice and ore
 //   lux_map SEED --png OUT.png [--scale K]
-//                                also writes a picture (K pixels per cell,
-//                                default 8)
-//   lux_map --check FILE         generates every seed of a map corpus (gzip
-//   JSON lines, see
-//                                shared/conformance/lux/README.md §8), prints
-//                                how many match exactly and the first
-//                                mismatching seeds with the number of differing
-//                                cells per field; exits 1 on any mismatch
+//       also writes a picture (K pixels per cell, default 8)
+//   lux_map --check FILE
+//       generates every seed of a map corpus (gzip JSON lines, see
+//       shared/conformance/lux/README.md section 8), prints how many match
+//       exactly and the first mismatching seeds with the number of differing
+//       cells per field; exits 1 on any mismatch, 2 when the file cannot be
+//       read whole (missing, damaged, truncated) or a record is malformed
+//       (the message names the file, line and field)
 #include <cstdio>
 #include <cstdlib>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "common/lux/config.h"
+#include "common/lux/map_corpus.h"
 #include "common/lux/mapgen.h"
-#include "common/lux/trace.h"
 #include "common/util/png_writer.h"
 
 namespace luxrl::lux {
 namespace {
-
-using Json = nlohmann::ordered_json;
 
 int Usage() {
   std::fprintf(stderr,
@@ -119,82 +115,30 @@ std::vector<uint8_t> MapPixels(const Board& b, int scale) {
 }
 
 int Check(const std::string& path) {
-  absl::StatusOr<std::vector<std::string>> lines = ReadGzipLines(path);
-  if (!lines.ok()) {
+  absl::StatusOr<std::vector<MapRecord>> records = ReadMapCorpus(path);
+  if (!records.ok()) {
     std::fprintf(stderr, "lux_map: %s\n",
-                 std::string(lines.status().message()).c_str());
+                 std::string(records.status().message()).c_str());
     return 2;
   }
-  int total = 0, exact = 0, shown = 0;
+  int exact = 0, shown = 0;
   const EnvConfig config;
-  for (size_t k = 0; k < lines->size(); ++k) {
-    Json rec = Json::parse((*lines)[k], nullptr, false);
-    if (rec.is_discarded() || !rec.contains("seed") ||
-        !rec["seed"].is_number_integer()) {
-      std::fprintf(stderr, "lux_map: %s line %zu is not a map record\n",
-                   path.c_str(), k + 1);
-      return 2;
-    }
-    ++total;
-    const int64_t seed = rec["seed"].get<int64_t>();
-    absl::StatusOr<GeneratedMap> m = GenerateMap(config, seed);
+  for (const MapRecord& record : *records) {
+    absl::StatusOr<GeneratedMap> m = GenerateMap(config, record.seed);
     std::string diff;
     if (!m.ok()) {
       diff = std::string(m.status().message());
-    } else {
-      const Board& b = m->board;
-      auto count_ints = [&](const char* key, const std::vector<int32_t>& v) {
-        const Json& want = rec.value(key, Json());
-        if (!want.is_array() || static_cast<int>(want.size()) != b.NumCells())
-          return -1;
-        int d = 0;
-        for (int i = 0; i < b.NumCells(); ++i) d += want[i] != v[i];
-        return d;
-      };
-      auto count_bits = [&](const char* key, auto& v) {
-        const std::string want = rec.value(key, std::string());
-        if (static_cast<int>(want.size()) != b.NumCells()) return -1;
-        int d = 0;
-        for (int i = 0; i < b.NumCells(); ++i)
-          d += (want[i] == '1') != (v[i] != 0);
-        return d;
-      };
-      const int rubble = count_ints("rubble", b.rubble);
-      const int ice = count_bits("ice", b.ice);
-      const int ore = count_bits("ore", b.ore);
-      const int mask = count_bits("valid_spawns_mask", b.valid_spawns_mask);
-      if (rubble) absl::StrAppend(&diff, " rubble:", rubble);
-      if (ice) absl::StrAppend(&diff, " ice:", ice);
-      if (ore) absl::StrAppend(&diff, " ore:", ore);
-      if (mask) absl::StrAppend(&diff, " valid_spawns_mask:", mask);
-      if (rec.value("factories_per_team", -1) != b.factories_per_team) {
-        absl::StrAppend(&diff, " factories_per_team:", b.factories_per_team,
-                        "!=", rec.value("factories_per_team", -1));
-      }
-      if (rec.value("board_seed", int64_t{-1}) !=
-          static_cast<int64_t>(m->board_seed)) {
-        absl::StrAppend(&diff, " board_seed");
-      }
-      if (rec.value("map_type", "") != MapTypeName(m->map_type)) {
-        absl::StrAppend(&diff, " map_type");
-      }
-      if (rec.value("map_distribution_type", "") !=
-          MapDistributionName(m->distribution)) {
-        absl::StrAppend(&diff, " map_distribution_type");
-      }
-      if (rec.value("symmetry", "") != SymmetryName(m->symmetry)) {
-        absl::StrAppend(&diff, " symmetry");
-      }
-      if (!diff.empty())
-        diff = absl::StrCat(std::string(MapTypeName(m->map_type)), diff);
+    } else if (std::string d = MapDifference(record, *m); !d.empty()) {
+      diff = absl::StrCat(std::string(MapTypeName(m->map_type)), " ", d);
     }
     if (diff.empty()) {
       ++exact;
     } else if (shown++ < 20) {
-      std::printf("MISMATCH seed %lld: %s\n", static_cast<long long>(seed),
-                  diff.c_str());
+      std::printf("MISMATCH seed %lld: %s\n",
+                  static_cast<long long>(record.seed), diff.c_str());
     }
   }
+  const int total = static_cast<int>(records->size());
   std::printf("%d of %d seeds match exactly\n", exact, total);
   return exact == total && total > 0 ? 0 : 1;
 }

@@ -24,8 +24,15 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     absl::StatusOr<luxrl::lux::Trace> trace = luxrl::lux::ReadTrace(argv[i]);
     if (!trace.ok()) {
-      std::printf("ERROR %s: %s\n", argv[i],
-                  std::string(trace.status().message()).c_str());
+      // The reason without the file name that the message starts with.
+      std::string reason(trace.status().message());
+      const std::string path = argv[i];
+      if (reason.compare(0, path.size(), path) == 0) {
+        reason.erase(0, path.size());
+        if (reason.compare(0, 2, ": ") == 0) reason.erase(0, 2);
+        if (reason.compare(0, 1, " ") == 0) reason.erase(0, 1);
+      }
+      std::printf("ERROR %s: %s\n", argv[i], reason.c_str());
       ++bad;
       continue;
     }

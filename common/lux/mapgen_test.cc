@@ -2,12 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <string>
 
+#include "common/lux/map_corpus.h"
 #include "common/lux/numpy_random.h"
 #include "common/lux/simplex_noise.h"
-#include "common/lux/trace.h"
 #include "common/util/status_matchers.h"
 #include "common/util/testing/shared_data.h"
 #include "gmock/gmock.h"
@@ -108,42 +107,19 @@ TEST(MapgenTest, ResetGameStartsAtTheBidStep) {
 // Every seed of the map corpus recorded with the official engine.
 TEST(MapgenTest, MatchesTheOfficialMapCorpus) {
   LUXRL_SKIP_OR_FAIL_IF_MISSING(MapsFile(), "map corpus");
-  ASSERT_OK_AND_ASSIGN(std::vector<std::string> lines,
-                       ReadGzipLines(MapsFile()));
-  EXPECT_EQ(static_cast<int>(lines.size()), kCorpusMaps)
+  ASSERT_OK_AND_ASSIGN(const std::vector<MapRecord> records,
+                       ReadMapCorpus(MapsFile()));
+  EXPECT_EQ(static_cast<int>(records.size()), kCorpusMaps)
       << MapsFile() << " is incomplete";
   int exact = 0;
-  for (const std::string& line : lines) {
-    const auto rec = nlohmann::ordered_json::parse(line);
-    const int64_t seed = rec["seed"].get<int64_t>();
-    ASSERT_OK_AND_ASSIGN(GeneratedMap m, GenerateMap(EnvConfig{}, seed));
-    const Board& b = m.board;
-    int rubble = 0, ice = 0, ore = 0, mask = 0;
-    for (int i = 0; i < b.NumCells(); ++i) {
-      rubble += rec["rubble"][i].get<int>() != b.rubble[i];
-      ice += (rec["ice"].get<std::string>()[i] == '1') != (b.ice[i] != 0);
-      ore += (rec["ore"].get<std::string>()[i] == '1') != (b.ore[i] != 0);
-      mask += (rec["valid_spawns_mask"].get<std::string>()[i] == '1') !=
-              (b.valid_spawns_mask[i] != 0);
-    }
-    EXPECT_EQ(rec["board_seed"].get<int64_t>(), m.board_seed)
-        << "seed " << seed;
-    EXPECT_EQ(rec["map_type"].get<std::string>(), MapTypeName(m.map_type))
-        << "seed " << seed;
-    EXPECT_EQ(rec["map_distribution_type"].get<std::string>(),
-              MapDistributionName(m.distribution))
-        << "seed " << seed;
-    EXPECT_EQ(rec["symmetry"].get<std::string>(), SymmetryName(m.symmetry))
-        << "seed " << seed;
-    EXPECT_EQ(rec["factories_per_team"].get<int>(), b.factories_per_team)
-        << "seed " << seed;
-    EXPECT_EQ(rubble + ice + ore + mask, 0)
-        << "seed " << seed << " (" << MapTypeName(m.map_type) << "): rubble "
-        << rubble << ", ice " << ice << ", ore " << ore
-        << ", valid_spawns_mask " << mask << " cells differ";
-    exact += rubble + ice + ore + mask == 0;
+  for (const MapRecord& record : records) {
+    ASSERT_OK_AND_ASSIGN(GeneratedMap m, GenerateMap(EnvConfig{}, record.seed));
+    const std::string difference = MapDifference(record, m);
+    EXPECT_EQ(difference, "")
+        << "seed " << record.seed << " (" << MapTypeName(m.map_type) << ")";
+    exact += difference.empty();
   }
-  EXPECT_EQ(exact, static_cast<int>(lines.size()));
+  EXPECT_EQ(exact, static_cast<int>(records.size()));
 }
 
 }  // namespace

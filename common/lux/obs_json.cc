@@ -169,6 +169,18 @@ absl::Status ReadGrid(const Json& board, const char* key, int size,
   return absl::OkStatus();
 }
 
+// `grid` is `size` columns of `size` values each (of any type).
+absl::Status CheckGrid(const Json& grid, int size, const char* where,
+                       const char* key) {
+  bool ok = grid.is_array() && static_cast<int>(grid.size()) == size;
+  for (size_t x = 0; ok && x < grid.size(); ++x) {
+    ok = grid[x].is_array() && static_cast<int>(grid[x].size()) == size;
+  }
+  if (ok) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat(where, key, " is not ", size, " columns of ", size));
+}
+
 absl::StatusOr<std::vector<UnitAction>> ReadQueue(const Json& q,
                                                   const std::string& where) {
   if (!q.is_array())
@@ -311,6 +323,7 @@ absl::StatusOr<Json> ApplyChangeObservation(Json previous_full,
   for (const char* key : {"rubble", "ore", "ice", "lichen", "lichen_strains"}) {
     ASSIGN_OR_RETURN(Json * prev,
                      MutableMember(*prev_board, key, "previous.board"));
+    RETURN_IF_ERROR(CheckGrid(*prev, map_size, "previous.board.", key));
     Json grid = std::move(*prev);
     if (std::string(key) == "ore" || std::string(key) == "ice") {
       board[key] = std::move(grid);
@@ -330,9 +343,7 @@ absl::StatusOr<Json> ApplyChangeObservation(Json previous_full,
         x = std::atoi(cell.substr(0, comma).c_str());
         y = std::atoi(cell.substr(comma + 1).c_str());
       }
-      if (x < 0 || y < 0 || x >= map_size || y >= map_size ||
-          !grid.is_array() || x >= static_cast<int>(grid.size()) ||
-          y >= static_cast<int>(grid[x].size())) {
+      if (x < 0 || y < 0 || x >= map_size || y >= map_size) {
         return absl::InvalidArgumentError(absl::StrCat("bad cell key ", cell));
       }
       grid[x][y] = value;
@@ -345,6 +356,8 @@ absl::StatusOr<Json> ApplyChangeObservation(Json previous_full,
     ASSIGN_OR_RETURN(
         const Json* prev_mask,
         Member(*prev_board, "valid_spawns_mask", "previous.board"));
+    RETURN_IF_ERROR(CheckGrid(*prev_mask, map_size, "previous.board.",
+                              "valid_spawns_mask"));
     Json mask = *prev_mask;
     // The engine clears the spawn diamond of a factory placed in the last
     // placement step, but that step's delta no longer carries the mask.

@@ -1,6 +1,8 @@
 #include "common/lux/obs_json.h"
 
+#include <functional>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "common/lux/action.h"
 #include "common/lux/conformance.h"
@@ -134,20 +136,65 @@ TEST(ObservationTest, ChangeObservationIsSparseAndDropsStaticLayers) {
             std::nullopt);
 }
 
-TEST(ObservationTest,
-     LastPlacementDeltaOmitsTheMaskAndTheRebuildClearsTheDiamond) {
-  const EnvConfig c = SmallConfig();
-  ASSERT_OK_AND_ASSIGN(Game g, Game::FromBoard(c, Board::Empty(16, 1)));
+// The last placement step of a 16x16 game with one factory per team: the
+// full observations before and after it, and its delta.
+struct LastPlacement {
+  Json before;
+  Json delta;
+  Json after;
+};
+
+LastPlacement LastPlacementStep() {
+  absl::StatusOr<Game> game =
+      Game::FromBoard(SmallConfig(), Board::Empty(16, 1));
+  EXPECT_TRUE(game.ok());
+  Game g = *std::move(game);
   g.Step({MakeBid(0, 0), MakeBid(1, 0)});
   g.Step({MakePlacement(4, 4, 150, 150), PlayerAction{}});
-  const Json before = FullObservation(g.state());
+  LastPlacement step;
+  step.before = FullObservation(g.state());
   g.Step({PlayerAction{}, MakePlacement(11, 11, 150, 150)});
-  const Json delta = ChangeObservation(g.state(), before);
-  EXPECT_FALSE(delta["board"].contains("valid_spawns_mask"));
-  ASSERT_OK_AND_ASSIGN(Json rebuilt, ApplyChangeObservation(before, delta, 16));
+  step.delta = ChangeObservation(g.state(), step.before);
+  step.after = FullObservation(g.state());
+  return step;
+}
+
+TEST(ObservationTest,
+     LastPlacementDeltaOmitsTheMaskAndTheRebuildClearsTheDiamond) {
+  const LastPlacement step = LastPlacementStep();
+  EXPECT_FALSE(step.delta["board"].contains("valid_spawns_mask"));
+  ASSERT_OK_AND_ASSIGN(Json rebuilt,
+                       ApplyChangeObservation(step.before, step.delta, 16));
   EXPECT_EQ(rebuilt["board"]["valid_spawns_mask"][11][5], false);
-  EXPECT_EQ(FirstJsonDifference(FullObservation(g.state()), rebuilt),
-            std::nullopt);
+  EXPECT_EQ(FirstJsonDifference(step.after, rebuilt), std::nullopt);
+}
+
+// Wrong-shaped observations are errors, not nlohmann::json exceptions
+// (lux_trace_check rebuilds full observations from recorded deltas).
+TEST(ObservationTest, ApplyChangeObservationRejectsWrongShapedGrids) {
+  // The delta has no mask and a new factory, whose spawn diamond the
+  // rebuild clears in the previous mask.
+  const LastPlacement step = LastPlacementStep();
+  const Json& before = step.before;
+  Json delta = step.delta;
+  ASSERT_FALSE(delta["board"].contains("valid_spawns_mask"));
+  for (const auto& edit : std::vector<std::function<void(Json&)>>{
+           [](Json& board) { board["valid_spawns_mask"] = 5; },
+           [](Json& board) { board["valid_spawns_mask"][11] = "column"; },
+           [](Json& board) { board["valid_spawns_mask"][11] = {true}; },
+       }) {
+    Json previous = before;
+    edit(previous["board"]);
+    EXPECT_THAT(ApplyChangeObservation(previous, delta, 16),
+                StatusIs(absl::StatusCode::kInvalidArgument,
+                         HasSubstr("valid_spawns_mask")));
+  }
+  delta["board"]["rubble"]["3,4"] = 10;
+  Json previous = before;
+  previous["board"]["rubble"][3] = 0;
+  EXPECT_THAT(ApplyChangeObservation(previous, delta, 16),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("previous.board.rubble")));
 }
 
 TEST(ObservationTest, MalformedObservationsAreRejected) {

@@ -2,10 +2,13 @@
 
 #include <zlib.h>
 
+#include <optional>
 #include <utility>
 
 #include "absl/status/status.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "common/lux/json_fields.h"
 #include "common/util/status_macros.h"
 
 namespace luxrl::lux {
@@ -13,24 +16,26 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 
-absl::StatusOr<int64_t> IntField(const Json& obj, const char* key,
-                                 const std::string& where) {
-  if (!obj.is_object() || !obj.contains(key) || !obj[key].is_number_integer()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(where, ": missing integer field ", key));
-  }
-  return obj[key].get<int64_t>();
+// "PATH line N" (N from 1).
+std::string LineOf(const std::string& path, size_t index) {
+  return absl::StrCat(path, " line ", index + 1);
 }
 
-absl::StatusOr<std::array<int64_t, 2>> PlayerInts(const Json& obj,
-                                                  const std::string& where) {
-  std::array<int64_t, 2> out{};
+constexpr const char* kPlayers[2] = {"player_0", "player_1"};
+
+// {"player_0": T, "player_1": T}, each read by `member`.
+template <typename T>
+absl::StatusOr<std::array<T, 2>> PlayerValues(
+    const Json& obj, const JsonPlace& place,
+    absl::StatusOr<T> (*member)(const Json&, const JsonPlace&, const char*)) {
+  std::array<T, 2> out{};
   for (int p = 0; p < 2; ++p) {
-    ASSIGN_OR_RETURN(out[p],
-                     IntField(obj, p == 0 ? "player_0" : "player_1", where));
+    ASSIGN_OR_RETURN(out[p], member(obj, place, kPlayers[p]));
   }
   return out;
 }
+
+constexpr char kFormat[] = "lux-s2-trace/1";
 
 }  // namespace
 
@@ -43,11 +48,21 @@ absl::StatusOr<std::vector<std::string>> ReadGzipLines(
   char buf[1 << 16];
   while (true) {
     const int n = gzread(f, buf, sizeof(buf));
-    if (n < 0) {
-      int err = 0;
-      std::string msg = gzerror(f, &err);
+    // gzread returns what it could decompress and only then 0; a stream that
+    // ends early (a file cut short, even at a line boundary) leaves
+    // Z_BUF_ERROR behind, which only gzerror shows.
+    int err = Z_OK;
+    const char* message = n <= 0 ? gzerror(f, &err) : "";
+    if (n < 0 || err != Z_OK) {
+      // zlib's messages start with the path already.
+      std::string text = message;
+      if (absl::StartsWith(text, path + ": ")) text.erase(0, path.size() + 2);
+      if (err == Z_BUF_ERROR) {
+        text =
+            absl::StrCat("truncated: the gzip stream ends early (", text, ")");
+      }
       gzclose(f);
-      return absl::DataLossError(absl::StrCat(path, ": ", msg));
+      return absl::DataLossError(absl::StrCat(path, ": ", text));
     }
     if (n == 0) break;
     data.append(buf, n);
@@ -74,29 +89,50 @@ absl::StatusOr<Trace> ReadTrace(const std::string& path) {
     Json j = Json::parse(lines[i], nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded() || !j.is_object()) {
       return absl::DataLossError(
-          absl::StrCat(path, ": line ", i + 1, " is not a JSON object"));
+          absl::StrCat(LineOf(path, i), ": not a JSON object"));
     }
     return j;
   };
   ASSIGN_OR_RETURN(trace.header, parse(0));
-  if (trace.header.value("format", "") != "lux-s2-trace/1") {
-    return absl::InvalidArgumentError(path + ": not a lux-s2-trace/1 file");
+  const JsonPlace header{LineOf(path, 0), ""};
+  {
+    const auto format = trace.header.find("format");
+    if (format == trace.header.end()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(header.where, ": no format (not a ", kFormat, " file)"));
+    }
+    if (*format != kFormat) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(header.where, ": format is ", ShortJson(*format),
+                       ", not \"", kFormat, "\""));
+    }
   }
-  if (!trace.header.contains("env_cfg"))
-    return absl::InvalidArgumentError(path + ": no env_cfg");
-  ASSIGN_OR_RETURN(trace.config,
-                   EnvConfigFromJson(trace.header["env_cfg"].dump()));
-  ASSIGN_OR_RETURN(trace.seed,
-                   IntField(trace.header, "seed", path + " header"));
+  ASSIGN_OR_RETURN(const Json* env_cfg,
+                   JsonMember(trace.header, header, "env_cfg"));
+  if (absl::StatusOr<EnvConfig> config = EnvConfigFromJson(env_cfg->dump());
+      config.ok()) {
+    trace.config = *config;
+  } else {
+    return absl::Status(
+        config.status().code(),
+        absl::StrCat(header.where, ": ", config.status().message()));
+  }
+  ASSIGN_OR_RETURN(trace.seed, JsonIntMember(trace.header, header, "seed"));
+  std::optional<int64_t> header_steps;
+  if (trace.header.contains("steps")) {
+    ASSIGN_OR_RETURN(header_steps,
+                     JsonIntMember(trace.header, header, "steps"));
+  }
   ASSIGN_OR_RETURN(Json first, parse(1));
-  if (!first.contains("obs"))
-    return absl::InvalidArgumentError(path + ": line 2 has no obs");
+  if (!first.contains("obs")) {
+    return absl::InvalidArgumentError(LineOf(path, 1) + ": no obs");
+  }
   trace.initial_obs = std::move(first["obs"]);
   for (size_t i = 2; i < lines.size(); ++i) {
     ASSIGN_OR_RETURN(Json line, parse(i));
-    const std::string where = absl::StrCat(path, " line ", i + 1);
+    const std::string where = LineOf(path, i);
     TraceStep step;
-    ASSIGN_OR_RETURN(int64_t t, IntField(line, "t", where));
+    ASSIGN_OR_RETURN(int64_t t, JsonIntMember(line, {where, ""}, "t"));
     if (t != static_cast<int64_t>(i - 1)) {
       return absl::InvalidArgumentError(
           absl::StrCat(where, ": t = ", t, ", expected ", i - 1));
@@ -110,24 +146,18 @@ absl::StatusOr<Trace> ReadTrace(const std::string& path) {
     step.actions = std::move(line["actions"]);
     step.delta_obs = std::move(line["obs"]);
     ASSIGN_OR_RETURN(step.rewards,
-                     PlayerInts(line["rewards"], where + " rewards"));
-    for (int p = 0; p < 2; ++p) {
-      const Json& d = line["dones"];
-      const char* name = p == 0 ? "player_0" : "player_1";
-      if (!d.is_object() || !d.contains(name) || !d[name].is_boolean()) {
-        return absl::InvalidArgumentError(where + ": bad dones");
-      }
-      step.dones[p] = d[name].get<bool>();
-    }
+                     PlayerValues<int64_t>(line["rewards"], {where, "rewards"},
+                                           JsonIntMember));
+    ASSIGN_OR_RETURN(
+        step.dones,
+        PlayerValues<bool>(line["dones"], {where, "dones"}, JsonBoolMember));
     trace.steps.push_back(std::move(step));
   }
-  if (trace.header.contains("steps") &&
-      trace.header["steps"].is_number_integer() &&
-      trace.header["steps"].get<int64_t>() !=
-          static_cast<int64_t>(trace.steps.size())) {
-    return absl::DataLossError(
-        absl::StrCat(path, ": header says ", trace.header["steps"].dump(),
-                     " steps, file has ", trace.steps.size()));
+  if (header_steps.has_value() &&
+      *header_steps != static_cast<int64_t>(trace.steps.size())) {
+    return absl::DataLossError(absl::StrCat(path, ": header says ",
+                                            *header_steps, " steps, file has ",
+                                            trace.steps.size()));
   }
   return trace;
 }

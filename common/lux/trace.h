@@ -33,10 +33,16 @@ struct Trace {
   std::vector<TraceStep> steps;
 };
 
-// Reads every line of a gzip (or plain) text file.
+// Reads every line of a gzip (or plain) text file. NotFound when it cannot
+// be opened; DataLoss naming the file when it is damaged or truncated (a
+// gzip stream that ends early, even exactly at a line boundary).
 absl::StatusOr<std::vector<std::string>> ReadGzipLines(const std::string& path);
 
-// Reads and validates a trace file (format tag, header fields, step numbering).
+// Reads and validates a trace file (format tag, header fields and their
+// types, step numbering and the types of rewards and dones). Errors name
+// the file and the line: DataLoss for a line that is no JSON object, a
+// truncated file or a step count other than the header's; InvalidArgument
+// for a missing or wrong-typed field.
 absl::StatusOr<Trace> ReadTrace(const std::string& path);
 
 }  // namespace luxrl::lux

@@ -1,0 +1,28 @@
+# Tests of the built tools and deploy scripts run as processes, as a user
+# runs them. Every child runs in its own process group and is killed with it
+# at the end of its test (tests/testing/subprocess.h).
+
+luxrl_cc_library(
+  NAME luxrl_subprocess_testing
+  SRCS testing/subprocess.cc
+  HDRS testing/subprocess.h
+  DEPS GTest::gtest
+)
+
+luxrl_cc_test(
+  NAME process_test
+  SRCS lux_tools_test.cc
+  DEPS luxrl_subprocess_testing lux_conformance lux_gzip_testing
+       luxrl_shared_data_testing luxrl_status_matchers absl::strings
+  LABELS process
+  TIMEOUT 300
+)
+target_compile_definitions(process_test PRIVATE
+  "LUXRL_REPO_DIR=\"${PROJECT_SOURCE_DIR}\""
+  "LUXRL_BUILD_DIR=\"${PROJECT_BINARY_DIR}\""
+  "LUX_MAP_BIN=\"$<TARGET_FILE:lux_map>\""
+  "LUX_TRACE_CHECK_BIN=\"$<TARGET_FILE:lux_trace_check>\""
+  "LEAGUE_SERVER_BIN=\"$<TARGET_FILE:league_server>\""
+  "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
+# The programs under test are built with it.
+add_dependencies(process_test lux_map lux_trace_check league_server league_ctl)

@@ -1,0 +1,90 @@
+// lux_trace_check and lux_map --check run as processes on broken input: they
+// must exit with their error codes and a message, never abort (134) or pass.
+#include <string>
+#include <vector>
+
+#include "common/lux/testing/gzip_files.h"
+#include "common/lux/trace.h"
+#include "common/util/status_matchers.h"
+#include "common/util/testing/shared_data.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/testing/subprocess.h"
+
+namespace luxrl {
+namespace {
+
+using ::luxrl::lux::testing::GzipLines;
+using ::luxrl::lux::testing::ScopedTestFolder;
+using ::luxrl::testing::ProcessResult;
+using ::luxrl::testing::RunProcess;
+using ::testing::AllOf;
+using ::testing::HasSubstr;
+using ::testing::IsEmpty;
+
+TEST(LuxTraceCheckProcessTest, WrongTypedHeaderIsAnErrorNotAnAbort) {
+  ScopedTestFolder folder;
+  const std::string path = folder.Write(
+      "format.jsonl.gz",
+      GzipLines({R"({"format": 5, "env_cfg": {}})", R"({"t": 0, "obs": {}})"}));
+  const ProcessResult r = RunProcess({LUX_TRACE_CHECK_BIN, path});
+  EXPECT_EQ(r.signal, 0) << r;
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_EQ(r.out,
+            "ERROR " + path + ": line 1: format is 5, not \"lux-s2-trace/1\"\n")
+      << r;
+  EXPECT_THAT(r.err, HasSubstr("0 of 1 files OK")) << r;
+}
+
+TEST(LuxTraceCheckProcessTest, WrongTypedStepFieldIsAnError) {
+  ScopedTestFolder folder;
+  const std::string path = folder.Write(
+      "seed.jsonl.gz",
+      GzipLines({R"({"format": "lux-s2-trace/1", "env_cfg": {}, "seed": "x"})",
+                 R"({"t": 0, "obs": {}})"}));
+  const ProcessResult r = RunProcess({LUX_TRACE_CHECK_BIN, path});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_THAT(r.out, HasSubstr("line 1: seed is not an integer")) << r;
+}
+
+TEST(LuxMapCheckProcessTest, WrongTypedFieldIsAnErrorNotAnAbort) {
+  ScopedTestFolder folder;
+  const std::string path =
+      folder.Write("maps.jsonl.gz", GzipLines({R"({"seed": 1, "board_seed": 2,)"
+                                               R"( "map_type": 5})"}));
+  const ProcessResult r = RunProcess({LUX_MAP_BIN, "--check", path});
+  EXPECT_EQ(r.signal, 0) << r;
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr(path + " line 1: map_type is not a string"))
+      << r;
+  EXPECT_THAT(r.out, IsEmpty()) << r;
+}
+
+// The first record of the official corpus, alone, and cut from a two-record
+// file exactly where its line ends: zlib's end-of-stream error is the only
+// sign of the cut, and lux_map printed "1 of 1 seeds match exactly".
+TEST(LuxMapCheckProcessTest, CorpusCutAtALineBoundaryIsRefused) {
+  ScopedTestFolder folder;
+  const std::string corpus =
+      shared_data::SharedPath("conformance/lux/maps-public.jsonl.gz");
+  LUXRL_SKIP_OR_FAIL_IF_MISSING(corpus, "map corpus");
+  ASSERT_OK_AND_ASSIGN(std::vector<std::string> lines,
+                       lux::ReadGzipLines(corpus));
+  ASSERT_GE(lines.size(), 2u);
+  std::vector<size_t> ends;
+  const std::string gz = GzipLines({lines[0], lines[1]}, &ends);
+
+  const std::string whole = folder.Write("whole.jsonl.gz", gz);
+  ProcessResult r = RunProcess({LUX_MAP_BIN, "--check", whole});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  EXPECT_THAT(r.out, HasSubstr("2 of 2 seeds match exactly")) << r;
+
+  const std::string cut = folder.Write("cut.jsonl.gz", gz.substr(0, ends[0]));
+  r = RunProcess({LUX_MAP_BIN, "--check", cut});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, AllOf(HasSubstr(cut), HasSubstr("truncated"))) << r;
+  EXPECT_THAT(r.out, IsEmpty()) << r;
+}
+
+}  // namespace
+}  // namespace luxrl
