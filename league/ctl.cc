@@ -1,6 +1,11 @@
 #include "league/ctl.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -512,14 +517,57 @@ absl::Status RunStats(const Context& ctx) {
 struct RegisterArgs {
   CheckpointInfo info;
   std::string blob_path;  // empty: an empty blob (anchors only)
+  int64_t max_blob_bytes = kLeagueCtlDefaultMaxBlobBytes;
   std::optional<Rating> rating;
   bool anchor = false;
 };
 
+// The bytes of a regular file or a pipe (`--blob <(...)`, /dev/stdin), at
+// most `max_bytes` of them: a bigger regular file is refused unread, a pipe
+// is read to one byte past the limit and then refused. Devices (an endless
+// /dev/zero), folders and sockets are refused before anything is read.
+absl::StatusOr<std::string> ReadBlobFile(const std::string& path,
+                                         int64_t max_bytes) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return absl::ErrnoToStatus(errno, absl::StrCat("open ", path));
+  struct Closer {
+    int fd;
+    ~Closer() { close(fd); }
+  } closer{fd};
+  struct stat st;
+  if (fstat(fd, &st) != 0) {
+    return absl::ErrnoToStatus(errno, absl::StrCat("stat ", path));
+  }
+  const std::string limit =
+      absl::StrCat("the limit is ", max_bytes, " (--max_blob_bytes)");
+  if (S_ISREG(st.st_mode)) {
+    if (st.st_size > max_bytes) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, " has ", st.st_size, " bytes; ", limit));
+    }
+  } else if (!S_ISFIFO(st.st_mode)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        path, " is not a regular file or a pipe; --blob reads a checkpoint"));
+  }
+  std::string data;
+  char buffer[1 << 16];
+  while (static_cast<int64_t>(data.size()) <= max_bytes) {
+    const int64_t wanted = std::min<int64_t>(
+        sizeof(buffer), max_bytes + 1 - static_cast<int64_t>(data.size()));
+    const ssize_t n = read(fd, buffer, static_cast<size_t>(wanted));
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return absl::ErrnoToStatus(errno, absl::StrCat("read ", path));
+    if (n == 0) return data;
+    data.append(buffer, static_cast<size_t>(n));
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat(path, " holds more than ", max_bytes, " bytes; ", limit));
+}
+
 absl::Status RunRegister(const Context& ctx, const RegisterArgs& args) {
   std::string blob;
   if (!args.blob_path.empty()) {
-    ASSIGN_OR_RETURN(blob, util::PosixFileSystem()->ReadFile(args.blob_path));
+    ASSIGN_OR_RETURN(blob, ReadBlobFile(args.blob_path, args.max_blob_bytes));
   }
   ASSIGN_OR_RETURN(auto client, Connect(ctx));
   proto::EntryMsg entry;
@@ -693,15 +741,17 @@ absl::StatusOr<Runner> ParseCommand(const std::string& command,
   }
 
   if (command == "register") {
-    std::string player, version, env_steps, config_hash, blob, mu, sigma;
+    std::string player, version, env_steps, config_hash, blob, max_blob, mu,
+        sigma;
     bool has_player = false, has_version = false, has_env_steps = false,
-         has_config_hash = false, has_blob = false, has_mu = false,
-         has_sigma = false, anchor = false;
+         has_config_hash = false, has_blob = false, has_max_blob = false,
+         has_mu = false, has_sigma = false, anchor = false;
     specs.push_back({"--player", true, &player, &has_player});
     specs.push_back({"--version", true, &version, &has_version});
     specs.push_back({"--env_steps", true, &env_steps, &has_env_steps});
     specs.push_back({"--config_hash", true, &config_hash, &has_config_hash});
     specs.push_back({"--blob", true, &blob, &has_blob});
+    specs.push_back({"--max_blob_bytes", true, &max_blob, &has_max_blob});
     specs.push_back({"--mu", true, &mu, &has_mu});
     specs.push_back({"--sigma", true, &sigma, &has_sigma});
     specs.push_back({"--anchor", false, nullptr, &anchor});
@@ -731,6 +781,10 @@ absl::StatusOr<Runner> ParseCommand(const std::string& command,
     } else if (!anchor) {
       return absl::InvalidArgumentError(
           "register: missing --blob FILE (only an --anchor may have none)");
+    }
+    if (has_max_blob) {
+      ASSIGN_OR_RETURN(parsed.max_blob_bytes,
+                       ParseNonNegative("--max_blob_bytes", max_blob));
     }
     if (has_mu != has_sigma) {
       return absl::InvalidArgumentError(
@@ -835,12 +889,17 @@ std::string LeagueCtlUsage() {
       "'name value'\n"
       "  register --player P --version V [--env_steps N] "
       "[--config_hash H]\n"
-      "           --blob FILE [--mu M --sigma S] [--anchor]\n"
+      "           --blob FILE [--max_blob_bytes N] [--mu M --sigma S] "
+      "[--anchor]\n"
       "      registers a checkpoint and prints its id; --mu/--sigma give "
       "its initial\n"
       "      rating; --anchor adds a fixed-rating anchor (needs --mu and "
       "--sigma,\n"
-      "      --blob optional)\n"
+      "      --blob optional). FILE is a regular file or a pipe of at most "
+      "N bytes\n"
+      "      (default ",
+      kLeagueCtlDefaultMaxBlobBytes,
+      ", a league's default limit)\n"
       "  rate --winner MU,SIGMA --loser MU,SIGMA [--draw]\n"
       "       [--env MU,SIGMA,BETA,TAU,DRAW_PROBABILITY]\n"
       "      local TrueSkill 1 vs 1 update (no server; default env "

@@ -30,6 +30,7 @@
 #ifndef LUXRL_LEAGUE_CTL_H_
 #define LUXRL_LEAGUE_CTL_H_
 
+#include <cstdint>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -41,6 +42,10 @@ namespace luxrl::league {
 
 inline constexpr const char* kLeagueCtlDefaultEndpoint = kDefaultLeagueEndpoint;
 inline constexpr int kLeagueCtlDefaultTimeoutMs = 3000;
+// register reads at most this many blob bytes unless --max_blob_bytes says
+// otherwise: the most a league accepts by default
+// (league::OpenOptions::max_blob_bytes, pinned by a test).
+inline constexpr int64_t kLeagueCtlDefaultMaxBlobBytes = int64_t{1} << 30;
 
 // Runs one league_ctl command. `args` excludes argv[0]. Writes results to
 // `out` and diagnostics to `err`; returns the exit code (see above).

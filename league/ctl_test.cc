@@ -450,6 +450,99 @@ TEST(LeagueCtlNoServerTest, EndpointFromEnvironment) {
 }
 
 // ---------------------------------------------------------------------------
+// register --blob: what is read, and how much.
+// ---------------------------------------------------------------------------
+
+// `register` with `blob` and these options against an endpoint where nothing
+// listens: any error comes from reading the blob, before connecting.
+CtlResult RegisterWithoutServer(const std::string& blob,
+                                std::vector<std::string> options = {}) {
+  std::vector<std::string> args = {
+      "--endpoint",
+      absl::StrCat("tcp://127.0.0.1:", ClosedPort()),
+      "--timeout_ms",
+      "100",
+      "register",
+      "--player",
+      "p",
+      "--version",
+      "1",
+      "--blob",
+      blob};
+  args.insert(args.end(), options.begin(), options.end());
+  return RunCtl(SharedContext(), args);
+}
+
+// A pipe holding `bytes` (the write end closed); the read end, to be read
+// as /dev/fd/N, is returned and must be closed by the caller.
+int PipeHolding(const std::string& bytes) {
+  int fds[2];
+  EXPECT_EQ(pipe(fds), 0);
+  EXPECT_EQ(write(fds[1], bytes.data(), bytes.size()),
+            static_cast<ssize_t>(bytes.size()));
+  close(fds[1]);
+  return fds[0];
+}
+
+TEST(LeagueCtlRegisterBlobTest, DefaultLimitIsTheLeagues) {
+  EXPECT_EQ(kLeagueCtlDefaultMaxBlobBytes, OpenOptions{}.max_blob_bytes);
+  EXPECT_THAT(LeagueCtlUsage(), HasSubstr("--max_blob_bytes"));
+}
+
+// /dev/zero never ends: league_ctl read it until memory ran out. Devices
+// and folders are refused before a byte is read.
+TEST(LeagueCtlRegisterBlobTest, RefusesDevicesAndFolders) {
+  const std::string folder = NewFolder();
+  fs::create_directories(folder);
+  for (const std::string& path : {std::string("/dev/zero"), folder}) {
+    const CtlResult r = RegisterWithoutServer(path);
+    EXPECT_EQ(r.code, 1) << r;
+    EXPECT_THAT(r.err, AllOf(StartsWith("error: "), HasSubstr(path),
+                             HasSubstr("not a regular file or a pipe")))
+        << r;
+  }
+  fs::remove_all(folder);
+}
+
+// A pipe is read up to one byte past the limit, then refused: the rest
+// stays unread in the pipe.
+TEST(LeagueCtlRegisterBlobTest, StopsReadingAPipeOneBytePastTheLimit) {
+  const int fd = PipeHolding(std::string(1000, 'x'));
+  const std::string path = absl::StrCat("/dev/fd/", fd);
+  const CtlResult r = RegisterWithoutServer(path, {"--max_blob_bytes", "100"});
+  EXPECT_EQ(r.code, 1) << r;
+  EXPECT_THAT(r.err, AllOf(StartsWith("error: "), HasSubstr(path),
+                           HasSubstr("more than 100 bytes"),
+                           HasSubstr("--max_blob_bytes")))
+      << r;
+  char rest[2000];
+  EXPECT_EQ(read(fd, rest, sizeof(rest)), 1000 - 101);
+  close(fd);
+}
+
+TEST(LeagueCtlRegisterBlobTest, RefusesARegularFileOverTheLimitUnread) {
+  const std::string folder = NewFolder();
+  fs::create_directories(folder);
+  const std::string path = folder + "/blob";
+  WriteFileBytes(path, std::string(11, 'x'));
+  const CtlResult r = RegisterWithoutServer(path, {"--max_blob_bytes=10"});
+  EXPECT_EQ(r.code, 1) << r;
+  EXPECT_THAT(r.err, AllOf(StartsWith("error: "), HasSubstr(path),
+                           HasSubstr("11 bytes"), HasSubstr("limit is 10")))
+      << r;
+  fs::remove_all(folder);
+}
+
+TEST(LeagueCtlRegisterBlobTest, BadLimitIsAUsageError) {
+  for (const char* limit : {"-1", "x", ""}) {
+    const CtlResult r =
+        RegisterWithoutServer("/dev/null", {"--max_blob_bytes", limit});
+    EXPECT_EQ(r.code, 2) << r;
+    EXPECT_THAT(r.err, HasSubstr("--max_blob_bytes")) << r;
+  }
+}
+
+// ---------------------------------------------------------------------------
 // Against an in-process league_server.
 // ---------------------------------------------------------------------------
 
@@ -596,6 +689,25 @@ TEST_F(LeagueCtlServerTest, RegisterPoolAndGet) {
   EXPECT_EQ(r.code, 1) << r;
   EXPECT_THAT(r.err, AllOf(StartsWith("error: "), HasSubstr("99")));
   EXPECT_FALSE(fs::exists(files_ + "/never"));
+}
+
+// Blobs at the limit go through, from a file or a pipe.
+TEST_F(LeagueCtlServerTest, RegistersBlobsAtTheLimitFromFilesAndPipes) {
+  const std::string blob = SomeBlob(100, 7);
+  CtlResult r = Ctl({"register", "--player", "file", "--version", "0", "--blob",
+                     BlobFile("at_limit", blob), "--max_blob_bytes", "100"});
+  EXPECT_EQ(r.code, 0) << r;
+  EXPECT_EQ(r.out, "0\n");
+  const int fd = PipeHolding(blob);
+  r = Ctl({"register", "--player", "pipe", "--version", "0", "--blob",
+           absl::StrCat("/dev/fd/", fd), "--max_blob_bytes", "100"});
+  close(fd);
+  EXPECT_EQ(r.code, 0) << r;
+  EXPECT_EQ(r.out, "1\n");
+  const std::string out_path = files_ + "/downloaded";
+  r = Ctl({"get", "1", "-o", out_path});
+  ASSERT_EQ(r.code, 0) << r;
+  EXPECT_EQ(ReadFileBytes(out_path), blob);
 }
 
 TEST_F(LeagueCtlServerTest, ReportAndLeaderboard) {
