@@ -31,6 +31,24 @@ absl::Status ZmqError(std::string_view what, const zmq::error_t& error) {
   }
 }
 
+// How ZeroMQ must be asked to bind or connect a parsed endpoint so that it
+// means what IsLoopback read: ZeroMQ binds interface names and IP addresses,
+// not host names, so "localhost" becomes 127.0.0.1 (for connecting too, so
+// that both sides agree whatever the resolver prefers); and it takes IPv6
+// addresses only with ZMQ_IPV6 set.
+struct ZmqTarget {
+  std::string endpoint;
+  bool ipv6 = false;
+};
+
+ZmqTarget ZmqTargetOf(const Endpoint& parsed, const std::string& endpoint) {
+  if (parsed.transport != "tcp") return {endpoint, false};
+  if (absl::AsciiStrToLower(parsed.host) == "localhost") {
+    return {absl::StrCat("tcp://127.0.0.1:", parsed.port), false};
+  }
+  return {endpoint, parsed.host.find(':') != std::string::npos};
+}
+
 }  // namespace
 
 absl::StatusOr<Endpoint> ParseEndpoint(std::string_view endpoint) {
@@ -109,8 +127,10 @@ absl::StatusOr<Socket> Socket::Create(zmq::context_t& context,
 absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
   absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
   if (!parsed.ok()) return parsed.status();
+  const ZmqTarget target = ZmqTargetOf(*parsed, endpoint);
   try {
-    socket_->bind(endpoint);
+    socket_->set(zmq::sockopt::ipv6, target.ipv6);
+    socket_->bind(target.endpoint);
     return socket_->get(zmq::sockopt::last_endpoint);
   } catch (const zmq::error_t& error) {
     return ZmqError(absl::StrCat("binding ", endpoint), error);
@@ -120,8 +140,10 @@ absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
 absl::Status Socket::Connect(const std::string& endpoint) {
   absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
   if (!parsed.ok()) return parsed.status();
+  const ZmqTarget target = ZmqTargetOf(*parsed, endpoint);
   try {
-    socket_->connect(endpoint);
+    socket_->set(zmq::sockopt::ipv6, target.ipv6);
+    socket_->connect(target.endpoint);
     return absl::OkStatus();
   } catch (const zmq::error_t& error) {
     return ZmqError(absl::StrCat("connecting to ", endpoint), error);

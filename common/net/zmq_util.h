@@ -65,6 +65,9 @@ class Socket {
   // Binds and returns the resolved endpoint (ZMQ_LAST_ENDPOINT), e.g.
   // tcp://127.0.0.1:43117 for tcp://127.0.0.1:0. Unavailable (address in
   // use) or InvalidArgument (bad endpoint) with the endpoint named.
+  // Every host IsLoopback accepts works for Bind and Connect: "localhost"
+  // means 127.0.0.1 (tcp://localhost:0 binds e.g. tcp://127.0.0.1:43117),
+  // and IPv6 addresses ([::1]) turn ZMQ_IPV6 on for the socket.
   absl::StatusOr<std::string> Bind(const std::string& endpoint);
   absl::Status Connect(const std::string& endpoint);
 

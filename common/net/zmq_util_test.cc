@@ -1,6 +1,14 @@
 #include "common/net/zmq_util.h"
 
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <iostream>
+#include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
@@ -79,6 +87,61 @@ void ServeOne(Socket& router) {
   std::string payload(FrameView((*frames)[2]));
   for (char& c : payload) c = static_cast<char>(std::toupper(c));
   ASSERT_OK(router.SendStrings({FrameView((*frames)[0]), "", payload}));
+}
+
+// Whether this machine has an IPv6 loopback interface to bind.
+bool HasIpv6Loopback() {
+  const int fd = socket(AF_INET6, SOCK_STREAM, 0);
+  if (fd < 0) return false;
+  sockaddr_in6 addr{};
+  addr.sin6_family = AF_INET6;
+  addr.sin6_addr = in6addr_loopback;
+  const bool ok =
+      bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
+  close(fd);
+  return ok;
+}
+
+// Every host name the loopback check accepts can be bound and served:
+// ZeroMQ alone failed them with "No such device" (it binds no host names,
+// and IPv6 addresses only with ZMQ_IPV6).
+TEST(SocketTest, EveryLoopbackNameBindsAndServes) {
+  std::vector<std::pair<std::string, std::string>> cases = {
+      // endpoint, what the bound endpoint starts with
+      {"tcp://localhost:0", "tcp://127.0.0.1:"},
+      {"tcp://LocalHost:0", "tcp://127.0.0.1:"},
+  };
+  if (HasIpv6Loopback()) {
+    cases.push_back({"tcp://[::1]:0", "tcp://[::1]:"});
+    cases.push_back({"tcp://::1:0", "tcp://[::1]:"});
+  } else {
+    std::cerr << "no IPv6 loopback here: [::1] not tried\n";
+  }
+  for (const auto& [requested, bound_prefix] : cases) {
+    SCOPED_TRACE(requested);
+    ASSERT_OK(CheckBindEndpoint(requested, /*allow_public=*/false));
+    zmq::context_t context;
+    ASSERT_OK_AND_ASSIGN(Socket router,
+                         Socket::Create(context, zmq::socket_type::router));
+    ASSERT_OK_AND_ASSIGN(std::string bound, router.Bind(requested));
+    EXPECT_THAT(bound, StartsWith(bound_prefix));
+    // Clients reach it by the bound endpoint and, for localhost, by name.
+    std::vector<std::string> targets = {bound};
+    if (bound_prefix == "tcp://127.0.0.1:") {
+      targets.push_back("tcp://localhost:" +
+                        bound.substr(bound.rfind(':') + 1));
+    }
+    std::thread server([&] {
+      for (size_t i = 0; i < targets.size(); ++i) ServeOne(router);
+    });
+    for (const std::string& target : targets) {
+      ASSERT_OK_AND_ASSIGN(auto client,
+                           DealerClient::Create(context, {target, 5000}));
+      EXPECT_THAT(client->Call("hi"), IsOkAndHolds(std::string("HI")))
+          << target;
+    }
+    server.join();
+  }
 }
 
 TEST(DealerClientTest, CallsAndReceivesTheReply) {
