@@ -4,7 +4,12 @@
 //                 [--endpoint tcp://127.0.0.1:5557] [--pool_limit N ...]
 //
 // The settings are the run config's self_play and league sections
-// (league/run_settings.h); each flag given overrides one of them.
+// (league/run_settings.h); each flag given overrides one of them. They are
+// validated whether the league is new or not. A league keeps the settings
+// it was created with (pool limit, eviction, payoff decay, TrueSkill env:
+// its stored config): by default a server on an existing league uses them
+// and warns, field by field, about the settings given that differ;
+// --use_stored_config=false refuses to start instead.
 //
 // Prints "league_server: serving DIR on ENDPOINT" once bound (with port 0
 // the real port; --endpoint_file also writes it to a file, for scripts).
@@ -14,6 +19,7 @@
 #include <cstdio>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/flags/flag.h"
@@ -36,8 +42,10 @@ ABSL_FLAG(bool, allow_public_bind, false,
 ABSL_FLAG(std::string, endpoint_file, "",
           "if set, write the bound endpoint to this file");
 ABSL_FLAG(bool, use_stored_config, true,
-          "for an existing league keep its stored config and ignore the "
-          "league settings; false: they must match it");
+          "an existing league keeps the config it was created with (pool "
+          "limit, eviction, payoff decay, TrueSkill env): true = use it and "
+          "warn about each setting given that differs; false = refuse to "
+          "start unless the settings match it");
 // The league settings come from the run config (--config FILE.textproto and
 // --set FIELD=VALUE, as every process of a run reads it; defaults =
 // proto/config.proto = the league library's). These flags override single
@@ -79,6 +87,62 @@ luxrl::league::LeagueServer* g_server = nullptr;
 
 void HandleSignal(int) {
   if (g_server != nullptr) g_server->Stop();
+}
+
+// A number for a message: 10 significant digits, or all 17 where that is
+// needed to tell it from `other`.
+std::string Number(double value, double other) {
+  char text[32], other_text[32];
+  std::snprintf(text, sizeof(text), "%.10g", value);
+  std::snprintf(other_text, sizeof(other_text), "%.10g", other);
+  if (value != other && std::string(text) == other_text) {
+    std::snprintf(text, sizeof(text), "%.17g", value);
+  }
+  return text;
+}
+
+// Tells that the league's `stored` config is used instead of the `given`
+// settings: one line per field that differs, named as in league_ctl stats.
+void WarnAboutIgnoredSettings(const std::string& folder,
+                              const luxrl::league::LeagueConfig& stored,
+                              const luxrl::league::LeagueConfig& given) {
+  std::fprintf(stderr,
+               "league_server: warning: the league in %s keeps the config it "
+               "was created with; ignoring the settings given that differ "
+               "(--use_stored_config=false refuses to start instead):\n",
+               folder.c_str());
+  auto line = [](const char* name, const std::string& given_text,
+                 const std::string& stored_text) {
+    std::fprintf(stderr, "league_server:   %s: given %s, stored %s (used)\n",
+                 name, given_text.c_str(), stored_text.c_str());
+  };
+  if (stored.pool_limit != given.pool_limit) {
+    line("pool_limit", absl::StrCat(given.pool_limit),
+         absl::StrCat(stored.pool_limit));
+  }
+  if (stored.eviction != given.eviction) {
+    line("eviction", std::string(luxrl::league::EvictionName(given.eviction)),
+         std::string(luxrl::league::EvictionName(stored.eviction)));
+  }
+  const std::pair<const char*, double luxrl::league::TrueSkillEnv::*>
+      trueskill[] = {
+          {"trueskill.mu", &luxrl::league::TrueSkillEnv::mu},
+          {"trueskill.sigma", &luxrl::league::TrueSkillEnv::sigma},
+          {"trueskill.beta", &luxrl::league::TrueSkillEnv::beta},
+          {"trueskill.tau", &luxrl::league::TrueSkillEnv::tau},
+          {"trueskill.draw_probability",
+           &luxrl::league::TrueSkillEnv::draw_probability},
+      };
+  auto number_line = [&line](const char* name, double given_value,
+                             double stored_value) {
+    if (given_value == stored_value) return;
+    line(name, Number(given_value, stored_value),
+         Number(stored_value, given_value));
+  };
+  number_line("payoff_decay", given.payoff_decay, stored.payoff_decay);
+  for (const auto& [name, field] : trueskill) {
+    number_line(name, given.trueskill.*field, stored.trueskill.*field);
+  }
 }
 
 int Fail(const std::string& what, const absl::Status& status) {
@@ -167,6 +231,15 @@ int main(int argc, char** argv) {
     settings->league.pool_limit = *v;
   }
 
+  // Whether the stored part of the settings was given at all (a run config,
+  // an override or a flag): only then can a stored config ignore it.
+  const bool league_settings_given =
+      !absl::GetFlag(FLAGS_config).empty() || !overrides.empty() ||
+      absl::GetFlag(FLAGS_pool_limit) || absl::GetFlag(FLAGS_eviction) ||
+      absl::GetFlag(FLAGS_payoff_decay) || absl::GetFlag(FLAGS_ts_mu) ||
+      absl::GetFlag(FLAGS_ts_sigma) || absl::GetFlag(FLAGS_ts_beta) ||
+      absl::GetFlag(FLAGS_ts_tau) || absl::GetFlag(FLAGS_ts_draw_probability);
+
   OpenOptions open;
   open.use_stored_config = absl::GetFlag(FLAGS_use_stored_config);
   open.config = settings->league;
@@ -194,6 +267,9 @@ int main(int argc, char** argv) {
   absl::StatusOr<std::unique_ptr<League>> league = League::Open(folder, open);
   if (!league.ok())
     return Fail(absl::StrCat("opening ", folder), league.status());
+  if (league_settings_given && (*league)->config() != settings->league) {
+    WarnAboutIgnoredSettings(folder, (*league)->config(), settings->league);
+  }
   zmq::context_t context;
   absl::StatusOr<std::unique_ptr<LeagueServer>> server =
       LeagueServer::Create(league->get(), options, context);
