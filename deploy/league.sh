@@ -12,6 +12,8 @@
 # the endpoint is $LUXRL_LEAGUE_ENDPOINT if set, else the config's league.endpoint
 # (tcp://127.0.0.1:5557); pass --endpoint to change it, e.g. tcp://127.0.0.1:0 for any free
 # port. Binaries come from $LUXRL_BUILD_DIR or <repo>/build (run deploy/setup.sh first).
+# stop and status only act on the pid in league.pid if it is a running league_server; a
+# stale pid file is removed (with a message) and its pid never signalled.
 set -euo pipefail
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -19,7 +21,7 @@ BUILD_DIR="${LUXRL_BUILD_DIR:-${REPO_DIR}/build}"
 SERVER="${BUILD_DIR}/league/league_server"
 CTL="${BUILD_DIR}/league/league_ctl"
 
-usage() { sed -n '2,14p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,16p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "league.sh: $*" >&2; exit 1; }
 
 [[ $# -ge 2 ]] || { usage >&2; exit 2; }
@@ -29,11 +31,41 @@ shift 2
 pid_file="${run_dir}/league.pid"
 endpoint_file="${run_dir}/league.endpoint"
 
+# The program name of a running process ("" when there is none).
+process_name() {
+  if [[ -r "/proc/$1/comm" ]]; then
+    cat "/proc/$1/comm" 2>/dev/null || true
+  else
+    ps -o comm= -p "$1" 2>/dev/null || true
+  fi
+}
+
+# Prints the pid of the league server the pid file names, if it is running.
+# A pid file that names nothing running, or something that is not a
+# league_server (a stale file whose pid was reused, or garbage), is removed
+# with a message on stderr: nothing but a league_server is ever signalled.
 running_pid() {
   [[ -f "${pid_file}" ]] || return 1
-  local pid
-  pid="$(cat "${pid_file}")"
-  kill -0 "${pid}" 2>/dev/null || return 1
+  local pid="" name
+  # The first line, without surrounding blanks, of at most 64 bytes.
+  read -r pid < <(head -c 64 "${pid_file}") || true
+  if [[ ! "${pid}" =~ ^[1-9][0-9]{0,9}$ ]]; then
+    echo "league.sh: ${pid_file} holds no pid ('${pid}'); removing it" >&2
+    rm -f "${pid_file}"
+    return 1
+  fi
+  if ! kill -0 "${pid}" 2>/dev/null; then
+    echo "league.sh: pid ${pid} from ${pid_file} is not running; removing the stale pid file" >&2
+    rm -f "${pid_file}"
+    return 1
+  fi
+  name="$(process_name "${pid}")"
+  if [[ "${name}" != "league_server" ]]; then
+    echo "league.sh: pid ${pid} from ${pid_file} is '${name}', not a league_server;" \
+      "not signalling it, removing the stale pid file" >&2
+    rm -f "${pid_file}"
+    return 1
+  fi
   echo "${pid}"
 }
 
