@@ -11,11 +11,13 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <memory>
 #include <optional>
 #include <random>
+#include <sstream>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -26,6 +28,8 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "common/net/zmq_util.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
@@ -152,6 +156,16 @@ TEST_F(LeagueServerTest, BadOptionsAndAddressInUse) {
   ServerOptions options = LoopbackOptions();
   options.max_batch = 0;
   EXPECT_THAT(LeagueServer::Create(league_.get(), options, context_), invalid);
+  for (const auto& zero : std::vector<std::function<void(ServerOptions&)>>{
+           [](ServerOptions& o) { o.receive_hwm = 0; },
+           [](ServerOptions& o) { o.max_round_bytes = 0; },
+           [](ServerOptions& o) { o.max_queued_reply_bytes_per_client = 0; },
+           [](ServerOptions& o) { o.max_queued_reply_bytes = -1; }}) {
+    options = LoopbackOptions();
+    zero(options);
+    EXPECT_THAT(LeagueServer::Create(league_.get(), options, context_),
+                invalid);
+  }
   options = LoopbackOptions();
   options.service.max_chunk_bytes = 0;
   EXPECT_THAT(LeagueServer::Create(league_.get(), options, context_), invalid);
@@ -785,16 +799,17 @@ proto::LeagueRequest ReportRequestFor(int i) {
   return request;
 }
 
-// In the forked child: serves the league in `folder` on an ephemeral port
-// and writes the endpoint (u32 length, bytes) to `fd`. Never returns; runs
-// no test code.
-[[noreturn]] void RunServerChild(const std::string& folder, int fd) {
+// In the forked child: serves the league in `folder` with `options` and
+// writes the endpoint (u32 length, bytes) to `fd`. Never returns; runs no
+// test code.
+[[noreturn]] void RunServerChild(const std::string& folder,
+                                 const ServerOptions& options, int fd) {
   absl::StatusOr<std::unique_ptr<League>> league =
       League::Open(folder, OpenOptions());
   if (!league.ok()) _exit(2);
   zmq::context_t context;
   absl::StatusOr<std::unique_ptr<LeagueServer>> server =
-      LeagueServer::Create(league->get(), LoopbackOptions(), context);
+      LeagueServer::Create(league->get(), options, context);
   if (!server.ok()) _exit(3);
   const std::string& endpoint = (*server)->endpoint();
   const uint32_t size = static_cast<uint32_t>(endpoint.size());
@@ -828,6 +843,31 @@ struct ChildGuard {
   }
   ~ChildGuard() { KillAndWait(); }
 };
+
+// Forks a child that serves the league in `folder` with `options` (see
+// RunServerChild) and returns its endpoint, or "" if it did not start. Call
+// it with no zmq context alive in this process.
+std::string StartServerChild(const std::string& folder,
+                             const ServerOptions& options, ChildGuard* child) {
+  int fds[2];
+  if (pipe(fds) != 0) return "";
+  child->pid = fork();
+  if (child->pid < 0) return "";
+  if (child->pid == 0) {
+    close(fds[0]);
+    RunServerChild(folder, options, fds[1]);
+  }
+  close(fds[1]);
+  uint32_t size = 0;
+  std::string endpoint;
+  const bool got_size = ReadFully(fds[0], &size, sizeof(size));
+  if (got_size && size < 1000) {
+    endpoint.resize(size);
+    if (!ReadFully(fds[0], endpoint.data(), size)) endpoint.clear();
+  }
+  close(fds[0]);
+  return endpoint;
+}
 
 // The league after each prefix of the load, replayed in-process:
 // index(k) = SerializeIndex() after the registrations and reports 0..k-1.
@@ -866,24 +906,9 @@ class Replay {
 void KillRound(const std::string& folder, int acks, int in_flight,
                int wait_replies, int* acked) {
   *acked = 0;
-  int fds[2];
-  ASSERT_EQ(pipe(fds), 0);
   ChildGuard child;
-  child.pid = fork();
-  ASSERT_GE(child.pid, 0);
-  if (child.pid == 0) {
-    close(fds[0]);
-    RunServerChild(folder, fds[1]);
-  }
-  close(fds[1]);
-  uint32_t size = 0;
-  std::string endpoint;
-  const bool got_size = ReadFully(fds[0], &size, sizeof(size));
-  if (got_size && size < 1000) {
-    endpoint.resize(size);
-    if (!ReadFully(fds[0], endpoint.data(), size)) endpoint.clear();
-  }
-  close(fds[0]);
+  const std::string endpoint =
+      StartServerChild(folder, LoopbackOptions(), &child);
   ASSERT_FALSE(endpoint.empty()) << "the child did not start";
 
   // Created after the fork, gone before the next one.
@@ -983,6 +1008,162 @@ TEST(LeagueServerKillTest, KillMidLoadLosesNoAcknowledgedReport) {
   EXPECT_EQ(league->counters().games_reported, games + 1);
   EXPECT_EQ(league->SerializeIndex(),
             replay.index(static_cast<int>(games) + 1));
+}
+
+// ---------------------------------------------------------------------------
+// Memory bounds (hardening item 2).
+// ---------------------------------------------------------------------------
+
+// A field of /proc/<pid>/status in kB ("VmRSS", "VmHWM"); -1 if unreadable.
+int64_t ProcStatusKb(pid_t pid, const std::string& field) {
+  std::ifstream in(absl::StrCat("/proc/", pid, "/status"));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind(field + ":", 0) == 0) {
+      int64_t kb = -1;
+      std::istringstream(line.substr(field.size() + 1)) >> kb;
+      return kb;
+    }
+  }
+  return -1;
+}
+
+// A frame of the first `size` bytes of `buffer`, without a copy (so that
+// the hostile client stays small; `buffer` must outlive the socket).
+zmq::message_t SharedFrame(const std::string& buffer, size_t size) {
+  return zmq::message_t(
+      const_cast<char*>(buffer.data()), size, [](void*, void*) {}, nullptr);
+}
+
+// Receives `count` replies on `dealer` and expects each to be an error with
+// `code`.
+void ExpectErrorReplies(net::Socket& dealer, int count, absl::StatusCode code) {
+  for (int i = 0; i < count; ++i) {
+    SCOPED_TRACE(absl::StrCat("reply ", i));
+    ASSERT_OK_AND_ASSIGN(net::Frames frames, dealer.Receive(60000));
+    ASSERT_THAT(frames, SizeIs(2));
+    proto::LeagueReply reply;
+    ASSERT_TRUE(reply.ParseFromArray(frames[1].data(),
+                                     static_cast<int>(frames[1].size())));
+    EXPECT_EQ(reply.error().code(), static_cast<int>(code));
+  }
+}
+
+int64_t StatsCounter(const proto::StatsReply& stats, const std::string& name) {
+  for (const proto::CounterMsg& c : stats.counters()) {
+    if (c.name() == name) return c.value();
+  }
+  return 0;
+}
+
+// A server process (forked, so its memory is its own) with the default
+// memory bounds, against three hostile clients that send or ask for more
+// than 1 GiB in all: messages of many frames, many requests of the largest
+// frame ZeroMQ lets through, and requests for 4 MiB chunks of a blob whose
+// replies are never read. The server's peak RSS stays within 200 MiB of
+// what it used before, and it still serves.
+TEST(LeagueServerMemoryTest, HostileClientsDoNotGrowTheServer) {
+  const std::string folder = NewFolder();
+  {
+    ASSERT_OK_AND_ASSIGN(auto league, League::Open(folder, OpenOptions()));
+    ASSERT_OK(league->Register(Info(0), BlobFor(0, 8 << 20)).status());
+  }
+  ServerOptions options = LoopbackOptions();
+  options.service.max_request_bytes = 1 << 20;  // frames up to 2 MiB + 4 KiB
+  options.service.max_chunk_bytes = 4 << 20;    // replies of 4 MiB
+  ChildGuard child;
+  const std::string endpoint = StartServerChild(folder, options, &child);
+  ASSERT_FALSE(endpoint.empty()) << "the child did not start";
+
+  zmq::context_t context;
+  ClientOptions client_options;
+  client_options.endpoint = endpoint;
+  client_options.timeout_ms = 60000;
+  ASSERT_OK_AND_ASSIGN(auto client,
+                       LeagueClient::Connect(context, client_options));
+  // Warm up (the server's blob cache, its allocator) before the baseline.
+  ASSERT_OK(client->GetCheckpoint(0).status());
+  ASSERT_OK(client->Stats().status());
+  const int64_t baseline_kb = ProcStatusKb(child.pid, "VmRSS");
+  ASSERT_GT(baseline_kb, 0);
+  const std::string buffer(2 << 20, 'x');
+  int64_t hostile_bytes = 0;  // sent, or asked for
+
+  // 1. Messages of many frames: 32 of 8 x 1 MiB, 32 of 20,000 x 16 bytes.
+  {
+    ASSERT_OK_AND_ASSIGN(
+        net::Socket dealer,
+        net::Socket::Create(context, zmq::socket_type::dealer));
+    ASSERT_OK(dealer.Connect(endpoint));
+    for (int i = 0; i < 64; ++i) {
+      const bool big = i % 2 == 0;
+      net::Frames frames;
+      frames.emplace_back();  // the delimiter
+      for (int k = 0; k < (big ? 8 : 20000); ++k) {
+        frames.push_back(SharedFrame(buffer, big ? 1 << 20 : 16));
+        hostile_bytes += static_cast<int64_t>(frames.back().size());
+      }
+      ASSERT_OK(dealer.Send(frames, 60000));
+    }
+    ASSERT_NO_FATAL_FAILURE(
+        ExpectErrorReplies(dealer, 64, absl::StatusCode::kInvalidArgument));
+  }
+  // 2. 256 requests of 2 MiB: over the service's limit, under ZeroMQ's.
+  {
+    ASSERT_OK_AND_ASSIGN(
+        net::Socket dealer,
+        net::Socket::Create(context, zmq::socket_type::dealer));
+    ASSERT_OK(dealer.Connect(endpoint));
+    for (int i = 0; i < 256; ++i) {
+      net::Frames frames;
+      frames.emplace_back();
+      frames.push_back(SharedFrame(buffer, 2 << 20));
+      hostile_bytes += 2 << 20;
+      ASSERT_OK(dealer.Send(frames, 60000));
+    }
+    ASSERT_NO_FATAL_FAILURE(
+        ExpectErrorReplies(dealer, 256, absl::StatusCode::kResourceExhausted));
+  }
+  // 3. 128 requests for 4 MiB of the blob; the replies are never read.
+  net::SocketOptions unread;
+  unread.receive_high_water_mark = 1;
+  ASSERT_OK_AND_ASSIGN(
+      net::Socket hoarder,
+      net::Socket::Create(context, zmq::socket_type::dealer, unread));
+  ASSERT_OK(hoarder.Connect(endpoint));
+  for (int i = 0; i < 128; ++i) {
+    proto::LeagueRequest request;
+    request.set_version(kLeagueProtocolVersion);
+    request.set_request_id(static_cast<uint64_t>(i));
+    request.mutable_get_checkpoint()->set_id(0);
+    request.mutable_get_checkpoint()->set_offset((i % 2) << 22);
+    ASSERT_OK(hoarder.SendStrings({"", request.SerializeAsString()}, 60000));
+    hostile_bytes += 4 << 20;
+  }
+  // Until the server has handled them all (asked on another connection).
+  proto::StatsReply stats;
+  const absl::Time deadline = absl::Now() + absl::Seconds(120);
+  do {
+    ASSERT_OK_AND_ASSIGN(stats, client->Stats());
+  } while (StatsCounter(stats, "requests.get_checkpoint") < 2 + 128 &&
+           absl::Now() < deadline);
+  ASSERT_EQ(StatsCounter(stats, "requests.get_checkpoint"), 2 + 128);
+
+  const int64_t peak_kb = ProcStatusKb(child.pid, "VmHWM");
+  RecordProperty("baseline_kb", static_cast<int>(baseline_kb));
+  RecordProperty("peak_kb", static_cast<int>(peak_kb));
+  EXPECT_GT(hostile_bytes, int64_t{1} << 30);
+  EXPECT_LT(peak_kb - baseline_kb, 200 << 10)
+      << "baseline " << baseline_kb << " kB, peak " << peak_kb << " kB";
+  EXPECT_EQ(StatsCounter(stats, "rejected.framing"), 64);
+  EXPECT_EQ(StatsCounter(stats, "rejected.oversized"), 256);
+  // Most of the unread replies were dropped, not queued.
+  EXPECT_GE(StatsCounter(stats, "dropped.reply_queue_full"), 64);
+  // And the server still serves, also the hoarder once it reads.
+  ASSERT_OK_AND_ASSIGN(std::string blob, client->GetCheckpoint(0));
+  EXPECT_EQ(blob.size(), size_t{8} << 20);
+  ASSERT_OK_AND_ASSIGN(net::Frames first, hoarder.Receive(60000));
+  EXPECT_THAT(first, SizeIs(2));
 }
 
 }  // namespace

@@ -167,8 +167,8 @@ LeagueService::Parsed LeagueService::Parse(std::string_view bytes) {
   return parsed;
 }
 
-std::vector<std::string> LeagueService::HandleBatch(
-    const std::vector<std::string_view>& requests) {
+void LeagueService::HandleBatch(const std::vector<std::string_view>& requests,
+                                const ReplySink& sink) {
   Count("batches");
   Count("batched_requests", static_cast<int64_t>(requests.size()));
   std::vector<Parsed> parsed;
@@ -176,6 +176,19 @@ std::vector<std::string> LeagueService::HandleBatch(
   for (std::string_view bytes : requests) parsed.push_back(Parse(bytes));
 
   std::vector<proto::LeagueReply> replies(requests.size());
+  // Replies go to `sink` in order, each as soon as it and all before it are
+  // final (a report's after its run's commit), and are freed right away.
+  std::vector<bool> final(requests.size(), false);
+  size_t next_out = 0;
+  auto finish = [&](size_t i) {
+    final[i] = true;
+    for (; next_out < replies.size() && final[next_out]; ++next_out) {
+      std::string bytes = replies[next_out].SerializeAsString();
+      replies[next_out] = proto::LeagueReply();
+      parsed[next_out] = Parsed();
+      sink(next_out, std::move(bytes));
+    }
+  };
   // Indices of the pending run of report requests.
   std::vector<size_t> run;
   auto flush = [&] {
@@ -210,12 +223,15 @@ std::vector<std::string> LeagueService::HandleBatch(
       Count("reports.rejected",
             static_cast<int64_t>(parsed[i].reports.size()) - accepted);
     }
+    const std::vector<size_t> done = std::move(run);
     run.clear();
+    for (size_t i : done) finish(i);
   };
 
   for (size_t i = 0; i < parsed.size(); ++i) {
     if (!parsed[i].ok) {
       replies[i] = std::move(parsed[i].rejection);
+      finish(i);
       continue;
     }
     Count(absl::StrCat("requests.", BodyName(parsed[i].request.body_case())));
@@ -225,14 +241,17 @@ std::vector<std::string> LeagueService::HandleBatch(
     }
     flush();
     replies[i] = HandleOne(parsed[i].request);
+    finish(i);
   }
   flush();
+}
 
-  std::vector<std::string> out;
-  out.reserve(replies.size());
-  for (const proto::LeagueReply& reply : replies) {
-    out.push_back(reply.SerializeAsString());
-  }
+std::vector<std::string> LeagueService::HandleBatch(
+    const std::vector<std::string_view>& requests) {
+  std::vector<std::string> out(requests.size());
+  HandleBatch(requests, [&out](size_t i, std::string reply) {
+    out[i] = std::move(reply);
+  });
   return out;
 }
 

@@ -25,7 +25,9 @@
 #ifndef LUXRL_LEAGUE_SERVICE_H_
 #define LUXRL_LEAGUE_SERVICE_H_
 
+#include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <random>
 #include <string>
@@ -63,8 +65,18 @@ class LeagueService {
   // options that do not Validate() (callers validate user input first).
   LeagueService(League* league, const ServiceOptions& options);
 
-  // Handles requests in arrival order (see the top of this file) and
-  // returns one serialized LeagueReply per request, aligned.
+  // Receives the serialized LeagueReply of requests[index].
+  using ReplySink = std::function<void(size_t index, std::string reply)>;
+
+  // Handles requests in arrival order (see the top of this file) and hands
+  // each request's serialized LeagueReply to `sink`, in order, as soon as it
+  // is final (a report's once its run is committed), keeping no reply
+  // after that: so a caller that sends each reply at once holds one big
+  // reply (a GetCheckpoint chunk) at a time, not a batch of them. The
+  // requests' bytes are all read before the first reply goes out.
+  void HandleBatch(const std::vector<std::string_view>& requests,
+                   const ReplySink& sink);
+  // The same, returning the replies, aligned with the requests.
   std::vector<std::string> HandleBatch(
       const std::vector<std::string_view>& requests);
   std::string Handle(std::string_view request);

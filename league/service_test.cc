@@ -1167,6 +1167,37 @@ TEST_F(LeagueServiceTest, ARunOfReportsIsOneCommit) {
   EXPECT_TRUE(service_->HandleBatch({}).empty());
 }
 
+// Hardening item 2: HandleBatch hands each reply on as soon as it is final
+// (a report's after its run's commit), in order, so that a server holds one
+// big reply at a time.
+TEST_F(LeagueServiceTest, BatchRepliesGoOutAsSoonAsTheyAreFinal) {
+  RegisterN(2);
+  const std::vector<std::string> batch = {
+      GetRequest(0).SerializeAsString(),
+      ReportRequest({{0, 1, kWin}}, 1).SerializeAsString(),
+      "\xff\xff",  // rejected inside the run: waits for it
+      ReportRequest({{1, 0, kWin}}, 2).SerializeAsString(),
+      GetRequest(1).SerializeAsString(),
+      ListRequest().SerializeAsString(),
+  };
+  std::vector<size_t> order;
+  std::vector<int64_t> games_then;  // games_reported when each went out
+  std::vector<std::string> replies(batch.size());
+  service_->HandleBatch(Views(batch), [&](size_t i, std::string reply) {
+    order.push_back(i);
+    games_then.push_back(league_->counters().games_reported);
+    replies[i] = std::move(reply);
+  });
+  EXPECT_THAT(order, ElementsAre(0, 1, 2, 3, 4, 5));
+  // The first reply left before the reports were committed.
+  EXPECT_THAT(games_then, ElementsAre(0, 2, 2, 2, 2, 2));
+  EXPECT_EQ(ParseReply(replies[0]).get_checkpoint().entry().id(), 0);
+  EXPECT_THAT(ReplyStatus(ParseReply(replies[2])),
+              StatusIs(absl::StatusCode::kInvalidArgument));
+  EXPECT_EQ(ParseReply(replies[3]).report_result().accepted(), 1);
+  EXPECT_EQ(Counter(*service_, "commits"), 1);
+}
+
 TEST_F(LeagueServiceTest, BatchWithRejectsInsideARunEqualsOneByOne) {
   RegisterN(3);
   ASSERT_OK_AND_ASSIGN(auto other,
