@@ -14,6 +14,7 @@
 #include "absl/strings/str_join.h"
 #include "common/config/text_config.h"
 #include "common/rl/spec.h"
+#include "common/util/fnv.h"
 #include "common/util/status_macros.h"
 #include "league/run_settings.h"
 
@@ -306,11 +307,7 @@ std::string ModelFingerprint(const proto::RunConfig& config) {
 }
 
 std::string Fnv1a64Hex(std::string_view bytes) {
-  uint64_t hash = 14695981039346656037ull;  // FNV-1a 64 offset basis
-  for (unsigned char c : bytes) {
-    hash ^= c;
-    hash *= 1099511628211ull;  // FNV prime
-  }
+  const uint64_t hash = util::Fnv1a64(bytes);
   char hex[17];
   std::snprintf(hex, sizeof(hex), "%016" PRIx64, hash);
   return std::string(hex, 16);

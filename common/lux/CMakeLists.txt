@@ -5,6 +5,15 @@ luxrl_cc_library(
   DEPS absl::status absl::statusor absl::strings luxrl_check
 )
 
+# Binary game snapshots for lockstep replay.
+luxrl_cc_library(
+  NAME lux_game_codec
+  SRCS game_codec.cc
+  HDRS game_codec.h
+  DEPS lux_engine luxrl_fnv absl::status absl::statusor
+       absl::strings ZLIB::ZLIB
+)
+
 luxrl_cc_library(
   NAME lux_json
   SRCS action_json.cc json_fields.cc obs_json.cc
@@ -36,8 +45,8 @@ luxrl_cc_library(
 
 luxrl_cc_test(
   NAME lux_rules_test
-  SRCS game_rules_test.cc
-  DEPS lux_json lux_testing luxrl_status_matchers
+  SRCS game_rules_test.cc game_codec_test.cc
+  DEPS lux_json lux_game_codec lux_testing luxrl_status_matchers
 )
 
 # Gzip files cut where a test wants and files in a folder per test, for the

@@ -83,6 +83,11 @@ luxrl_cc_library(
 )
 
 luxrl_cc_library(
+  NAME luxrl_fnv
+  HDRS fnv.h
+)
+
+luxrl_cc_library(
   NAME luxrl_strings
   HDRS strings.h
   DEPS absl::strings
