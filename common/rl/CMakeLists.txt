@@ -54,10 +54,19 @@ luxrl_cc_test(
   DEPS rl_actions lux_testing luxrl_status_matchers
 )
 
+# Per-step choices packed for the wire (lockstep replay).
+luxrl_cc_library(
+  NAME rl_choice_codec
+  SRCS choice_codec.cc
+  HDRS choice_codec.h
+  DEPS rl_actions rl_spec lux_engine luxrl_check absl::status absl::strings
+)
+
 luxrl_cc_test(
   NAME rl_env_test
   SRCS reward_test.cc placement_test.cc batched_env_test.cc
-  DEPS rl_batched_env lux_testing luxrl_status_matchers
+       choice_codec_test.cc
+  DEPS rl_batched_env rl_choice_codec lux_testing luxrl_status_matchers
 )
 
 luxrl_cc_binary(
