@@ -1153,7 +1153,14 @@ TEST(LeagueServerMemoryTest, HostileClientsDoNotGrowTheServer) {
   RecordProperty("baseline_kb", static_cast<int>(baseline_kb));
   RecordProperty("peak_kb", static_cast<int>(peak_kb));
   EXPECT_GT(hostile_bytes, int64_t{1} << 30);
-  EXPECT_LT(peak_kb - baseline_kb, 200 << 10)
+  // AddressSanitizer keeps freed memory in quarantine (256 MB by default),
+  // so under it the peak says nothing about what the server holds.
+#if defined(__SANITIZE_ADDRESS__)
+  constexpr int64_t kBoundKb = int64_t{1} << 20;
+#else
+  constexpr int64_t kBoundKb = 200 << 10;
+#endif
+  EXPECT_LT(peak_kb - baseline_kb, kBoundKb)
       << "baseline " << baseline_kb << " kB, peak " << peak_kb << " kB";
   EXPECT_EQ(StatsCounter(stats, "rejected.framing"), 64);
   EXPECT_EQ(StatsCounter(stats, "rejected.oversized"), 256);
