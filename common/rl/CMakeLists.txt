@@ -36,8 +36,8 @@ luxrl_cc_library(
 find_package(Threads REQUIRED)
 luxrl_cc_library(
   NAME rl_batched_env
-  SRCS batched_env.cc
-  HDRS batched_env.h
+  SRCS batched_env.cc game_step.cc
+  HDRS batched_env.h game_step.h
   DEPS rl_features rl_actions rl_reward rl_placement lux_mapgen luxrl_seed
        Threads::Threads
 )
@@ -65,8 +65,9 @@ luxrl_cc_library(
 luxrl_cc_test(
   NAME rl_env_test
   SRCS reward_test.cc placement_test.cc batched_env_test.cc
-       choice_codec_test.cc
-  DEPS rl_batched_env rl_choice_codec lux_testing luxrl_status_matchers
+       choice_codec_test.cc game_step_test.cc
+  DEPS rl_batched_env rl_choice_codec lux_game_codec lux_testing
+       luxrl_status_matchers
 )
 
 luxrl_cc_binary(

@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/lux/mapgen.h"
 #include "common/rl/features.h"
+#include "common/rl/game_step.h"
 #include "common/util/check.h"
 #include "common/util/seed.h"
 
@@ -101,8 +102,7 @@ class WorkerPool {
 };
 
 struct EnvSlot {
-  std::optional<lux::Game> game;
-  std::array<lux::Stats, 2> prev_stats;
+  std::optional<GameStepper> stepper;
   int64_t map_seed = -1;      // -1 for a recorded board
   int64_t games_started = 0;  // index of the next derived map seed
   bool from_board = false;
@@ -173,10 +173,14 @@ bool AllInRange(const RobotChoice* robot, const int8_t* factory,
 }  // namespace
 
 struct BatchedEnv::Impl {
-  Impl(const BatchedEnvConfig& c, Spec s) : config(c), spec(std::move(s)) {}
+  Impl(const BatchedEnvConfig& c, Spec s)
+      : config(c),
+        spec(std::move(s)),
+        step_options{c.decode, c.masks, c.curriculum} {}
 
   BatchedEnvConfig config;
   Spec spec;
+  GameStepOptions step_options;
   std::vector<EnvSlot> envs;
   std::unique_ptr<WorkerPool> pool;
   std::shared_ptr<const lux::Game>
@@ -213,11 +217,10 @@ struct BatchedEnv::Impl {
 
   void StartGame(EnvSlot& slot, lux::Game game, int64_t map_seed,
                  bool from_board) {
-    slot.game.emplace(std::move(game));
+    slot.stepper.emplace(spec, step_options, std::move(game));
     slot.map_seed = map_seed;
     slot.from_board = from_board;
     slot.games_started += 1;
-    slot.prev_stats = slot.game->state().stats;
   }
 
   // A new game on `seed`'s map (or the next seeds' when a map cannot be made).
@@ -258,18 +261,12 @@ struct BatchedEnv::Impl {
 
   void WriteEnvOutputs(int e, BatchedStep& out) {
     EnvSlot& slot = envs[e];
-    const lux::Game& game = *slot.game;
-    const int64_t hw = HW();
     for (int p = 0; p < 2; ++p) {
       const int64_t row = static_cast<int64_t>(e) * 2 + p;
-      WritePlanes(spec, game, p, out.obs.data() + row * spec.obs_floats());
-      ComputeMasks(spec, game, p, slot.masks, config.masks);
-      LUXRL_CHECK(static_cast<int64_t>(slot.masks.robot.size()) == hw &&
-                  static_cast<int64_t>(slot.masks.factory.size()) == hw);
-      std::copy(slot.masks.robot.begin(), slot.masks.robot.end(),
-                out.robot_mask.begin() + row * hw);
-      std::copy(slot.masks.factory.begin(), slot.masks.factory.end(),
-                out.factory_mask.begin() + row * hw);
+      slot.stepper->WriteView(p, out.obs.data() + row * spec.obs_floats(),
+                              out.robot_mask.data() + row * HW(),
+                              out.factory_mask.data() + row * HW(),
+                              slot.masks);
     }
   }
 
@@ -279,28 +276,18 @@ struct BatchedEnv::Impl {
     EnvSlot& slot = envs[e];
     slot.finished.reset();
     slot.status = absl::OkStatus();
-    lux::Game& game = *slot.game;
-    const int64_t hw = HW();
-    lux::JointAction actions;
+    const size_t row0 = static_cast<size_t>(e) * 2 * HW();
+    const size_t row1 = row0 + HW();
+    const GameStepOutcome outcome = slot.stepper->Step(
+        {robot.data() + row0, robot.data() + row1},
+        {factory.data() + row0, factory.data() + row1}, phase);
     for (int p = 0; p < 2; ++p) {
-      const int64_t row = static_cast<int64_t>(e) * 2 + p;
-      actions[p] = DecodeActions(spec, game, p, robot.data() + row * hw,
-                                 factory.data() + row * hw, config.decode);
+      out.rewards[static_cast<size_t>(e) * 2 + p] = outcome.rewards[p];
     }
-    const lux::StepResult result = game.Step(actions);
-    for (int p = 0; p < 2; ++p) {
-      const lux::Stats& stats = game.state().stats[p];
-      double r = 0;
-      if (!phase.sparse) {
-        r = DenseReward(slot.prev_stats[p], stats, config.curriculum.dense);
-      } else if (result.done) {
-        r = SparseReward(result.rewards, p, config.curriculum.lichen_scale);
-      }
-      slot.prev_stats[p] = stats;
-      out.rewards[static_cast<size_t>(e) * 2 + p] = static_cast<float>(r);
-    }
+    const lux::StepResult& result = outcome.result;
     out.dones[e] = result.done ? 1 : 0;
     if (result.done) {
+      const lux::Game& game = slot.stepper->game();
       FinishedGame f;
       f.env = e;
       f.map_seed = slot.map_seed;
@@ -352,8 +339,8 @@ void BatchedEnv::set_env_steps(int64_t env_steps) {
 
 const lux::Game& BatchedEnv::game(int env) const {
   LUXRL_CHECK(env >= 0 && env < impl_->E());
-  LUXRL_CHECK(impl_->envs[env].game.has_value());
-  return *impl_->envs[env].game;
+  LUXRL_CHECK(impl_->envs[env].stepper.has_value());
+  return impl_->envs[env].stepper->game();
 }
 
 absl::Status BatchedEnv::Reset(const std::vector<int64_t>& seeds,
@@ -440,11 +427,10 @@ absl::Status BatchedEnv::IdleTurns(const std::vector<int>& idle,
     slot.status = absl::OkStatus();
     for (int t = 0; t < idle[e]; ++t) {
       // Both players send an empty action object: nothing is queued.
-      if (!slot.game->Step(lux::JointAction{}).done) continue;
+      if (!slot.stepper->Idle()) continue;
       slot.status = m.StartNextGame(e);
       if (!slot.status.ok()) return;
     }
-    slot.prev_stats = slot.game->state().stats;
     m.WriteEnvOutputs(e, out);
   });
   for (const EnvSlot& slot : m.envs) {
