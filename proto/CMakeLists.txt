@@ -1,8 +1,9 @@
 # Generated C++ for the .proto files, one library per schema so that a module
 # links only what it reads: luxrl_config_proto (config.proto, the run
-# configuration: every process) and luxrl_league_proto (league.proto, the
-# league protocol: the league's service, client and tools). Consumers include
-# "proto/<name>.pb.h" (generated into <build>/proto/).
+# configuration: every process), luxrl_league_proto (league.proto, the league
+# protocol: the league's service, client and tools) and luxrl_trajectory_proto
+# (trajectory.proto: segments and parameters, actors <-> learner). Consumers
+# include "proto/<name>.pb.h" (generated into <build>/proto/).
 set(LUXRL_PROTO_OUT "${PROJECT_BINARY_DIR}/proto")
 
 function(luxrl_proto_library name proto)
@@ -20,3 +21,4 @@ endfunction()
 
 luxrl_proto_library(luxrl_config_proto config.proto)
 luxrl_proto_library(luxrl_league_proto league.proto)
+luxrl_proto_library(luxrl_trajectory_proto trajectory.proto)

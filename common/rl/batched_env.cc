@@ -297,7 +297,8 @@ struct BatchedEnv::Impl {
                                                          : -1;
       f.length = std::max(0, game.state().real_env_steps());
       f.stats = {game.state().stats[0], game.state().stats[1]};
-      slot.finished = f;
+      f.last_state.emplace(game);
+      slot.finished = std::move(f);
       slot.status = StartNextGame(e);
       if (!slot.status.ok()) return;
     }

@@ -48,6 +48,8 @@ struct FinishedGame {
   int length = 0;   // main-phase turns played
   // Each player's statistics at the end (ice dug, water made, ...).
   std::array<lux::Stats, 2> stats = {};
+  // The game's last state (a segment's end for lockstep replay).
+  std::optional<lux::Game> last_state;
 };
 
 // Per-step outputs, for envs e and players p, flattened as [e][p][...].
