@@ -52,21 +52,10 @@ std::string JournalPathFor(const std::string& folder, int64_t generation) {
 std::string DescribeConfigDifference(const LeagueConfig& stored,
                                      const LeagueConfig& wanted) {
   std::string out;
-  auto add = [&out](const char* name, const auto& a, const auto& b) {
-    if (a == b) return;
-    absl::StrAppend(&out, out.empty() ? "" : ", ", name, " ", a,
-                    " (stored) vs ", b, " (options)");
-  };
-  add("pool_limit", stored.pool_limit, wanted.pool_limit);
-  add("eviction", Sv(EvictionName(stored.eviction)),
-      Sv(EvictionName(wanted.eviction)));
-  add("payoff_decay", stored.payoff_decay, wanted.payoff_decay);
-  add("trueskill.mu", stored.trueskill.mu, wanted.trueskill.mu);
-  add("trueskill.sigma", stored.trueskill.sigma, wanted.trueskill.sigma);
-  add("trueskill.beta", stored.trueskill.beta, wanted.trueskill.beta);
-  add("trueskill.tau", stored.trueskill.tau, wanted.trueskill.tau);
-  add("trueskill.draw_probability", stored.trueskill.draw_probability,
-      wanted.trueskill.draw_probability);
+  for (const ConfigFieldDifference& d : ConfigDifferences(stored, wanted)) {
+    absl::StrAppend(&out, out.empty() ? "" : ", ", Sv(d.field), " ", d.a,
+                    " (stored) vs ", d.b, " (options)");
+  }
   return out;
 }
 

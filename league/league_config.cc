@@ -1,6 +1,9 @@
 #include "league/league_config.h"
 
+#include <cstdio>
+#include <string>
 #include <string_view>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -56,6 +59,46 @@ bool LeagueConfig::operator==(const LeagueConfig& other) const {
          trueskill.beta == other.trueskill.beta &&
          trueskill.tau == other.trueskill.tau &&
          trueskill.draw_probability == other.trueskill.draw_probability;
+}
+
+namespace {
+
+// 10 significant digits, or all 17 where that is needed to tell `value` from
+// `other`.
+std::string Number(double value, double other) {
+  char text[32], other_text[32];
+  std::snprintf(text, sizeof(text), "%.10g", value);
+  std::snprintf(other_text, sizeof(other_text), "%.10g", other);
+  if (value != other && std::string(text) == other_text) {
+    std::snprintf(text, sizeof(text), "%.17g", value);
+  }
+  return text;
+}
+
+}  // namespace
+
+std::vector<ConfigFieldDifference> ConfigDifferences(const LeagueConfig& a,
+                                                     const LeagueConfig& b) {
+  std::vector<ConfigFieldDifference> out;
+  if (a.pool_limit != b.pool_limit) {
+    out.push_back({"pool_limit", absl::StrCat(a.pool_limit),
+                   absl::StrCat(b.pool_limit)});
+  }
+  if (a.eviction != b.eviction) {
+    out.push_back({"eviction", std::string(EvictionName(a.eviction)),
+                   std::string(EvictionName(b.eviction))});
+  }
+  auto number = [&out](std::string_view field, double x, double y) {
+    if (x != y) out.push_back({field, Number(x, y), Number(y, x)});
+  };
+  number("payoff_decay", a.payoff_decay, b.payoff_decay);
+  number("trueskill.mu", a.trueskill.mu, b.trueskill.mu);
+  number("trueskill.sigma", a.trueskill.sigma, b.trueskill.sigma);
+  number("trueskill.beta", a.trueskill.beta, b.trueskill.beta);
+  number("trueskill.tau", a.trueskill.tau, b.trueskill.tau);
+  number("trueskill.draw_probability", a.trueskill.draw_probability,
+         b.trueskill.draw_probability);
+  return out;
 }
 
 }  // namespace luxrl::league

@@ -5,7 +5,9 @@
 #define LUXRL_LEAGUE_LEAGUE_CONFIG_H_
 
 #include <cstdint>
+#include <string>
 #include <string_view>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -39,6 +41,16 @@ struct LeagueConfig {
   bool operator==(const LeagueConfig& other) const;
   bool operator!=(const LeagueConfig& other) const { return !(*this == other); }
 };
+
+// One field in which two configs differ, both values as text (numbers with
+// 10 significant digits, or all 17 where fewer would print them equal).
+struct ConfigFieldDifference {
+  std::string_view field;  // "pool_limit", "trueskill.tau", ...
+  std::string a, b;
+};
+// Every field in which `a` and `b` differ, in declaration order.
+std::vector<ConfigFieldDifference> ConfigDifferences(const LeagueConfig& a,
+                                                     const LeagueConfig& b);
 
 }  // namespace luxrl::league
 

@@ -89,18 +89,6 @@ void HandleSignal(int) {
   if (g_server != nullptr) g_server->Stop();
 }
 
-// A number for a message: 10 significant digits, or all 17 where that is
-// needed to tell it from `other`.
-std::string Number(double value, double other) {
-  char text[32], other_text[32];
-  std::snprintf(text, sizeof(text), "%.10g", value);
-  std::snprintf(other_text, sizeof(other_text), "%.10g", other);
-  if (value != other && std::string(text) == other_text) {
-    std::snprintf(text, sizeof(text), "%.17g", value);
-  }
-  return text;
-}
-
 // Tells that the league's `stored` config is used instead of the `given`
 // settings: one line per field that differs, named as in league_ctl stats.
 void WarnAboutIgnoredSettings(const std::string& folder,
@@ -111,37 +99,11 @@ void WarnAboutIgnoredSettings(const std::string& folder,
                "was created with; ignoring the settings given that differ "
                "(--use_stored_config=false refuses to start instead):\n",
                folder.c_str());
-  auto line = [](const char* name, const std::string& given_text,
-                 const std::string& stored_text) {
-    std::fprintf(stderr, "league_server:   %s: given %s, stored %s (used)\n",
-                 name, given_text.c_str(), stored_text.c_str());
-  };
-  if (stored.pool_limit != given.pool_limit) {
-    line("pool_limit", absl::StrCat(given.pool_limit),
-         absl::StrCat(stored.pool_limit));
-  }
-  if (stored.eviction != given.eviction) {
-    line("eviction", std::string(luxrl::league::EvictionName(given.eviction)),
-         std::string(luxrl::league::EvictionName(stored.eviction)));
-  }
-  const std::pair<const char*, double luxrl::league::TrueSkillEnv::*>
-      trueskill[] = {
-          {"trueskill.mu", &luxrl::league::TrueSkillEnv::mu},
-          {"trueskill.sigma", &luxrl::league::TrueSkillEnv::sigma},
-          {"trueskill.beta", &luxrl::league::TrueSkillEnv::beta},
-          {"trueskill.tau", &luxrl::league::TrueSkillEnv::tau},
-          {"trueskill.draw_probability",
-           &luxrl::league::TrueSkillEnv::draw_probability},
-      };
-  auto number_line = [&line](const char* name, double given_value,
-                             double stored_value) {
-    if (given_value == stored_value) return;
-    line(name, Number(given_value, stored_value),
-         Number(stored_value, given_value));
-  };
-  number_line("payoff_decay", given.payoff_decay, stored.payoff_decay);
-  for (const auto& [name, field] : trueskill) {
-    number_line(name, given.trueskill.*field, stored.trueskill.*field);
+  for (const luxrl::league::ConfigFieldDifference& d :
+       luxrl::league::ConfigDifferences(given, stored)) {
+    std::fprintf(stderr, "league_server:   %.*s: given %s, stored %s (used)\n",
+                 static_cast<int>(d.field.size()), d.field.data(), d.a.c_str(),
+                 d.b.c_str());
   }
 }
 

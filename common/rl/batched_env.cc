@@ -297,7 +297,8 @@ struct BatchedEnv::Impl {
                                                          : -1;
       f.length = std::max(0, game.state().real_env_steps());
       f.stats = {game.state().stats[0], game.state().stats[1]};
-      f.last_state.emplace(game);
+      // Moved, not copied: the slot starts its next game right away.
+      f.last_state.emplace(slot.stepper->TakeGame());
       slot.finished = std::move(f);
       slot.status = StartNextGame(e);
       if (!slot.status.ok()) return;
@@ -487,8 +488,11 @@ absl::Status BatchedEnv::Step(const std::vector<RobotChoice>& robot,
   m.ForEachEnv([&](int e) { m.StepEnv(e, robot, factory, phase, out); });
   m.env_steps += m.E();
   out.phase = phase;
-  for (const EnvSlot& slot : m.envs) {
-    if (slot.finished.has_value()) out.finished.push_back(*slot.finished);
+  for (EnvSlot& slot : m.envs) {
+    if (slot.finished.has_value()) {
+      out.finished.push_back(*std::move(slot.finished));
+      slot.finished.reset();
+    }
   }
   for (const EnvSlot& slot : m.envs) {
     if (!slot.status.ok()) {

@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstdint>
+#include <utility>
 
 #include "common/lux/game.h"
 #include "common/rl/actions.h"
@@ -57,6 +58,9 @@ class GameStepper {
                  uint8_t* factory_mask, ActionMasks& scratch) const;
 
   const lux::Game& game() const { return game_; }
+  // Moves the game out (of a finished game, before the stepper is replaced);
+  // the stepper must not be used afterwards.
+  lux::Game TakeGame() { return std::move(game_); }
 
  private:
   const Spec* spec_;
