@@ -20,7 +20,7 @@ constexpr char kMagic[] = "LXGS";
 constexpr size_t kMagicSize = 4;
 // Far above any legal state (a 64x64 board with 1,000 robots a side is about
 // 100 KB): a bound for decompression, not a rule of the game.
-constexpr uint64_t kMaxRawBytes = uint64_t{64} << 20;
+constexpr uint64_t kMaxRawBytes = uint64_t{8} << 20;
 // Bounds on counts read from a snapshot, so a corrupt one cannot make the
 // decoder allocate without limit.
 constexpr uint64_t kMaxUnitsPerPlayer = 1 << 20;

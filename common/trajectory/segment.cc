@@ -130,7 +130,8 @@ absl::StatusOr<ReplayedSegment> ReplaySegment(
     return Refuse(RejectReason::kMalformed, reason,
                   absl::StrCat("learner_sides ", segment.learner_sides()));
   }
-  if (num_steps < 1 || num_steps > 4096 || segment.dense_steps() > num_steps ||
+  if (num_steps < 1 || num_steps > expect.max_steps ||
+      segment.dense_steps() > num_steps ||
       segment.log_prob_size() != num_steps * sides ||
       segment.value_size() != num_steps * sides) {
     return Refuse(RejectReason::kMalformed, reason,

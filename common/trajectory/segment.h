@@ -113,6 +113,9 @@ struct ReplayedSegment {
 struct ReplayExpectations {
   uint64_t run_id = 0;
   std::string model_fingerprint;
+  // Longest segment accepted: the replay holds every step's planes (about
+  // 180 KB per learner side-step on 48x48), so this bounds its memory.
+  int max_steps = 256;
 };
 
 // Validates and replays `segment`. On refusal `reason` (when not null) says

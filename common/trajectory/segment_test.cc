@@ -184,6 +184,9 @@ TEST_F(SegmentTest, EveryRejectionHasItsReason) {
   s = good;
   s.add_log_prob(0);
   EXPECT_EQ(reason_of(s, expect_), RejectReason::kMalformed);
+  ReplayExpectations short_segments = expect_;
+  short_segments.max_steps = good.num_steps() - 1;
+  EXPECT_EQ(reason_of(good, short_segments), RejectReason::kMalformed);
   s = good;
   s.set_choices(s.choices().substr(0, s.choices().size() / 2));
   EXPECT_EQ(reason_of(s, expect_), RejectReason::kMalformed);
