@@ -2,7 +2,14 @@ luxrl_cc_library(
   NAME learner_ppo
   SRCS ppo.cc
   HDRS ppo.h
-  DEPS nn_policy luxrl_config_proto luxrl_check absl::status
+  DEPS nn_policy luxrl_config_proto luxrl_check absl::status absl::statusor
+)
+
+luxrl_cc_library(
+  NAME learner_segment_batch
+  SRCS segment_batch.cc
+  HDRS segment_batch.h
+  DEPS learner_ppo trajectory_segment luxrl_check absl::strings
 )
 
 luxrl_cc_library(
@@ -47,8 +54,9 @@ luxrl_cc_binary(
 
 luxrl_cc_test(
   NAME learner_test
-  SRCS checkpoint_test.cc ppo_test.cc trainer_test.cc
-  DEPS learner_trainer luxrl_status_matchers luxrl_file_system_testing
+  SRCS checkpoint_test.cc ppo_test.cc segment_batch_test.cc trainer_test.cc
+  DEPS learner_trainer learner_segment_batch rollout_segment_sink
+       luxrl_status_matchers luxrl_file_system_testing
   TIMEOUT 600
 )
 

@@ -7,7 +7,9 @@
 #include <vector>
 
 #include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/strip.h"
 #include "common/util/crc32.h"
@@ -68,6 +70,8 @@ std::string StateToJson(const TrainerState& state) {
   j["snapshots"] = state.snapshots;
   j["model_fingerprint"] = state.model_fingerprint;
   j["config_hash"] = state.config_hash;
+  // Hex: JSON readers elsewhere lose integers above 2^53.
+  j["run_id"] = absl::StrFormat("%016x", state.run_id);
   // Doubles round-trip exactly through nlohmann's shortest representation.
   j["value_norm"] = {{"mean", state.value_norm.mean},
                      {"mean_sq", state.value_norm.mean_sq},
@@ -92,6 +96,14 @@ absl::StatusOr<TrainerState> StateFromJson(const std::string& text,
     state.snapshots = j.at("snapshots").get<int64_t>();
     state.model_fingerprint = j.at("model_fingerprint").get<std::string>();
     state.config_hash = j.at("config_hash").get<std::string>();
+    // Absent in checkpoints of train_local runs before the learner existed.
+    if (j.contains("run_id")) {
+      const std::string hex = j.at("run_id").get<std::string>();
+      if (hex.size() != 16 || !absl::SimpleHexAtoi(hex, &state.run_id)) {
+        return absl::DataLossError(
+            absl::StrCat(path, ": run_id \"", hex, "\" is not 16 hex digits"));
+      }
+    }
     // Absent in checkpoints written before value normalisation existed.
     if (j.contains("value_norm")) {
       const nlohmann::json& v = j.at("value_norm");
@@ -185,7 +197,8 @@ bool TrainerState::operator==(const TrainerState& o) const {
   return update == o.update && env_steps == o.env_steps &&
          episodes == o.episodes && latest_snapshot_id == o.latest_snapshot_id &&
          snapshots == o.snapshots && model_fingerprint == o.model_fingerprint &&
-         config_hash == o.config_hash && value_norm.mean == o.value_norm.mean &&
+         config_hash == o.config_hash && run_id == o.run_id &&
+         value_norm.mean == o.value_norm.mean &&
          value_norm.mean_sq == o.value_norm.mean_sq &&
          value_norm.debias == o.value_norm.debias;
 }

@@ -37,6 +37,9 @@ struct TrainerState {
   int64_t snapshots = 0;            // snapshots registered
   std::string model_fingerprint;    // config::ModelFingerprint
   std::string config_hash;          // config::ConfigHash (informational)
+  // The distributed run's id (learner picks it at the start, keeps it on
+  // --resume; 0 for train_local).
+  uint64_t run_id = 0;
   // Value normalisation statistics (zeros when ppo.value_norm is off).
   ValueNormalizer::Moments value_norm;
 

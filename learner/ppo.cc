@@ -61,8 +61,10 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
   const int64_t num_envs = rewards.size(1);
   LUXRL_CHECK(next_value.defined() && next_value.dim() == 1 &&
               next_value.size(0) == num_envs);
-  LUXRL_CHECK(static_cast<int64_t>(gammas.size()) == num_steps);
-  LUXRL_CHECK(static_cast<int64_t>(lambdas.size()) == num_steps);
+  const int64_t cells = num_steps * num_envs;
+  const bool per_step = static_cast<int64_t>(gammas.size()) == num_steps;
+  LUXRL_CHECK(per_step || static_cast<int64_t>(gammas.size()) == cells);
+  LUXRL_CHECK(lambdas.size() == gammas.size());
 
   const torch::Tensor r_t = ToCpuDouble(rewards);
   const torch::Tensor v_t = ToCpuDouble(values);
@@ -102,9 +104,10 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
       }
       // No advantage flows from step t + 1 when it belongs to another episode.
       const double carry = (done || cut) ? 0.0 : last_gae;
-      const double gamma = gammas[t];
+      const size_t k = static_cast<size_t>(per_step ? t : i);
+      const double gamma = gammas[k];
       const double delta = r[i] + gamma * next_v - v[i];
-      last_gae = delta + gamma * lambdas[t] * carry;
+      last_gae = delta + gamma * lambdas[k] * carry;
       adv[i] = last_gae;
     }
   }
@@ -398,6 +401,30 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
           ? std::numeric_limits<double>::quiet_NaN()
           : 1.0 - (y - y_pred).var(/*unbiased=*/false).item<double>() / var_y;
   return stats;
+}
+
+absl::StatusOr<UpdateStats> LearnFromStorage(
+    nn::PolicyNet& net, torch::optim::Adam& optimizer,
+    const RolloutStorage& storage, const torch::Tensor& next_value,
+    const proto::PpoConfig& config, double learning_rate,
+    at::Generator& generator, ValueNormalizer* value_norm) {
+  const GaeResult gae =
+      ComputeGae(storage.rewards, storage.values, storage.dones,
+                 storage.truncated, storage.truncation_values, next_value,
+                 storage.gammas, storage.lambdas);
+  const PpoBatch batch = MakeBatch(storage, gae);
+  if (value_norm != nullptr) {
+    const double old_mean = value_norm->mean();
+    const double old_std = value_norm->std();
+    if (absl::Status s = value_norm->Update(gae.returns); !s.ok()) return s;
+    net->RescaleValueOutput(
+        old_std / value_norm->std(),
+        (old_mean - value_norm->mean()) / value_norm->std());
+  }
+  for (auto& group : optimizer.param_groups()) {
+    static_cast<torch::optim::AdamOptions&>(group.options()).lr(learning_rate);
+  }
+  return PpoUpdate(net, optimizer, batch, config, generator, value_norm);
 }
 
 }  // namespace luxrl::learner

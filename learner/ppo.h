@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "common/nn/distributions.h"
 #include "common/nn/policy_net.h"
 #include "proto/config.pb.h"
@@ -44,6 +45,8 @@ GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
 // The same with gamma and lambda per step ([T] each, CPU), for a rollout
 // that straddles a curriculum switch: step t uses gammas[t] to discount
 // V(s_{t+1}) and gammas[t] * lambdas[t] to carry the advantage of t + 1.
+// With T * N entries each, they are per step and game (index t * N + n: the
+// distributed learner's columns hold steps of different games and times).
 GaeResult ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values,
                      const torch::Tensor& dones, const torch::Tensor& truncated,
                      const torch::Tensor& truncation_values,
@@ -121,7 +124,8 @@ class RolloutStorage {
   torch::Tensor obs, robot_mask, factory_mask, robot_actions, factory_actions,
       log_probs, values, rewards, dones, truncated, truncation_values;
   // Discount and GAE lambda of each step's reward (the curriculum's phase
-  // when it was collected), [T]; the configured ones until set.
+  // when it was collected), [T] or [T * N] (see ComputeGae); the configured
+  // ones, [T], until set.
   std::vector<double> gammas, lambdas;
 
  private:
@@ -202,6 +206,20 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
                       const PpoBatch& batch, const proto::PpoConfig& config,
                       at::Generator& generator,
                       const ValueNormalizer* value_norm = nullptr);
+
+// The learning step of both trainers (train_local and the distributed
+// learner), on a filled storage whose values are in the reward's scale:
+// GAE with the storage's per-step discounts, bootstrapped with next_value
+// [num_envs]; with a value_norm, its statistics move to the batch's returns
+// and the critic's output is rescaled so that its de-normalised predictions
+// stay what they were (PopArt); the optimizer's learning rate is set to
+// learning_rate; then PpoUpdate. InvalidArgument (nothing changed) for
+// non-finite returns.
+absl::StatusOr<UpdateStats> LearnFromStorage(
+    nn::PolicyNet& net, torch::optim::Adam& optimizer,
+    const RolloutStorage& storage, const torch::Tensor& next_value,
+    const proto::PpoConfig& config, double learning_rate,
+    at::Generator& generator, ValueNormalizer* value_norm);
 
 }  // namespace luxrl::learner
 

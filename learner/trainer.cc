@@ -362,28 +362,11 @@ absl::Status Trainer::Update() {
   if (learning()) {
     const torch::Tensor next_value =
         learner_policy_->Value(worker_->LearnerView());
-    const GaeResult gae =
-        ComputeGae(storage_->rewards, storage_->values, storage_->dones,
-                   storage_->truncated, storage_->truncation_values, next_value,
-                   storage_->gammas, storage_->lambdas);
-    const PpoBatch batch = MakeBatch(*storage_, gae);
-    if (value_norm_ != nullptr) {
-      // PopArt: move the statistics, then rescale the critic's output so its
-      // de-normalised predictions stay what they were.
-      const double old_mean = value_norm_->mean();
-      const double old_std = value_norm_->std();
-      RETURN_IF_ERROR(value_norm_->Update(gae.returns));
-      net_->RescaleValueOutput(
-          old_std / value_norm_->std(),
-          (old_mean - value_norm_->mean()) / value_norm_->std());
-      state_.value_norm = value_norm_->moments();
-    }
-    for (auto& group : optimizer_->param_groups()) {
-      static_cast<torch::optim::AdamOptions&>(group.options())
-          .lr(log.learning_rate);
-    }
-    log.ppo = PpoUpdate(net_, *optimizer_, batch, c.ppo(), generator,
-                        value_norm_.get());
+    ASSIGN_OR_RETURN(log.ppo, LearnFromStorage(net_, *optimizer_, *storage_,
+                                                next_value, c.ppo(),
+                                                log.learning_rate, generator,
+                                                value_norm_.get()));
+    if (value_norm_ != nullptr) state_.value_norm = value_norm_->moments();
   } else {
     // No critic is trained: say so rather than log a perfect-looking 0.
     log.ppo.explained_variance = std::numeric_limits<double>::quiet_NaN();

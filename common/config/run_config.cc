@@ -4,6 +4,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <algorithm>
+#include <string_view>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -171,6 +174,36 @@ void CheckLogging(const proto::LoggingConfig& l, Errors& errors) {
   errors.IntAtLeast("logging.log_every_updates", l.log_every_updates(), 1);
 }
 
+void CheckActor(const proto::ActorConfig& a, Errors& errors) {
+  errors.IntAtLeast("actor.segment_steps", a.segment_steps(), 1);
+  errors.IntAtLeast("actor.send_high_water_mark", a.send_high_water_mark(), 1);
+  errors.Positive("actor.status_every_seconds", a.status_every_seconds());
+  errors.IntAtLeast("actor.report_batch", a.report_batch(), 1);
+  errors.Positive("actor.report_every_seconds", a.report_every_seconds());
+  errors.IntAtLeast("actor.retry_initial_ms", a.retry_initial_ms(), 1);
+  errors.IntAtLeast("actor.retry_max_ms", a.retry_max_ms(),
+                    std::max(1, a.retry_initial_ms()));
+}
+
+void CheckLearner(const proto::LearnerConfig& l, Errors& errors) {
+  errors.IntAtLeast("learner.max_policy_lag", l.max_policy_lag(), 0);
+  errors.IntAtLeast("learner.queue_segments", l.queue_segments(), 1);
+  errors.IntAtLeast("learner.max_segment_bytes", l.max_segment_bytes(), 1024);
+  errors.IntAtLeast("learner.parameter_chunk_bytes", l.parameter_chunk_bytes(),
+                    1024);
+}
+
+void CheckCluster(const proto::ClusterConfig& c, Errors& errors) {
+  for (const auto& [name, value] :
+       {std::pair<std::string_view, const std::string*>{
+            "cluster.segment_endpoint", &c.segment_endpoint()},
+        {"cluster.parameter_endpoint", &c.parameter_endpoint()},
+        {"cluster.parameter_request_endpoint",
+         &c.parameter_request_endpoint()}}) {
+    if (value->empty()) errors.Add(absl::StrCat(std::string(name), " must not be empty"));
+  }
+}
+
 void CheckLimits(const proto::RunConfig& c, Errors& errors) {
   errors.IntAtLeast("total_env_steps", c.total_env_steps(), 0);
   errors.IntAtLeast("max_updates", c.max_updates(), 0);
@@ -217,6 +250,9 @@ absl::Status ValidateRunConfig(const proto::RunConfig& config) {
     }
   }
   CheckLogging(config.logging(), errors);
+  CheckActor(config.actor(), errors);
+  CheckLearner(config.learner(), errors);
+  CheckCluster(config.cluster(), errors);
   CheckLimits(config, errors);
   return errors.ToStatus();
 }

@@ -334,6 +334,10 @@ const Spec& BatchedEnv::spec() const { return impl_->spec; }
 int BatchedEnv::num_envs() const { return impl_->E(); }
 int64_t BatchedEnv::env_steps() const { return impl_->env_steps; }
 
+CurriculumPhase BatchedEnv::NextPhase() const {
+  return PhaseAt(impl_->config.curriculum, impl_->env_steps);
+}
+
 void BatchedEnv::set_env_steps(int64_t env_steps) {
   LUXRL_CHECK(env_steps >= 0);
   impl_->env_steps = env_steps;
@@ -343,6 +347,11 @@ const lux::Game& BatchedEnv::game(int env) const {
   LUXRL_CHECK(env >= 0 && env < impl_->E());
   LUXRL_CHECK(impl_->envs[env].stepper.has_value());
   return impl_->envs[env].stepper->game();
+}
+
+int64_t BatchedEnv::map_seed(int env) const {
+  LUXRL_CHECK(env >= 0 && env < impl_->E());
+  return impl_->envs[env].map_seed;
 }
 
 absl::Status BatchedEnv::Reset(const std::vector<int64_t>& seeds,

@@ -72,6 +72,8 @@ class BatchedEnv {
   const Spec& spec() const;
   int num_envs() const;
   const lux::Game& game(int env) const;
+  // The map seed of game `env`'s current game (-1 for a recorded board).
+  int64_t map_seed(int env) const;
 
   // Resets every game: from the seeds (one per env; map seeds in [0, 2^32 - 1])
   // or, when `seeds` is empty, from seeds derived from the config's seed. Fills
@@ -103,6 +105,8 @@ class BatchedEnv {
   // switch; a resumed run sets the count it had reached.
   int64_t env_steps() const;
   void set_env_steps(int64_t env_steps);
+  // The curriculum phase the next Step is played in.
+  CurriculumPhase NextPhase() const;
 
  private:
   struct Impl;

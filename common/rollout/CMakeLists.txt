@@ -9,6 +9,14 @@ luxrl_cc_library(
        absl::statusor
 )
 
+# The actor's trajectory recorder (a StepSink that cuts segments).
+luxrl_cc_library(
+  NAME rollout_segment_sink
+  SRCS segment_sink.cc
+  HDRS segment_sink.h
+  DEPS rollout_worker trajectory_segment luxrl_check
+)
+
 luxrl_cc_test(
   NAME rollout_test
   SRCS rollout_worker_test.cc

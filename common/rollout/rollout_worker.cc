@@ -188,6 +188,17 @@ absl::StatusOr<RolloutStats> RolloutWorker::Collect(int64_t num_steps,
       WriteChoices(o.actions, env_->spec(), envs, players, robot_, factory_);
     }
 
+    if (sink != nullptr) {
+      PreStepRecord pre;
+      pre.env = env_.get();
+      pre.robot = &robot_;
+      pre.factory = &factory_;
+      pre.act = &act;
+      pre.learner_sides = &learner_side_;
+      pre.opponents = &opponent_of_env_;
+      pre.phase = env_->NextPhase();
+      sink->BeforeStep(t, pre);
+    }
     ready_ = false;  // a failed step leaves the env without games
     RETURN_IF_ERROR(env_->Step(robot_, factory_, step_));
     ready_ = true;
@@ -198,6 +209,7 @@ absl::StatusOr<RolloutStats> RolloutWorker::Collect(int64_t num_steps,
     record.reward = torch::empty({num_envs});
     record.done = torch::empty({num_envs});
     record.phase = step_.phase;  // the phase this step's rewards were made in
+    record.step = &step_;
     float* reward = record.reward.data_ptr<float>();
     float* done = record.done.data_ptr<float>();
     for (int e = 0; e < num_envs; ++e) {

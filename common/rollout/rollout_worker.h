@@ -33,12 +33,30 @@ struct StepRecord {
   torch::Tensor reward;                  // float [E], after the step
   torch::Tensor done;                    // float [E], 1 = game ended
   rl::CurriculumPhase phase;             // the phase `reward` was made in
+  const rl::BatchedStep* step = nullptr;  // the env's outputs (finished games)
+};
+
+// The moment before a step: the games as they are and both players' choices
+// for them (what a trajectory recorder needs for lockstep replay).
+struct PreStepRecord {
+  const rl::BatchedEnv* env = nullptr;
+  const std::vector<rl::RobotChoice>* robot = nullptr;  // [E][2][H*W]
+  const std::vector<int8_t>* factory = nullptr;         // [E][2][H*W]
+  const PolicyStep* act = nullptr;                      // the learner's
+  const std::vector<int>* learner_sides = nullptr;      // per game
+  const std::vector<int64_t>* opponents = nullptr;      // per game
+  rl::CurriculumPhase phase;  // the phase the step is played in
 };
 
 class StepSink {
  public:
   virtual ~StepSink() = default;
-  // Step t (0-based within the Collect call).
+  // Step t (0-based within the Collect call), before the env steps.
+  virtual void BeforeStep(int64_t t, const PreStepRecord& pre) {
+    (void)t;
+    (void)pre;
+  }
+  // Step t, after the env stepped.
   virtual void Record(int64_t t, const StepRecord& step) = 0;
 };
 

@@ -213,6 +213,17 @@ absl::StatusOr<ReplayedSegment> ReplaySegment(
     return Refuse(RejectReason::kEndHash, reason,
                   "the replayed game ends in another state than the actor's");
   }
+  if (!stepper.game().done()) {
+    // The learner bootstraps a cut segment with V of the state after it.
+    std::vector<uint32_t> robot_mask(cells);
+    std::vector<uint8_t> factory_mask(cells);
+    for (int p = 0; p < 2; ++p) {
+      if ((segment.learner_sides() & (1u << p)) == 0) continue;
+      std::vector<float>& obs = out.end_obs.emplace_back(spec.obs_floats());
+      stepper.WriteView(p, obs.data(), robot_mask.data(), factory_mask.data(),
+                        scratch);
+    }
+  }
   out.end_game.emplace(stepper.game());
   return out;
 }

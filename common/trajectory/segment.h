@@ -108,6 +108,9 @@ struct ReplayedSegment {
   int num_steps = 0;
   int sides = 0;
   std::optional<lux::Game> end_game;  // the state after the last step
+  // When the game goes on after the segment: each learner side's planes of
+  // that state (for bootstrapping), in player order; empty when it ended.
+  std::vector<std::vector<float>> end_obs;
 };
 
 struct ReplayExpectations {
