@@ -37,6 +37,23 @@ luxrl_cc_library(
        luxrl_file_system absl::str_format
 )
 
+# The distributed learner (actors stream segments to it over ZeroMQ).
+luxrl_cc_library(
+  NAME learner_distributed
+  SRCS distributed_learner.cc
+  HDRS distributed_learner.h
+  DEPS learner_checkpoint learner_ppo learner_segment_batch learner_trainer
+       rollout_worker trajectory_parameters trajectory_segment config_run
+       config_text league_client luxrl_net luxrl_clock luxrl_csv_log luxrl_seed
+       luxrl_file_system absl::str_format absl::strings
+)
+
+luxrl_cc_binary(
+  NAME learner
+  SRCS learner_main.cc
+  DEPS learner_distributed config_run_args
+)
+
 luxrl_cc_binary(
   NAME train_local
   SRCS train_local_main.cc

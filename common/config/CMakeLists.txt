@@ -17,6 +17,12 @@ luxrl_cc_library(
        league_pfsp league_run_settings luxrl_fnv luxrl_status
 )
 
+luxrl_cc_library(
+  NAME config_run_args
+  SRCS run_args.cc
+  HDRS run_args.h
+)
+
 luxrl_cc_test(
   NAME config_test
   SRCS run_config_test.cc

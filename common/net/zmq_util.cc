@@ -150,6 +150,15 @@ absl::Status Socket::Connect(const std::string& endpoint) {
   }
 }
 
+absl::Status Socket::Subscribe(std::string_view prefix) {
+  try {
+    socket_->set(zmq::sockopt::subscribe, prefix);
+    return absl::OkStatus();
+  } catch (const zmq::error_t& error) {
+    return ZmqError("subscribing", error);
+  }
+}
+
 absl::Status Socket::Send(Frames& frames, int timeout_ms) {
   try {
     socket_->set(zmq::sockopt::sndtimeo, timeout_ms);
@@ -220,6 +229,27 @@ absl::StatusOr<PollResult> PollSocketAndFd(Socket& socket, int fd,
   result.socket_readable = (items[0].revents & ZMQ_POLLIN) != 0;
   result.fd_readable = fd >= 0 && (items[1].revents & ZMQ_POLLIN) != 0;
   return result;
+}
+
+absl::StatusOr<std::vector<bool>> PollReadable(
+    const std::vector<Socket*>& sockets, int timeout_ms) {
+  std::vector<zmq::pollitem_t> items;
+  items.reserve(sockets.size());
+  for (Socket* socket : sockets) {
+    items.push_back({socket->raw().handle(), 0, ZMQ_POLLIN, 0});
+  }
+  std::vector<bool> readable(sockets.size(), false);
+  try {
+    zmq::poll(items.data(), items.size(),
+              std::chrono::milliseconds(timeout_ms));
+  } catch (const zmq::error_t& error) {
+    if (error.num() == EINTR) return readable;
+    return ZmqError("poll", error);
+  }
+  for (size_t i = 0; i < items.size(); ++i) {
+    readable[i] = (items[i].revents & ZMQ_POLLIN) != 0;
+  }
+  return readable;
 }
 
 absl::StatusOr<std::unique_ptr<DealerClient>> DealerClient::Create(

@@ -70,6 +70,9 @@ class Socket {
   // and IPv6 addresses ([::1]) turn ZMQ_IPV6 on for the socket.
   absl::StatusOr<std::string> Bind(const std::string& endpoint);
   absl::Status Connect(const std::string& endpoint);
+  // SUB sockets: receive messages whose first frame starts with `prefix`
+  // ("" = all).
+  absl::Status Subscribe(std::string_view prefix);
 
   // Sends all frames as one message. Blocks at most timeout_ms (-1 =
   // forever); DeadlineExceeded when the peer does not take it in time.
@@ -101,6 +104,11 @@ struct PollResult {
 };
 absl::StatusOr<PollResult> PollSocketAndFd(Socket& socket, int fd,
                                            int timeout_ms);
+
+// Which of `sockets` are readable, waiting at most timeout_ms (-1 =
+// forever) for any; all false on an interrupted call (EINTR).
+absl::StatusOr<std::vector<bool>> PollReadable(
+    const std::vector<Socket*>& sockets, int timeout_ms);
 
 // Request/reply over a DEALER socket: sends [empty, request], waits for
 // [empty, reply]. After a timeout the socket is replaced by a fresh one, so a

@@ -84,6 +84,10 @@ void SegmentSink::Record(int64_t t, const StepRecord& step) {
     end.set_winner(f.winner);
     for (int64_t r : f.final_rewards) end.add_final_rewards(r);
     end.set_length(f.length);
+    for (const lux::Stats& s : f.stats) {
+      end.add_ice_dug(s.generation.ice.light + s.generation.ice.heavy);
+      end.add_water_made(s.generation.water);
+    }
     EmitSegment(f.env, *f.last_state, &end);
   }
   for (size_t e = 0; e < open_.size(); ++e) {

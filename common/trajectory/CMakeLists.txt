@@ -7,8 +7,17 @@ luxrl_cc_library(
        luxrl_check luxrl_strings absl::status absl::statusor absl::strings
 )
 
+luxrl_cc_library(
+  NAME trajectory_parameters
+  SRCS parameters.cc
+  HDRS parameters.h
+  DEPS trajectory_segment luxrl_trajectory_proto luxrl_check absl::statusor
+       absl::strings
+)
+
 luxrl_cc_test(
   NAME trajectory_test
-  SRCS segment_test.cc
-  DEPS trajectory_segment rl_batched_env luxrl_status_matchers
+  SRCS parameters_test.cc segment_test.cc
+  DEPS trajectory_parameters trajectory_segment rl_batched_env
+       luxrl_status_matchers
 )

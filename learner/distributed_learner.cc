@@ -1,0 +1,810 @@
+#include "learner/distributed_learner.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <limits>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/config/run_config.h"
+#include "common/config/text_config.h"
+#include "common/net/zmq_util.h"
+#include "common/rollout/policy.h"
+#include "common/trajectory/parameters.h"
+#include "common/trajectory/segment.h"
+#include "common/util/clock.h"
+#include "common/util/csv_log.h"
+#include "common/util/seed.h"
+#include "common/util/status_macros.h"
+#include "league/client.h"
+#include "learner/ppo.h"
+#include "learner/segment_batch.h"
+#include "learner/trainer.h"
+#include "proto/trajectory.pb.h"
+
+namespace luxrl::learner {
+namespace {
+
+// Drop reasons, in metrics.csv's column order.
+constexpr const char* kDropReasons[] = {
+    "unparsable", "protocol_version", "run_id",    "fingerprint",
+    "future_version", "policy_lag",   "malformed", "bad_state",
+    "end_hash"};
+
+enum SeedPurpose : uint64_t { kSeedShuffle = 10, kSeedWeights = 3 };
+
+std::string ReasonOf(trajectory::RejectReason reason) {
+  switch (reason) {
+    case trajectory::RejectReason::kProtocolVersion:
+      return "protocol_version";
+    case trajectory::RejectReason::kRunId:
+      return "run_id";
+    case trajectory::RejectReason::kFingerprint:
+      return "fingerprint";
+    case trajectory::RejectReason::kBadState:
+      return "bad_state";
+    case trajectory::RejectReason::kEndHash:
+      return "end_hash";
+    case trajectory::RejectReason::kMalformed:
+    case trajectory::RejectReason::kNone:
+      break;
+  }
+  return "malformed";
+}
+
+double Percentile(std::vector<int64_t> v, double q) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const size_t i = static_cast<size_t>(
+      std::min<double>(v.size() - 1, std::floor(q * (v.size() - 1) + 0.5)));
+  return static_cast<double>(v[i]);
+}
+
+double MeanOr(const std::vector<double>& v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+net::Frames FramesOf(const std::vector<std::string>& parts) {
+  net::Frames frames;
+  for (const std::string& p : parts) frames.emplace_back(p.data(), p.size());
+  return frames;
+}
+
+// One update's figures.
+struct LearnerLog {
+  int64_t update = 0, env_steps = 0;
+  double sps = 0, segments_per_s = 0, bytes_per_step = 0;
+  double lag_p50 = 0, lag_p95 = 0, lag_max = 0;
+  int64_t queue_depth = 0;
+  std::map<std::string, int64_t> dropped;
+  int64_t episodes = 0;
+  double episode_return = 0, episode_length = 0, win_rate = 0, ice_dug = 0,
+         water_made = 0;
+  double learning_rate = 0;
+  UpdateStats ppo;
+  double value_norm_mean = 0, value_norm_std = 1;
+  int64_t learner_entry = -1;
+  double wait_seconds = 0, replay_seconds = 0, replay_us_per_step = 0,
+         update_seconds = 0;
+};
+
+std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
+  std::vector<std::pair<std::string, double>> m = {
+      {"update", static_cast<double>(l.update)},
+      {"env_steps", static_cast<double>(l.env_steps)},
+      {"sps", l.sps},
+      {"segments_per_s", l.segments_per_s},
+      {"bytes_per_step", l.bytes_per_step},
+      {"lag_p50", l.lag_p50},
+      {"lag_p95", l.lag_p95},
+      {"lag_max", l.lag_max},
+      {"queue_depth", static_cast<double>(l.queue_depth)}};
+  for (const char* reason : kDropReasons) {
+    auto it = l.dropped.find(reason);
+    m.push_back({absl::StrCat("dropped_", reason),
+                 it == l.dropped.end() ? 0.0 : static_cast<double>(it->second)});
+  }
+  const std::vector<std::pair<std::string, double>> rest = {
+      {"episodes", static_cast<double>(l.episodes)},
+      {"episode_return", l.episode_return},
+      {"episode_length", l.episode_length},
+      {"win_rate", l.win_rate},
+      {"ice_dug", l.ice_dug},
+      {"water_made", l.water_made},
+      {"learning_rate", l.learning_rate},
+      {"policy_loss", l.ppo.policy_loss},
+      {"value_loss", l.ppo.value_loss},
+      {"entropy", l.ppo.entropy},
+      {"approx_kl", l.ppo.approx_kl},
+      {"clip_fraction", l.ppo.clip_fraction},
+      {"grad_norm", l.ppo.grad_norm},
+      {"explained_variance", l.ppo.explained_variance},
+      {"value_norm_mean", l.value_norm_mean},
+      {"value_norm_std", l.value_norm_std},
+      {"learner_entry", static_cast<double>(l.learner_entry)},
+      {"wait_seconds", l.wait_seconds},
+      {"replay_seconds", l.replay_seconds},
+      {"replay_us_per_step", l.replay_us_per_step},
+      {"update_seconds", l.update_seconds}};
+  m.insert(m.end(), rest.begin(), rest.end());
+  return m;
+}
+
+struct Incoming {
+  proto::Segment segment;
+  size_t bytes = 0;
+};
+
+}  // namespace
+
+struct DistributedLearner::Impl {
+  DistributedLearnerOptions options;
+  util::FileSystem* files = nullptr;
+  TrainerState state;
+  LearnerEndpoints endpoints;
+  std::string run_dir;
+
+  zmq::context_t context{1};
+  std::optional<net::Socket> pull, router, pub;
+  std::unique_ptr<league::LeagueClient> league;
+
+  nn::PolicyNet net{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer;
+  std::unique_ptr<ValueNormalizer> value_norm;
+  std::unique_ptr<rollout::NetPolicy> policy;  // for values
+  std::optional<rl::Spec> spec;
+  rl::GameStepOptions step_options;
+  lux::EnvConfig env_config;
+  std::unique_ptr<SegmentBatcher> batcher;
+  std::unique_ptr<RolloutStorage> storage;
+  std::unique_ptr<util::CsvLog> csv;
+  int64_t last_checkpoint_update = -1;
+  bool snapshot_pending = false;
+  double last_update_end = 0;
+
+  // Episodes in progress: (actor, game, player) -> the learner's return.
+  std::map<std::tuple<uint64_t, uint64_t, int>, double> returns;
+
+  // Shared with the intake thread.
+  mutable std::mutex mu;
+  std::condition_variable queue_cv;
+  std::deque<Incoming> queue;
+  std::shared_ptr<const std::vector<std::string>> parameter_frames;
+  IntakeCounters counters;
+  std::atomic<int64_t> version{0};
+  std::atomic<bool> stop_intake{false};
+  std::thread intake;
+
+  void Drop(const std::string& reason) {
+    std::lock_guard<std::mutex> lock(mu);
+    ++counters.dropped[reason];
+  }
+
+  void Say(const std::string& line) {
+    if (options.console == nullptr) return;
+    *options.console << "learner: " << line << "\n";
+    options.console->flush();
+  }
+
+  absl::Status Init();
+  absl::Status InitRunDir(bool* has_checkpoint);
+  void IntakeLoop();
+  void HandleSegment(const net::Frames& frames);
+  void HandleRequest(net::Frames& frames);
+  absl::Status Publish();
+  absl::Status RegisterSnapshot();
+  absl::Status AdoptSnapshot();
+  absl::Status SaveCheckpoint();
+  absl::Status Update(const std::atomic<bool>& stop);
+  void WriteLog(const LearnerLog& log);
+};
+
+absl::Status DistributedLearner::Impl::InitRunDir(bool* has_checkpoint) {
+  const std::string checkpoint_dir = run_dir + "/checkpoints";
+  if (absl::Status made = files->CreateDir(checkpoint_dir); !made.ok()) {
+    return absl::PermissionDeniedError(absl::StrCat(
+        "cannot create run folder ", checkpoint_dir, ": ", made.message()));
+  }
+  *has_checkpoint = HasCheckpoint(checkpoint_dir, files);
+  if (*has_checkpoint && !options.resume) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("run folder ", run_dir,
+                     " already holds a run; pass --resume to continue it or "
+                     "choose another logging.run_dir"));
+  }
+  if (!*has_checkpoint && options.resume) {
+    return absl::NotFoundError(absl::StrCat("nothing to resume in ", run_dir,
+                                            ": no checkpoint in ",
+                                            checkpoint_dir));
+  }
+  const std::string probe = checkpoint_dir + "/.write_probe";
+  if (absl::Status written = files->WriteFileAtomic(probe, "probe\n");
+      !written.ok()) {
+    return absl::PermissionDeniedError(absl::StrCat(
+        "checkpoint folder ", checkpoint_dir, " is not writable: ",
+        written.message()));
+  }
+  files->Delete(probe).IgnoreError();
+  return absl::OkStatus();
+}
+
+absl::Status DistributedLearner::Impl::Init() {
+  const proto::RunConfig& c = options.config;
+  if (c.torch_threads() > 0) at::set_num_threads(c.torch_threads());
+  run_dir = c.logging().run_dir();
+  bool has_checkpoint = false;
+  RETURN_IF_ERROR(InitRunDir(&has_checkpoint));
+
+  ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(c));
+  torch::manual_seed(util::MixSeed(c.env().seed(), 0, kSeedWeights));
+  net = nn::PolicyNet(shape);
+  optimizer = std::make_unique<torch::optim::Adam>(
+      net->parameters(), torch::optim::AdamOptions(c.ppo().learning_rate())
+                             .eps(c.ppo().adam_eps()));
+  if (c.ppo().value_norm()) {
+    value_norm = std::make_unique<ValueNormalizer>(c.ppo().value_norm_beta());
+  }
+  state.model_fingerprint = config::ModelFingerprint(c);
+  state.config_hash = config::ConfigHash(c);
+  if (has_checkpoint) {
+    ASSIGN_OR_RETURN(LoadedCheckpoint loaded,
+                     ReadLatestCheckpoint(run_dir + "/checkpoints", net,
+                                          *optimizer, state.model_fingerprint,
+                                          files));
+    for (const std::string& why : loaded.skipped) {
+      Say(absl::StrCat("skipped a damaged checkpoint: ", why));
+    }
+    state = std::move(loaded.state);
+    state.config_hash = config::ConfigHash(c);
+    if (value_norm != nullptr) value_norm->set_moments(state.value_norm);
+    last_checkpoint_update = state.update;
+    Say(absl::StrCat("resuming from ", loaded.path, " (update ", state.update,
+                     ")"));
+  }
+  if (state.run_id == 0) {
+    // A fresh run (or one from train_local's checkpoint): a new id that
+    // actors of older runs cannot match by accident.
+    std::random_device device;
+    while (state.run_id == 0) {
+      state.run_id = (uint64_t{device()} << 32) ^ device();
+    }
+  }
+  version.store(state.update);
+
+  ASSIGN_OR_RETURN(rl::BatchedEnvConfig env, config::BatchedEnvConfigOf(c));
+  ASSIGN_OR_RETURN(rl::Spec made, rl::Spec::Create(env.env.map_size, env.features));
+  spec.emplace(std::move(made));
+  step_options = rl::GameStepOptions{env.decode, env.masks, env.curriculum};
+  env_config = env.env;
+  SegmentBatcher::Options batch_options;
+  batch_options.dense_gamma = c.ppo().gamma();
+  batch_options.dense_lambda = c.ppo().gae_lambda();
+  batch_options.recompute_values = c.learner().recompute_values();
+  batcher = std::make_unique<SegmentBatcher>(*spec, batch_options);
+  storage = std::make_unique<RolloutStorage>(
+      c.ppo().num_steps(), c.env().num_envs(), spec->num_planes(),
+      spec->height(), spec->width(), c.ppo().gamma(), c.ppo().gae_lambda());
+  rollout::NetPolicy::ValueTransform to_env_scale;
+  if (value_norm != nullptr) {
+    ValueNormalizer* norm = value_norm.get();
+    to_env_scale = [norm](const torch::Tensor& v) { return norm->Denormalize(v); };
+  }
+  policy = std::make_unique<rollout::NetPolicy>(
+      net, c.ppo().sum_all_components(), std::move(to_env_scale), "learner");
+
+  // Sockets.
+  const bool allow_public = c.cluster().allow_public_bind();
+  for (const std::string* e :
+       {&c.cluster().segment_endpoint(), &c.cluster().parameter_endpoint(),
+        &c.cluster().parameter_request_endpoint()}) {
+    RETURN_IF_ERROR(net::CheckBindEndpoint(*e, allow_public));
+  }
+  net::SocketOptions pull_options;
+  pull_options.max_message_bytes = c.learner().max_segment_bytes();
+  // A short receive queue: back-pressure reaches the actors soon.
+  pull_options.receive_high_water_mark = 4;
+  ASSIGN_OR_RETURN(net::Socket pull_socket,
+                   net::Socket::Create(context, zmq::socket_type::pull,
+                                       pull_options));
+  ASSIGN_OR_RETURN(endpoints.segments,
+                   pull_socket.Bind(c.cluster().segment_endpoint()));
+  pull.emplace(std::move(pull_socket));
+  net::SocketOptions router_options;
+  router_options.max_message_bytes = 4096;
+  ASSIGN_OR_RETURN(net::Socket router_socket,
+                   net::Socket::Create(context, zmq::socket_type::router,
+                                       router_options));
+  ASSIGN_OR_RETURN(endpoints.parameter_requests,
+                   router_socket.Bind(c.cluster().parameter_request_endpoint()));
+  router.emplace(std::move(router_socket));
+  net::SocketOptions pub_options;
+  pub_options.send_high_water_mark = 4;  // versions, not a history
+  ASSIGN_OR_RETURN(net::Socket pub_socket,
+                   net::Socket::Create(context, zmq::socket_type::pub,
+                                       pub_options));
+  ASSIGN_OR_RETURN(endpoints.parameters,
+                   pub_socket.Bind(c.cluster().parameter_endpoint()));
+  pub.emplace(std::move(pub_socket));
+
+  league::ClientOptions league_options;
+  league_options.endpoint = c.league().endpoint();
+  league_options.timeout_ms = 3000;
+  ASSIGN_OR_RETURN(league, league::LeagueClient::Connect(context, league_options));
+
+  RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
+                                         config::ToTextConfig(c)));
+  RETURN_IF_ERROR(files->WriteFileAtomic(
+      run_dir + "/learner.endpoints",
+      absl::StrCat("segments=", endpoints.segments, "\nparameters=",
+                   endpoints.parameters, "\nparameter_requests=",
+                   endpoints.parameter_requests, "\nrun_id=",
+                   absl::StrFormat("%016x", state.run_id), "\n")));
+
+  std::vector<std::string> columns;
+  for (auto& [name, value] : Metrics(LearnerLog{})) columns.push_back(name);
+  const std::string csv_path = run_dir + "/metrics.csv";
+  absl::StatusOr<std::unique_ptr<util::CsvLog>> opened =
+      util::CsvLog::Open(csv_path, columns, /*append=*/options.resume);
+  if (absl::IsFailedPrecondition(opened.status())) {
+    RETURN_IF_ERROR(files->Rename(csv_path, csv_path + ".old"));
+    Say(absl::StrCat(csv_path, " had other columns; moved to ", csv_path,
+                     ".old"));
+    opened = util::CsvLog::Open(csv_path, columns, /*append=*/false);
+  }
+  RETURN_IF_ERROR(opened.status());
+  csv = *std::move(opened);
+
+  // The league: this update's snapshot (adopted when a crash came after
+  // registering it), the first opponent of a fresh run.
+  if (state.update % c.self_play().snapshot_every_updates() == 0) {
+    if (absl::Status s = AdoptSnapshot(); !s.ok()) {
+      Say(absl::StrCat("league not reachable yet (", s.message(),
+                       "); the snapshot is registered when it is"));
+      snapshot_pending = true;
+    }
+  }
+  RETURN_IF_ERROR(Publish());
+  intake = std::thread([this] { IntakeLoop(); });
+  last_update_end = util::MonotonicSeconds();
+  Say(absl::StrCat("run ", absl::StrFormat("%016x", state.run_id),
+                   " update ", state.update, "; segments ", endpoints.segments,
+                   ", parameters ", endpoints.parameters, ", requests ",
+                   endpoints.parameter_requests, ", league ",
+                   c.league().endpoint()));
+  return absl::OkStatus();
+}
+
+void DistributedLearner::Impl::IntakeLoop() {
+  const size_t capacity =
+      static_cast<size_t>(options.config.learner().queue_segments());
+  while (!stop_intake.load()) {
+    bool room;
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      room = queue.size() < capacity;
+    }
+    std::vector<net::Socket*> sockets = {&*router};
+    if (room) sockets.push_back(&*pull);
+    absl::StatusOr<std::vector<bool>> readable =
+        net::PollReadable(sockets, 100);
+    if (!readable.ok()) {
+      Say(absl::StrCat("intake poll failed: ", readable.status().message()));
+      return;
+    }
+    if ((*readable)[0]) {
+      for (int i = 0; i < 64; ++i) {
+        absl::StatusOr<net::Frames> frames = router->Receive(0);
+        if (!frames.ok()) break;
+        HandleRequest(*frames);
+      }
+    }
+    if (room && (*readable)[1]) {
+      for (int i = 0; i < 16; ++i) {
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          if (queue.size() >= capacity) break;
+        }
+        absl::StatusOr<net::Frames> frames = pull->Receive(0);
+        if (!frames.ok()) break;
+        HandleSegment(*frames);
+      }
+    }
+  }
+}
+
+void DistributedLearner::Impl::HandleSegment(const net::Frames& frames) {
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    ++counters.received;
+  }
+  if (frames.size() != 1) return Drop("malformed");
+  Incoming in;
+  in.bytes = frames[0].size();
+  if (!in.segment.ParseFromArray(frames[0].data(),
+                                 static_cast<int>(frames[0].size()))) {
+    return Drop("unparsable");
+  }
+  const proto::Segment& s = in.segment;
+  if (s.protocol_version() != trajectory::kTrajectoryProtocolVersion) {
+    return Drop("protocol_version");
+  }
+  if (s.run_id() != state.run_id) return Drop("run_id");
+  if (s.model_fingerprint() != state.model_fingerprint) {
+    return Drop("fingerprint");
+  }
+  const int64_t current = version.load();
+  if (s.policy_version() > current) return Drop("future_version");
+  if (current - s.policy_version() >
+      options.config.learner().max_policy_lag()) {
+    return Drop("policy_lag");
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    queue.push_back(std::move(in));
+  }
+  queue_cv.notify_one();
+}
+
+void DistributedLearner::Impl::HandleRequest(net::Frames& frames) {
+  // [identity, empty, request] from a DEALER.
+  if (frames.size() != 3 || frames[1].size() != 0) {
+    std::lock_guard<std::mutex> lock(mu);
+    ++counters.bad_requests;
+    return;
+  }
+  proto::ParametersRequest request;
+  if (!request.ParseFromArray(frames[2].data(),
+                              static_cast<int>(frames[2].size())) ||
+      request.protocol_version() != trajectory::kTrajectoryProtocolVersion) {
+    std::lock_guard<std::mutex> lock(mu);
+    ++counters.bad_requests;
+    // Still answered (empty), so that the client does not wait for nothing.
+  }
+  std::shared_ptr<const std::vector<std::string>> current;
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    ++counters.parameter_requests;
+    current = parameter_frames;
+  }
+  net::Frames reply;
+  reply.push_back(std::move(frames[0]));
+  reply.emplace_back();
+  if (current != nullptr) {
+    for (const std::string& f : *current) reply.emplace_back(f.data(), f.size());
+  }
+  router->Send(reply, 0).IgnoreError();  // a peer that left is not an error
+}
+
+absl::Status DistributedLearner::Impl::Publish() {
+  trajectory::ParameterInfo info;
+  info.run_id = state.run_id;
+  info.version = state.update;
+  info.model_fingerprint = state.model_fingerprint;
+  if (value_norm != nullptr) {
+    info.value_norm_mean = value_norm->mean();
+    info.value_norm_std = value_norm->std();
+  }
+  info.env_steps = state.env_steps;
+  info.learner_entry_id = state.latest_snapshot_id;
+  auto frames = std::make_shared<const std::vector<std::string>>(
+      trajectory::EncodeParameters(info, nn::SerializeWeights(net),
+                                   options.config.learner().parameter_chunk_bytes()));
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    parameter_frames = frames;
+  }
+  version.store(state.update);
+  net::Frames message = FramesOf(*frames);
+  // PUB never blocks: a subscriber that is behind loses versions, not the
+  // learner's time; it asks on the request socket when it needs one.
+  return pub->Send(message, 0);
+}
+
+absl::Status DistributedLearner::Impl::RegisterSnapshot() {
+  league::CheckpointInfo info;
+  info.player_id = std::string(kLearnerPlayerId);
+  info.policy_version = state.update;
+  info.env_steps = state.env_steps;
+  info.config_hash = state.config_hash;
+  ASSIGN_OR_RETURN(proto::EntryMsg entry,
+                   league->Register(info, nn::SerializeWeights(net)));
+  state.latest_snapshot_id = entry.id();
+  ++state.snapshots;
+  snapshot_pending = false;
+  return absl::OkStatus();
+}
+
+// A resumed run may find its own update's snapshot (registered after the
+// checkpoint was written) or entries of later updates (checkpoints lost):
+// the first is adopted, the others reported.
+absl::Status DistributedLearner::Impl::AdoptSnapshot() {
+  ASSIGN_OR_RETURN(std::vector<proto::EntryMsg> pool, league->ListPool());
+  std::optional<int64_t> own;
+  for (const proto::EntryMsg& e : pool) {
+    if (e.anchor() || e.player_id() != kLearnerPlayerId) continue;
+    if (e.policy_version() == state.update && e.config_hash() == state.config_hash) {
+      own = e.id();
+    } else if (e.policy_version() > state.update && options.resume) {
+      Say(absl::StrCat("league entry ", e.id(), " is a snapshot of update ",
+                       e.policy_version(), ", newer than this checkpoint's ",
+                       state.update, "; it stays in the pool"));
+    }
+  }
+  if (own.has_value() && options.resume) {
+    if (*own != state.latest_snapshot_id) {
+      state.latest_snapshot_id = *own;
+      ++state.snapshots;
+    }
+    snapshot_pending = false;
+    return absl::OkStatus();
+  }
+  return RegisterSnapshot();
+}
+
+absl::Status DistributedLearner::Impl::SaveCheckpoint() {
+  if (value_norm != nullptr) state.value_norm = value_norm->moments();
+  RETURN_IF_ERROR(WriteCheckpoint(run_dir + "/checkpoints", net, *optimizer,
+                                  state, /*keep=*/3, files));
+  last_checkpoint_update = state.update;
+  return absl::OkStatus();
+}
+
+absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
+  const proto::RunConfig& c = options.config;
+  const int64_t need = storage->num_steps() * storage->num_envs();
+  LearnerLog log;
+  std::vector<int64_t> lags;
+  std::vector<double> episode_returns, episode_lengths, wins, ice, water;
+  int64_t segments = 0, segment_bytes = 0, segment_steps = 0;
+  double wait = 0, replay = 0;
+  trajectory::ReplayExpectations expect;
+  expect.run_id = state.run_id;
+  expect.model_fingerprint = state.model_fingerprint;
+  expect.max_steps = c.actor().segment_steps();
+
+  while (batcher->pending_steps() < need) {
+    if (stop.load()) return absl::CancelledError("stopped");
+    std::optional<Incoming> in;
+    {
+      const double t0 = util::MonotonicSeconds();
+      std::unique_lock<std::mutex> lock(mu);
+      queue_cv.wait_for(lock, std::chrono::milliseconds(200),
+                        [&] { return !queue.empty(); });
+      if (!queue.empty()) {
+        in = std::move(queue.front());
+        queue.pop_front();
+      }
+      wait += util::MonotonicSeconds() - t0;
+    }
+    if (!in.has_value()) continue;
+    const proto::Segment& s = in->segment;
+    const int64_t lag = state.update - s.policy_version();
+    if (lag > c.learner().max_policy_lag()) {
+      Drop("policy_lag");
+      continue;
+    }
+    const double r0 = util::MonotonicSeconds();
+    trajectory::RejectReason reason = trajectory::RejectReason::kNone;
+    absl::StatusOr<trajectory::ReplayedSegment> replayed =
+        trajectory::ReplaySegment(s, *spec, step_options, env_config, expect,
+                                  &reason);
+    replay += util::MonotonicSeconds() - r0;
+    if (!replayed.ok()) {
+      Drop(ReasonOf(reason));
+      continue;
+    }
+    ++segments;
+    segment_bytes += static_cast<int64_t>(in->bytes);
+    segment_steps += int64_t{replayed->num_steps} * replayed->sides;
+    lags.push_back(lag);
+    for (const trajectory::ReplayedStep& step : replayed->steps) {
+      returns[{s.actor_id(), s.game_id(), step.player}] += step.reward;
+    }
+    if (s.has_end()) {
+      for (int p = 0; p < 2; ++p) {
+        if ((s.learner_sides() & (1u << p)) == 0) continue;
+        auto it = returns.find({s.actor_id(), s.game_id(), p});
+        // A game whose first segments were dropped has a partial return.
+        if (it != returns.end()) {
+          episode_returns.push_back(it->second);
+          returns.erase(it);
+        }
+        episode_lengths.push_back(s.end().length());
+        wins.push_back(s.end().winner() == p    ? 1.0
+                       : s.end().winner() == -1 ? 0.5
+                                                : 0.0);
+        if (s.end().ice_dug_size() == 2) ice.push_back(s.end().ice_dug(p));
+        if (s.end().water_made_size() == 2) {
+          water.push_back(s.end().water_made(p));
+        }
+      }
+    }
+    // Games whose last segment never comes (an actor died) must not grow
+    // the map without bound.
+    while (returns.size() > 100000) returns.erase(returns.begin());
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      ++counters.accepted;
+    }
+    batcher->Add(*std::move(replayed));
+  }
+
+  const double u0 = util::MonotonicSeconds();
+  const auto value_of = [this](const torch::Tensor& obs) {
+    rollout::PlayerBatch b;
+    b.obs = obs;
+    return policy->Value(b);
+  };
+  ASSIGN_OR_RETURN(torch::Tensor next_value, batcher->Fill(*storage, value_of));
+  state.env_steps += need;
+  log.learning_rate = AnnealedLearningRate(c.ppo(), state.env_steps);
+  at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(
+      util::MixSeed(c.env().seed(), static_cast<uint64_t>(state.update),
+                    kSeedShuffle));
+  ASSIGN_OR_RETURN(log.ppo, LearnFromStorage(net, *optimizer, *storage,
+                                             next_value, c.ppo(),
+                                             log.learning_rate, generator,
+                                             value_norm.get()));
+  if (value_norm != nullptr) state.value_norm = value_norm->moments();
+  ++state.update;
+  state.episodes += static_cast<int64_t>(wins.size());
+  const bool snapshot = state.update % c.self_play().snapshot_every_updates() == 0;
+  if (snapshot) {
+    RETURN_IF_ERROR(SaveCheckpoint());
+    snapshot_pending = true;
+  }
+  if (snapshot_pending) {
+    if (absl::Status s = RegisterSnapshot(); !s.ok()) {
+      Say(absl::StrCat("snapshot of update ", state.update,
+                       " not registered, retrying after the next update: ",
+                       s.message()));
+    }
+  }
+  RETURN_IF_ERROR(Publish());
+  if (!snapshot && state.update % c.logging().checkpoint_every_updates() == 0) {
+    RETURN_IF_ERROR(SaveCheckpoint());
+  }
+  const double end = util::MonotonicSeconds();
+  log.update_seconds = end - u0;
+
+  log.update = state.update;
+  log.env_steps = state.env_steps;
+  const double wall = std::max(1e-9, end - last_update_end);
+  last_update_end = end;
+  log.sps = static_cast<double>(need) / wall;
+  log.segments_per_s = static_cast<double>(segments) / wall;
+  log.bytes_per_step =
+      segment_steps > 0 ? static_cast<double>(segment_bytes) / segment_steps
+                        : std::numeric_limits<double>::quiet_NaN();
+  log.lag_p50 = Percentile(lags, 0.5);
+  log.lag_p95 = Percentile(lags, 0.95);
+  log.lag_max = lags.empty() ? std::numeric_limits<double>::quiet_NaN()
+                             : static_cast<double>(
+                                   *std::max_element(lags.begin(), lags.end()));
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    log.queue_depth = static_cast<int64_t>(queue.size());
+    log.dropped = counters.dropped;
+  }
+  log.episodes = static_cast<int64_t>(wins.size());
+  log.episode_return = MeanOr(episode_returns);
+  log.episode_length = MeanOr(episode_lengths);
+  log.win_rate = MeanOr(wins);
+  log.ice_dug = MeanOr(ice);
+  log.water_made = MeanOr(water);
+  if (value_norm != nullptr) {
+    log.value_norm_mean = value_norm->mean();
+    log.value_norm_std = value_norm->std();
+  }
+  log.learner_entry = state.latest_snapshot_id;
+  log.wait_seconds = wait;
+  log.replay_seconds = replay;
+  log.replay_us_per_step =
+      segment_steps > 0 ? 1e6 * replay / static_cast<double>(segment_steps) : 0;
+  WriteLog(log);
+  std::vector<double> values;
+  for (auto& [name, value] : Metrics(log)) values.push_back(value);
+  return csv->Append(values);
+}
+
+void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
+  if (options.console == nullptr ||
+      l.update % options.config.logging().log_every_updates() != 0) {
+    return;
+  }
+  int64_t dropped = 0;
+  for (auto& [reason, n] : l.dropped) dropped += n;
+  *options.console << absl::StrFormat(
+      "update %4d | steps %8d | %5.0f sps | seg/s %5.1f %4.0f B/step | lag "
+      "p50 %.0f p95 %.0f max %.0f | queue %2d drop %d | episodes %2d ret "
+      "%6.2f len %5.1f win %.2f ice %5.0f water %4.0f | pi %+.4f v %.4f ent "
+      "%6.2f kl %.4f clip %.3f ev %+.2f | wait %.1fs replay %.1fs update "
+      "%.1fs\n",
+      l.update, l.env_steps, l.sps, l.segments_per_s, l.bytes_per_step,
+      l.lag_p50, l.lag_p95, l.lag_max, l.queue_depth, dropped, l.episodes,
+      l.episode_return, l.episode_length, l.win_rate, l.ice_dug, l.water_made,
+      l.ppo.policy_loss, l.ppo.value_loss, l.ppo.entropy, l.ppo.approx_kl,
+      l.ppo.clip_fraction, l.ppo.explained_variance, l.wait_seconds,
+      l.replay_seconds, l.update_seconds);
+  options.console->flush();
+}
+
+DistributedLearner::DistributedLearner(std::unique_ptr<Impl> impl)
+    : impl_(std::move(impl)) {}
+
+DistributedLearner::~DistributedLearner() {
+  impl_->stop_intake.store(true);
+  if (impl_->intake.joinable()) impl_->intake.join();
+}
+
+absl::StatusOr<std::unique_ptr<DistributedLearner>> DistributedLearner::Create(
+    const DistributedLearnerOptions& options) {
+  RETURN_IF_ERROR(config::ValidateRunConfig(options.config));
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  impl->files = options.file_system != nullptr ? options.file_system
+                                               : util::PosixFileSystem();
+  RETURN_IF_ERROR(impl->Init());
+  return std::unique_ptr<DistributedLearner>(
+      new DistributedLearner(std::move(impl)));
+}
+
+absl::Status DistributedLearner::RunUpdates(int n) {
+  for (int i = 0; i < n; ++i) RETURN_IF_ERROR(impl_->Update(stop_));
+  return absl::OkStatus();
+}
+
+absl::Status DistributedLearner::Run() {
+  const proto::RunConfig& c = impl_->options.config;
+  const double start = util::MonotonicSeconds();
+  absl::Status status;
+  while (!stop_.load()) {
+    const TrainerState& s = impl_->state;
+    if (c.max_updates() > 0 && s.update >= c.max_updates()) break;
+    if (c.total_env_steps() > 0 && s.env_steps >= c.total_env_steps()) break;
+    if (c.max_minutes() > 0 &&
+        util::MonotonicSeconds() - start >= 60 * c.max_minutes()) {
+      break;
+    }
+    status = impl_->Update(stop_);
+    if (absl::IsCancelled(status)) {
+      status = absl::OkStatus();
+      break;
+    }
+    if (!status.ok()) break;
+  }
+  if (impl_->last_checkpoint_update != impl_->state.update) {
+    absl::Status saved = impl_->SaveCheckpoint();
+    if (status.ok()) status = saved;
+  }
+  impl_->Say(absl::StrCat("stopped at update ", impl_->state.update,
+                          status.ok() ? "" : absl::StrCat(": ", status.message())));
+  return status;
+}
+
+const LearnerEndpoints& DistributedLearner::endpoints() const {
+  return impl_->endpoints;
+}
+uint64_t DistributedLearner::run_id() const { return impl_->state.run_id; }
+const TrainerState& DistributedLearner::state() const { return impl_->state; }
+IntakeCounters DistributedLearner::counters() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->counters;
+}
+nn::PolicyNet& DistributedLearner::net() { return impl_->net; }
+
+}  // namespace luxrl::learner
