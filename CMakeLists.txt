@@ -71,6 +71,7 @@ add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(league)
 add_subdirectory(learner)
+add_subdirectory(actor)
 add_subdirectory(tests)
 
 luxrl_check_dependencies()
