@@ -14,3 +14,19 @@ luxrl_cc_test(
        luxrl_status_matchers
   TIMEOUT 300
 )
+
+# The actor process: games, inference, segments to the learner.
+luxrl_cc_library(
+  NAME actor_lib
+  SRCS actor.cc
+  HDRS actor.h
+  DEPS actor_league_opponents rollout_segment_sink rollout_worker
+       trajectory_parameters trajectory_segment config_run league_client
+       luxrl_net luxrl_clock luxrl_seed absl::str_format absl::strings
+)
+
+luxrl_cc_binary(
+  NAME actor
+  SRCS actor_main.cc
+  DEPS actor_lib config_run_args absl::strings
+)

@@ -135,6 +135,7 @@ absl::Status Actor::Impl::Init() {
   net::SocketOptions push_options;
   push_options.send_high_water_mark = c.actor().send_high_water_mark();
   push_options.linger_ms = 0;
+  push_options.send_buffer_bytes = 4096;
   ASSIGN_OR_RETURN(net::Socket p, net::Socket::Create(context, zmq::socket_type::push,
                                                       push_options));
   RETURN_IF_ERROR(p.Connect(c.cluster().segment_endpoint()));

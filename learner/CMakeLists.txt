@@ -71,9 +71,11 @@ luxrl_cc_binary(
 
 luxrl_cc_test(
   NAME learner_test
-  SRCS checkpoint_test.cc ppo_test.cc segment_batch_test.cc trainer_test.cc
-  DEPS learner_trainer learner_segment_batch rollout_segment_sink
-       luxrl_status_matchers luxrl_file_system_testing
+  SRCS checkpoint_test.cc distributed_learner_test.cc ppo_test.cc
+       segment_batch_test.cc trainer_test.cc
+  DEPS learner_trainer learner_distributed learner_segment_batch
+       rollout_segment_sink league_test_util luxrl_status_matchers
+       luxrl_file_system_testing
   TIMEOUT 600
 )
 

@@ -11,6 +11,7 @@
 #include <mutex>
 #include <optional>
 #include <random>
+#include <set>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -91,6 +92,7 @@ struct LearnerLog {
   double lag_p50 = 0, lag_p95 = 0, lag_max = 0;
   int64_t queue_depth = 0;
   std::map<std::string, int64_t> dropped;
+  std::set<uint64_t> actors;  // whose segments went into this update
   int64_t episodes = 0;
   double episode_return = 0, episode_length = 0, win_rate = 0, ice_dug = 0,
          water_made = 0;
@@ -112,7 +114,8 @@ std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
       {"lag_p50", l.lag_p50},
       {"lag_p95", l.lag_p95},
       {"lag_max", l.lag_max},
-      {"queue_depth", static_cast<double>(l.queue_depth)}};
+      {"queue_depth", static_cast<double>(l.queue_depth)},
+      {"actors", static_cast<double>(l.actors.size())}};
   for (const char* reason : kDropReasons) {
     auto it = l.dropped.find(reason);
     m.push_back({absl::StrCat("dropped_", reason),
@@ -317,6 +320,7 @@ absl::Status DistributedLearner::Impl::Init() {
   pull_options.max_message_bytes = c.learner().max_segment_bytes();
   // A short receive queue: back-pressure reaches the actors soon.
   pull_options.receive_high_water_mark = 4;
+  pull_options.receive_buffer_bytes = 4096;
   ASSIGN_OR_RETURN(net::Socket pull_socket,
                    net::Socket::Create(context, zmq::socket_type::pull,
                                        pull_options));
@@ -611,6 +615,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
     segment_bytes += static_cast<int64_t>(in->bytes);
     segment_steps += int64_t{replayed->num_steps} * replayed->sides;
     lags.push_back(lag);
+    log.actors.insert(s.actor_id());
     for (const trajectory::ReplayedStep& step : replayed->steps) {
       returns[{s.actor_id(), s.game_id(), step.player}] += step.reward;
     }
@@ -728,18 +733,20 @@ void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
   }
   int64_t dropped = 0;
   for (auto& [reason, n] : l.dropped) dropped += n;
+  std::string actors;
+  for (uint64_t a : l.actors) absl::StrAppend(&actors, actors.empty() ? "" : ",", a);
   *options.console << absl::StrFormat(
       "update %4d | steps %8d | %5.0f sps | seg/s %5.1f %4.0f B/step | lag "
       "p50 %.0f p95 %.0f max %.0f | queue %2d drop %d | episodes %2d ret "
       "%6.2f len %5.1f win %.2f ice %5.0f water %4.0f | pi %+.4f v %.4f ent "
       "%6.2f kl %.4f clip %.3f ev %+.2f | wait %.1fs replay %.1fs update "
-      "%.1fs\n",
+      "%.1fs | from actors %s\n",
       l.update, l.env_steps, l.sps, l.segments_per_s, l.bytes_per_step,
       l.lag_p50, l.lag_p95, l.lag_max, l.queue_depth, dropped, l.episodes,
       l.episode_return, l.episode_length, l.win_rate, l.ice_dug, l.water_made,
       l.ppo.policy_loss, l.ppo.value_loss, l.ppo.entropy, l.ppo.approx_kl,
       l.ppo.clip_fraction, l.ppo.explained_variance, l.wait_seconds,
-      l.replay_seconds, l.update_seconds);
+      l.replay_seconds, l.update_seconds, actors);
   options.console->flush();
 }
 
@@ -803,7 +810,9 @@ uint64_t DistributedLearner::run_id() const { return impl_->state.run_id; }
 const TrainerState& DistributedLearner::state() const { return impl_->state; }
 IntakeCounters DistributedLearner::counters() const {
   std::lock_guard<std::mutex> lock(impl_->mu);
-  return impl_->counters;
+  IntakeCounters c = impl_->counters;
+  c.queued = static_cast<int64_t>(impl_->queue.size());
+  return c;
 }
 nn::PolicyNet& DistributedLearner::net() { return impl_->net; }
 

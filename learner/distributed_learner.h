@@ -61,6 +61,7 @@ struct DistributedLearnerOptions {
 struct IntakeCounters {
   int64_t received = 0;  // messages read from the segment socket
   int64_t accepted = 0;  // segments that went into a batch
+  int64_t queued = 0;    // segments waiting for the update thread now
   std::map<std::string, int64_t> dropped;  // by reason
   int64_t parameter_requests = 0;
   int64_t bad_requests = 0;

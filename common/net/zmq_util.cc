@@ -118,6 +118,8 @@ absl::StatusOr<Socket> Socket::Create(zmq::context_t& context,
     socket->set(zmq::sockopt::maxmsgsize, options.max_message_bytes);
     socket->set(zmq::sockopt::sndhwm, options.send_high_water_mark);
     socket->set(zmq::sockopt::rcvhwm, options.receive_high_water_mark);
+    socket->set(zmq::sockopt::sndbuf, options.send_buffer_bytes);
+    socket->set(zmq::sockopt::rcvbuf, options.receive_buffer_bytes);
     return Socket(std::move(socket));
   } catch (const zmq::error_t& error) {
     return ZmqError("creating a socket", error);

@@ -49,6 +49,12 @@ struct SocketOptions {
   int64_t max_message_bytes = -1;
   int send_high_water_mark = 1000;
   int receive_high_water_mark = 1000;
+  // The kernel's socket buffers (SO_SNDBUF / SO_RCVBUF), -1 = the OS's
+  // default. High-water marks count messages in ZeroMQ's queues only; for
+  // small messages the default kernel buffers hold hundreds more, so
+  // back-pressure that must start soon needs small ones too.
+  int send_buffer_bytes = -1;
+  int receive_buffer_bytes = -1;
 };
 
 // A socket with Status-returning operations.
