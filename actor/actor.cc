@@ -118,7 +118,9 @@ struct Actor::Impl {
 
 absl::Status Actor::Impl::Init() {
   const proto::RunConfig& c = options.config;
-  if (c.torch_threads() > 0) at::set_num_threads(c.torch_threads());
+  if (c.actor().torch_threads() > 0) {
+    at::set_num_threads(c.actor().torch_threads());
+  }
   ASSIGN_OR_RETURN(shape, config::ModelShapeOf(c));
   net = nn::PolicyNet(shape);
   for (const std::string* e :

@@ -181,6 +181,11 @@ void CheckActor(const proto::ActorConfig& a, Errors& errors) {
   errors.IntAtLeast("actor.report_batch", a.report_batch(), 1);
   errors.Positive("actor.report_every_seconds", a.report_every_seconds());
   errors.IntAtLeast("actor.retry_initial_ms", a.retry_initial_ms(), 1);
+  errors.IntAtLeast("actor.torch_threads", a.torch_threads(), 0);
+  if (a.report_batch() > 65536) {  // the league's limit per request
+    errors.Add(absl::StrCat("actor.report_batch must be at most 65536, got ",
+                            a.report_batch()));
+  }
   errors.IntAtLeast("actor.retry_max_ms", a.retry_max_ms(),
                     std::max(1, a.retry_initial_ms()));
 }
