@@ -26,3 +26,22 @@ target_compile_definitions(process_test PRIVATE
   "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
 # The programs under test are built with it.
 add_dependencies(process_test lux_map lux_trace_check league_server league_ctl)
+
+# A distributed run (league_server, learner, actors) as processes on
+# loopback, and deploy/launch.sh starting one.
+luxrl_cc_test(
+  NAME distributed_test
+  SRCS distributed_test.cc
+  DEPS luxrl_subprocess_testing lux_gzip_testing absl::strings absl::str_format
+  LABELS process
+  TIMEOUT 600
+)
+target_compile_definitions(distributed_test PRIVATE
+  "LUXRL_REPO_DIR=\"${PROJECT_SOURCE_DIR}\""
+  "LUXRL_BUILD_DIR=\"${PROJECT_BINARY_DIR}\""
+  "LEAGUE_SERVER_BIN=\"$<TARGET_FILE:league_server>\""
+  "LEARNER_BIN=\"$<TARGET_FILE:learner>\""
+  "ACTOR_BIN=\"$<TARGET_FILE:actor>\""
+  "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
+# The programs under test are built with it.
+add_dependencies(distributed_test league_server learner actor league_ctl)
