@@ -30,3 +30,12 @@ luxrl_cc_binary(
   SRCS actor_main.cc
   DEPS actor_lib config_run_args absl::strings
 )
+
+# The actor's per-core throughput and where its time goes (inference, env,
+# segment recording and serialization), without network or learner.
+luxrl_cc_binary(
+  NAME bench_actor
+  SRCS bench_actor.cc
+  DEPS rollout_segment_sink rollout_worker config_run config_run_args nn_policy
+       luxrl_clock luxrl_seed absl::str_format absl::strings
+)
