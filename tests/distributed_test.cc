@@ -439,14 +439,62 @@ std::map<std::string, std::vector<double>> ReadCsv(const std::string& path) {
   return columns;
 }
 
-// Sends SIGTERM and expects exit code 0 within kStopSeconds.
-void ExpectStopsOnSigterm(Child& child) {
+// Sends SIGTERM and expects exit code 0 within `seconds`.
+void ExpectStopsOnSigterm(Child& child, double seconds = kStopSeconds) {
   child.Signal(SIGTERM);
-  const std::optional<ProcessResult> r = child.Finish(In(kStopSeconds));
-  ASSERT_TRUE(r.has_value()) << child.name() << " did not stop within "
-                             << kStopSeconds << " s of SIGTERM";
+  const std::optional<ProcessResult> r = child.Finish(In(seconds));
+  ASSERT_TRUE(r.has_value())
+      << child.name() << " did not stop within " << seconds << " s of SIGTERM";
   EXPECT_EQ(r->exit_code, 0) << child.name() << ": " << *r;
   EXPECT_EQ(r->signal, 0) << child.name() << ": " << *r;
+}
+
+// league_server in dir/league on a free port; its endpoint in *endpoint.
+// nullptr (a failure) when it does not start.
+std::unique_ptr<Child> StartLeague(const std::string& dir,
+                                   std::string* endpoint) {
+  std::unique_ptr<Child> league =
+      Child::Start("league_server",
+                   Concat({{LEAGUE_SERVER_BIN, "--league_dir", dir + "/league",
+                            "--endpoint", "tcp://127.0.0.1:0",
+                            "--endpoint_file", dir + "/league.endpoint"},
+                           TinyRun()}));
+  if (league == nullptr) return nullptr;
+  const std::optional<std::string> file =
+      WaitForFile(dir + "/league.endpoint", *league, In(kStartSeconds));
+  if (!file.has_value()) {
+    ADD_FAILURE() << "league_server wrote no endpoint file";
+    return nullptr;
+  }
+  *endpoint = std::string(absl::StripAsciiWhitespace(*file));
+  EXPECT_THAT(*endpoint, MatchesRegex("tcp://127\\.0\\.0\\.1:[1-9][0-9]*"));
+  return league;
+}
+
+// The learner with run folder run_dir and the league at `league`, on free
+// ports; its learner.endpoints in *endpoints. nullptr (a failure) when it
+// does not write them.
+std::unique_ptr<Child> StartLearner(const std::string& run_dir,
+                                    const std::string& league,
+                                    std::string* endpoints) {
+  std::unique_ptr<Child> learner = Child::Start(
+      "learner",
+      Concat({{LEARNER_BIN},
+              TinyRun(),
+              {"--set", "logging.run_dir=" + run_dir, "--set",
+               "league.endpoint=" + league, "--set",
+               "cluster.segment_endpoint=tcp://127.0.0.1:0", "--set",
+               "cluster.parameter_endpoint=tcp://127.0.0.1:0", "--set",
+               "cluster.parameter_request_endpoint=tcp://127.0.0.1:0"}}));
+  if (learner == nullptr) return nullptr;
+  const std::optional<std::string> file =
+      WaitForFile(run_dir + "/learner.endpoints", *learner, In(kStartSeconds));
+  if (!file.has_value()) {
+    ADD_FAILURE() << "the learner wrote no endpoints";
+    return nullptr;
+  }
+  *endpoints = *file;
+  return learner;
 }
 
 // The whole run: league, learner, two actors; versions advance and reach
@@ -458,46 +506,23 @@ TEST(DistributedTest, TwoActorsTrainSurviveAKillAndStopCleanly) {
   ScopedTestFolder scoped;
   const std::string dir = scoped.path();
 
-  // The league, on a free port.
-  std::unique_ptr<Child> league =
-      Child::Start("league_server",
-                   Concat({{LEAGUE_SERVER_BIN, "--league_dir", dir + "/league",
-                            "--endpoint", "tcp://127.0.0.1:0",
-                            "--endpoint_file", dir + "/league.endpoint"},
-                           TinyRun()}));
+  // The league and the learner, on free ports.
+  std::string league_endpoint, endpoints_file;
+  std::unique_ptr<Child> league = StartLeague(dir, &league_endpoint);
   ASSERT_NE(league, nullptr);
-  const std::optional<std::string> league_file =
-      WaitForFile(dir + "/league.endpoint", *league, In(kStartSeconds));
-  ASSERT_TRUE(league_file.has_value())
-      << "league_server wrote no endpoint file";
-  const std::string league_endpoint(absl::StripAsciiWhitespace(*league_file));
-  ASSERT_THAT(league_endpoint,
-              MatchesRegex("tcp://127\\.0\\.0\\.1:[1-9][0-9]*"));
-
-  // The learner, on free ports.
   const std::string run_dir = dir + "/learner";
-  std::unique_ptr<Child> learner = Child::Start(
-      "learner",
-      Concat({{LEARNER_BIN},
-              TinyRun(),
-              {"--set", "logging.run_dir=" + run_dir, "--set",
-               "league.endpoint=" + league_endpoint, "--set",
-               "cluster.segment_endpoint=tcp://127.0.0.1:0", "--set",
-               "cluster.parameter_endpoint=tcp://127.0.0.1:0", "--set",
-               "cluster.parameter_request_endpoint=tcp://127.0.0.1:0"}}));
+  std::unique_ptr<Child> learner =
+      StartLearner(run_dir, league_endpoint, &endpoints_file);
   ASSERT_NE(learner, nullptr);
-  const std::optional<std::string> endpoints_file =
-      WaitForFile(run_dir + "/learner.endpoints", *learner, In(kStartSeconds));
-  ASSERT_TRUE(endpoints_file.has_value()) << "the learner wrote no endpoints";
-  std::map<std::string, std::string> endpoints = KeyValues(*endpoints_file);
+  std::map<std::string, std::string> endpoints = KeyValues(endpoints_file);
   for (const char* key : {"segments", "parameters", "parameter_requests"}) {
     ASSERT_THAT(endpoints[key],
                 MatchesRegex("tcp://127\\.0\\.0\\.1:[1-9][0-9]*"))
         << key << " in\n"
-        << *endpoints_file;
+        << endpoints_file;
   }
   const std::string run_id = endpoints["run_id"];
-  ASSERT_THAT(run_id, MatchesRegex("[0-9a-f]{16}")) << *endpoints_file;
+  ASSERT_THAT(run_id, MatchesRegex("[0-9a-f]{16}")) << endpoints_file;
 
   const auto start_actor = [&](int id) {
     return Child::Start(
@@ -764,6 +789,29 @@ TEST(DistributedTest, TwoActorsTrainSurviveAKillAndStopCleanly) {
   }
   ASSERT_GT(counted, 0);
   EXPECT_LT(sum / static_cast<double>(counted), 1024.0);
+}
+
+// SIGTERM while the learner starts (its endpoints are written, it still
+// waits for the league to register its first snapshot): it stops, exit 0.
+TEST(DistributedTest, LearnerStopsOnSigtermDuringStartUp) {
+  ScopedTestFolder scoped;
+  const std::string dir = scoped.path();
+  // A league endpoint where nothing answers any more: a stopped server's.
+  std::string gone, endpoints;
+  {
+    std::unique_ptr<Child> league = StartLeague(dir, &gone);
+    ASSERT_NE(league, nullptr);
+    ASSERT_NO_FATAL_FAILURE(ExpectStopsOnSigterm(*league));
+  }
+  // The endpoints are written before the league is tried (for 3 s).
+  const std::string run_dir = dir + "/learner";
+  std::unique_ptr<Child> learner = StartLearner(run_dir, gone, &endpoints);
+  ASSERT_NE(learner, nullptr);
+  // 3 s for the league, then a checkpoint of the fresh net.
+  ASSERT_NO_FATAL_FAILURE(ExpectStopsOnSigterm(*learner, 20));
+  EXPECT_EQ(
+      absl::StripAsciiWhitespace(ReadText(run_dir + "/checkpoints/LATEST")),
+      "ckpt-00000000");
 }
 
 // `launch.sh status`'s learner lines: the newest update in them (0: none).
