@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <deque>
 #include <optional>
+#include <random>
 #include <string>
 #include <utility>
 #include <vector>
@@ -84,6 +85,7 @@ struct Actor::Impl {
   std::unique_ptr<rollout::SegmentSink> sink;
   std::deque<std::string> outbox;  // serialized segments not yet sent
   bool started = false;
+  uint64_t incarnation = 0;  // random per process
 
   ActorCounters counters;
   double last_heard = -1e9;   // parameters received
@@ -176,7 +178,13 @@ absl::Status Actor::Impl::Init() {
                    LeagueOpponentSource::Create(std::move(o), learner.get()));
 
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env_config, config::BatchedEnvConfigOf(c));
-  env_config.seed = util::MixSeed(c.env().seed(), options.actor_id, kSeedGames);
+  // A restarted actor (same id) must not replay its predecessor's maps nor
+  // reuse its game ids (the learner keys running returns by them).
+  std::random_device device;
+  incarnation = (uint64_t{device()} << 32 | device()) & 0xffffffffULL;
+  env_config.seed = util::MixSeed(util::MixSeed(c.env().seed(), options.actor_id,
+                                                kSeedGames),
+                                  incarnation, kSeedGames);
   ASSIGN_OR_RETURN(std::unique_ptr<rl::BatchedEnv> env,
                    rl::BatchedEnv::Create(env_config));
   const int num_envs = env->num_envs();
@@ -184,6 +192,7 @@ absl::Status Actor::Impl::Init() {
   sink_options.segment_steps = c.actor().segment_steps();
   sink_options.actor_id = options.actor_id;
   sink_options.model_fingerprint = config::ModelFingerprint(c);
+  sink_options.first_game_id = incarnation << 32;
   worker = std::make_unique<rollout::RolloutWorker>(std::move(env), learner.get(),
                                                     opponents.get());
   sink = std::make_unique<rollout::SegmentSink>(
@@ -369,11 +378,12 @@ void Actor::Impl::MaybeStatus(double now, bool force) {
   Say(absl::StrFormat(
       "games %d | %.0f env-steps/s | learner inference %.1f ms/batch (%.0f%%) "
       "| segments %d (%.1f MB) | version %d | blocked %.1fs | league: %d "
-      "fetched, %d reported, %d self%s%s",
+      "fetched, %d reported, %d rejected, %d self%s%s",
       counters.games, steps * num_envs / dt,
       batches > 0 ? 1e3 * act_s / batches : 0.0, 100.0 * act_s / dt,
       counters.segments_sent, counters.bytes_sent / 1e6, counters.policy_version,
-      counters.blocked_seconds, lc.fetches, lc.reported, lc.self_fallbacks,
+      counters.blocked_seconds, lc.fetches, lc.reported, lc.rejected,
+      lc.self_fallbacks,
       waiting_for.empty() ? "" : " | waiting for ",
       waiting_for.empty() ? "" : waiting_for.c_str()));
   if (!opponents->last_error().empty() && lc.transport_errors > 0) {
@@ -402,8 +412,9 @@ ActorCounters Actor::counters() const { return impl_->counters; }
 absl::Status Actor::Run(int64_t max_steps) {
   Impl& m = *impl_;
   at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(
-      util::MixSeed(m.options.config.env().seed(), m.options.actor_id,
-                    kSeedActions));
+      util::MixSeed(util::MixSeed(m.options.config.env().seed(),
+                                  m.options.actor_id, kSeedActions),
+                    m.incarnation, kSeedActions));
   m.status_time = m.last_status = util::MonotonicSeconds();
   m.Say(absl::StrCat("segments to ", m.options.config.cluster().segment_endpoint(),
                      ", parameters from ",

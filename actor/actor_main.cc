@@ -9,6 +9,7 @@
 // league.endpoint. SIGINT/SIGTERM stop it after the current step (open
 // segments flushed and sent, results reported), exit 0. Exit codes: 0 done
 // or stopped, 1 runtime error, 2 bad arguments or config.
+#include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -22,10 +23,13 @@
 
 namespace {
 
-luxrl::actor::Actor* g_actor = nullptr;
+std::atomic<luxrl::actor::Actor*> g_actor{nullptr};
+// Set by a signal that came before there was anything to stop.
+volatile std::sig_atomic_t g_stop_requested = 0;
 
 void HandleSignal(int) {
-  if (g_actor != nullptr) g_actor->Stop();
+  g_stop_requested = 1;
+  if (luxrl::actor::Actor* p = g_actor.load()) p->Stop();
 }
 
 void Usage(std::FILE* out) {
@@ -91,6 +95,7 @@ int main(int argc, char** argv) {
     return absl::IsInvalidArgument(actor.status()) ? 2 : 1;
   }
   g_actor = actor->get();
+  if (g_stop_requested) (*actor)->Stop();  // a signal during start-up
   const absl::Status status = (*actor)->Run(max_steps);
   g_actor = nullptr;
   if (!status.ok()) {

@@ -66,7 +66,7 @@ spawn() {
     echo "${child}" >"${run_dir}/pids/${name}.pid"
     wait "${child}"
     echo "$?" >"${run_dir}/pids/${name}.exit"
-  ) &
+  ) >/dev/null 2>&1 &  # not holding launch.sh's output open
   local i
   for ((i = 0; i < 50; ++i)); do
     [[ -s "${run_dir}/pids/${name}.pid" ]] && break

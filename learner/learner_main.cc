@@ -10,6 +10,7 @@
 // SIGINT/SIGTERM stop it after the update in progress (or while it waits for
 // segments) with a checkpoint; --resume continues the run (same run id).
 // Exit codes: 0 done or stopped, 1 runtime error, 2 bad arguments or config.
+#include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -23,10 +24,13 @@
 
 namespace {
 
-luxrl::learner::DistributedLearner* g_learner = nullptr;
+std::atomic<luxrl::learner::DistributedLearner*> g_learner{nullptr};
+// Set by a signal that came before there was anything to stop.
+volatile std::sig_atomic_t g_stop_requested = 0;
 
 void HandleSignal(int) {
-  if (g_learner != nullptr) g_learner->Stop();
+  g_stop_requested = 1;
+  if (luxrl::learner::DistributedLearner* p = g_learner.load()) p->Stop();
 }
 
 void Usage(std::FILE* out) {
@@ -92,6 +96,7 @@ int main(int argc, char** argv) {
     return absl::IsInvalidArgument(learner.status()) ? 2 : 1;
   }
   g_learner = learner->get();
+  if (g_stop_requested) (*learner)->Stop();  // a signal during start-up
   const absl::Status status = (*learner)->Run();
   g_learner = nullptr;
   if (!status.ok()) {

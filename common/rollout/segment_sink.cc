@@ -12,7 +12,8 @@ SegmentSink::SegmentSink(const rl::Spec& spec, int num_envs, Options options,
     : spec_(&spec),
       options_(std::move(options)),
       emit_(std::move(emit)),
-      open_(static_cast<size_t>(num_envs)) {
+      open_(static_cast<size_t>(num_envs)),
+      next_game_id_(options_.first_game_id) {
   LUXRL_CHECK(options_.segment_steps > 0 && num_envs > 0 && emit_);
   for (Open& o : open_) o.game_id = next_game_id_++;
 }

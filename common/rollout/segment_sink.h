@@ -31,6 +31,9 @@ class SegmentSink final : public StepSink {
     uint64_t actor_id = 0;
     int64_t policy_version = 0;
     std::string model_fingerprint;
+    // Games are numbered from here (an actor process starts at a random
+    // base so that a restarted actor does not reuse its predecessor's ids).
+    uint64_t first_game_id = 0;
   };
   using EmitFn = std::function<void(proto::Segment&& segment)>;
 
