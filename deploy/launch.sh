@@ -24,6 +24,12 @@ LEAGUE_CTL="${BUILD_DIR}/league/league_ctl"
 LEARNER="${BUILD_DIR}/learner/learner"
 ACTOR="${BUILD_DIR}/actor/actor"
 
+# Several processes share the cores: OpenMP threads that spin while they wait
+# (libgomp's default) take CPU from the others; measured on 2 cores, the
+# passive policy raised the run's consumed steps/s by about 18% (README
+# "Performance"). A value set by the caller is kept.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
+
 usage() { sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 1; }
 
