@@ -437,11 +437,16 @@ absl::Status Actor::Run(int64_t max_steps) {
     ++steps;
     ++m.counters.steps;
     m.counters.games += static_cast<int64_t>(stats.episodes.size());
-    // Back-pressure: wait here (bounded, to keep parameters and the status
-    // line moving) while the learner does not take segments.
-    m.SendOutbox(stop_, util::MonotonicSeconds() + 1.0);
-    m.opponents->MaybeFlush();
-    m.MaybeStatus(util::MonotonicSeconds(), false);
+    // Back-pressure: no next step while more than two steps' worth of
+    // segments wait (a slow learner makes the actor wait, memory stays
+    // bounded); the waiting is cut into slices to keep parameters, league
+    // reports and the status line moving.
+    const size_t max_outbox = 2 * static_cast<size_t>(m.worker->env().num_envs());
+    do {
+      m.SendOutbox(stop_, util::MonotonicSeconds() + 1.0);
+      m.opponents->MaybeFlush();
+      m.MaybeStatus(util::MonotonicSeconds(), false);
+    } while (!stop_.load() && m.outbox.size() > max_outbox);
   }
   // Stopping: the open segments go out as they are, results to the league.
   if (m.started) m.sink->Flush(m.worker->env());
