@@ -23,8 +23,16 @@ luxrl_cc_library(
   HDRS run_args.h
 )
 
+# Learner ranks' rendezvous from torchrun's or Slurm's environment.
+luxrl_cc_library(
+  NAME config_rendezvous
+  SRCS rendezvous.cc
+  HDRS rendezvous.h
+  DEPS absl::status absl::statusor absl::strings
+)
+
 luxrl_cc_test(
   NAME config_test
-  SRCS run_config_test.cc
-  DEPS config_run luxrl_status_matchers
+  SRCS rendezvous_test.cc run_config_test.cc
+  DEPS config_rendezvous config_run luxrl_status_matchers
 )
