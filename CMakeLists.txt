@@ -61,6 +61,14 @@ find_package(Protobuf REQUIRED)
 find_package(cppzmq REQUIRED)
 # LibTorch (Debian's libtorch-dev, CPU). Only common/nn and learner/ link it.
 find_package(Torch REQUIRED)
+# Gloo (libgloo-dev): the headers of c10d's ProcessGroupGloo, whose code is
+# in Debian's libtorch_cpu; Debian ships no CMake package for it.
+find_library(LUXRL_GLOO_LIBRARY gloo REQUIRED)
+find_path(LUXRL_GLOO_INCLUDE_DIR gloo/config.h REQUIRED)
+add_library(gloo UNKNOWN IMPORTED)
+set_target_properties(gloo PROPERTIES
+  IMPORTED_LOCATION "${LUXRL_GLOO_LIBRARY}"
+  INTERFACE_INCLUDE_DIRECTORIES "${LUXRL_GLOO_INCLUDE_DIR}")
 
 enable_testing()
 

@@ -5,6 +5,14 @@ luxrl_cc_library(
   DEPS nn_policy luxrl_config_proto luxrl_check absl::status absl::statusor
 )
 
+# Learner ranks' collectives (c10d: TCPStore + ProcessGroupGloo).
+luxrl_cc_library(
+  NAME learner_collectives
+  SRCS collectives.cc
+  HDRS collectives.h
+  DEPS config_rendezvous torch gloo absl::status absl::statusor absl::strings
+)
+
 luxrl_cc_library(
   NAME learner_segment_batch
   SRCS segment_batch.cc
@@ -71,9 +79,9 @@ luxrl_cc_binary(
 
 luxrl_cc_test(
   NAME learner_test
-  SRCS checkpoint_test.cc distributed_learner_test.cc ppo_test.cc
+  SRCS checkpoint_test.cc collectives_test.cc distributed_learner_test.cc ppo_test.cc
        segment_batch_test.cc trainer_test.cc
-  DEPS learner_trainer learner_distributed learner_segment_batch
+  DEPS learner_trainer learner_collectives learner_distributed learner_segment_batch
        rollout_segment_sink league_test_util luxrl_status_matchers
        luxrl_file_system_testing
   TIMEOUT 600
