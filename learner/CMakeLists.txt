@@ -65,7 +65,7 @@ luxrl_cc_binary(
 luxrl_cc_binary(
   NAME train_local
   SRCS train_local_main.cc
-  DEPS learner_trainer
+  DEPS learner_trainer config_run_args
 )
 
 # Critic diagnostics: explained variance next to its ceiling (README

@@ -46,22 +46,10 @@ constexpr const char* kDropReasons[] = {
 enum SeedPurpose : uint64_t { kSeedShuffle = 10, kSeedWeights = 3 };
 
 std::string ReasonOf(trajectory::RejectReason reason) {
-  switch (reason) {
-    case trajectory::RejectReason::kProtocolVersion:
-      return "protocol_version";
-    case trajectory::RejectReason::kRunId:
-      return "run_id";
-    case trajectory::RejectReason::kFingerprint:
-      return "fingerprint";
-    case trajectory::RejectReason::kBadState:
-      return "bad_state";
-    case trajectory::RejectReason::kEndHash:
-      return "end_hash";
-    case trajectory::RejectReason::kMalformed:
-    case trajectory::RejectReason::kNone:
-      break;
-  }
-  return "malformed";
+  // A failed replay always names its reason; kNone would be a bug there.
+  return reason == trajectory::RejectReason::kNone
+             ? "malformed"
+             : std::string(trajectory::RejectReasonName(reason));
 }
 
 double Percentile(std::vector<int64_t> v, double q) {

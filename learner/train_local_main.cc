@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "common/config/run_args.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
 #include "common/nn/policy_net.h"
@@ -50,8 +51,7 @@ void Usage(std::FILE* out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string config_path;
-  std::vector<std::string> overrides;
+  luxrl::config::RunArgs args;
   luxrl::learner::TrainerOptions options;
   bool print_config = false;
   for (int i = 1; i < argc; ++i) {
@@ -64,14 +64,13 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (arg == "--config") {
-      config_path = value("--config");
-    } else if (arg.rfind("--config=", 0) == 0) {
-      config_path = arg.substr(9);
-    } else if (arg == "--set") {
-      overrides.push_back(value("--set"));
-    } else if (arg.rfind("--set=", 0) == 0) {
-      overrides.push_back(arg.substr(6));
+    std::string error;
+    if (luxrl::config::ConsumeRunArg(argc, argv, i, args, &error)) {
+      if (!error.empty()) {
+        std::fprintf(stderr, "train_local: %s\n", error.c_str());
+        Usage(stderr);
+        std::exit(2);
+      }
     } else if (arg == "--resume") {
       options.resume = true;
     } else if (arg == "--random_policy") {
@@ -100,7 +99,7 @@ int main(int argc, char** argv) {
     }
   }
   absl::StatusOr<luxrl::proto::RunConfig> config =
-      luxrl::config::LoadRunConfig(config_path, overrides);
+      luxrl::config::LoadRunConfig(args.config_path, args.overrides);
   if (!config.ok()) {
     std::fprintf(stderr, "train_local: %s\n",
                  config.status().ToString().c_str());

@@ -28,7 +28,7 @@ luxrl_cc_library(
   NAME config_rendezvous
   SRCS rendezvous.cc
   HDRS rendezvous.h
-  DEPS absl::status absl::statusor absl::strings
+  DEPS luxrl_strings absl::status absl::statusor absl::strings
 )
 
 luxrl_cc_test(

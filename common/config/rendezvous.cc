@@ -5,6 +5,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "common/util/strings.h"
 
 namespace luxrl::config {
 namespace {
@@ -26,19 +27,16 @@ std::vector<std::string_view> TopLevelItems(std::string_view list) {
   return items;
 }
 
-// This Abseil's string_view is its own type, not std::string_view.
-std::string S(std::string_view v) { return std::string(v); }
-
 absl::Status BadList(std::string_view list, std::string_view why) {
   return absl::InvalidArgumentError(
-      absl::StrCat("Slurm node list \"", S(list), "\": ", S(why)));
+      absl::StrCat("Slurm node list \"", util::Sv(list), "\": ", util::Sv(why)));
 }
 
 absl::StatusOr<int> ParseInt(std::string_view name, const std::string& value) {
   int v = 0;
   if (!absl::SimpleAtoi(value, &v)) {
     return absl::InvalidArgumentError(
-        absl::StrCat(S(name), " must be an integer, got \"", value, "\""));
+        absl::StrCat(util::Sv(name), " must be an integer, got \"", value, "\""));
   }
   return v;
 }
@@ -72,9 +70,9 @@ absl::StatusOr<std::vector<std::string>> ExpandSlurmNodeList(
           dash == std::string_view::npos ? lo_text : range.substr(dash + 1);
       int64_t lo = 0, hi = 0;
       if (lo_text.empty() || hi_text.empty() ||
-          !absl::SimpleAtoi(S(lo_text), &lo) || !absl::SimpleAtoi(S(hi_text), &hi) ||
+          !absl::SimpleAtoi(util::Sv(lo_text), &lo) || !absl::SimpleAtoi(util::Sv(hi_text), &hi) ||
           lo < 0 || hi < lo || hi - lo > 100000) {
-        return BadList(list, absl::StrCat("bad range \"", S(range), "\""));
+        return BadList(list, absl::StrCat("bad range \"", util::Sv(range), "\""));
       }
       const size_t width = lo_text.size();
       for (int64_t n = lo; n <= hi; ++n) {
@@ -82,7 +80,7 @@ absl::StatusOr<std::vector<std::string>> ExpandSlurmNodeList(
         if (digits.size() < width) {
           digits.insert(0, width - digits.size(), '0');
         }
-        hosts.push_back(absl::StrCat(S(prefix), digits, S(suffix)));
+        hosts.push_back(absl::StrCat(util::Sv(prefix), digits, util::Sv(suffix)));
       }
     }
   }
