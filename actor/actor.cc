@@ -12,6 +12,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "actor/league_opponents.h"
 #include "common/config/run_config.h"
 #include "common/net/zmq_util.h"
@@ -125,9 +126,19 @@ absl::Status Actor::Impl::Init() {
   }
   ASSIGN_OR_RETURN(shape, config::ModelShapeOf(c));
   net = nn::PolicyNet(shape);
-  for (const std::string* e :
-       {&c.cluster().segment_endpoint(), &c.cluster().parameter_endpoint(),
-        &c.cluster().parameter_request_endpoint(), &c.league().endpoint()}) {
+  // A data-parallel learner has one segment endpoint per rank; segments go
+  // round-robin to the ranks that have room (PUSH).
+  const std::vector<std::string> segment_endpoints =
+      absl::StrSplit(c.cluster().segment_endpoint(), ',', absl::SkipEmpty());
+  if (segment_endpoints.empty()) {
+    return absl::InvalidArgumentError(
+        "actor: cluster.segment_endpoint names no endpoint");
+  }
+  std::vector<const std::string*> to_check = {
+      &c.cluster().parameter_endpoint(),
+      &c.cluster().parameter_request_endpoint(), &c.league().endpoint()};
+  for (const std::string& e : segment_endpoints) to_check.push_back(&e);
+  for (const std::string* e : to_check) {
     absl::StatusOr<net::Endpoint> parsed = net::ParseEndpoint(*e);
     if (!parsed.ok()) return parsed.status();
     if (parsed->transport == "tcp" && (parsed->port == "0" || parsed->port == "*")) {
@@ -142,7 +153,7 @@ absl::Status Actor::Impl::Init() {
   push_options.send_buffer_bytes = 4096;
   ASSIGN_OR_RETURN(net::Socket p, net::Socket::Create(context, zmq::socket_type::push,
                                                       push_options));
-  RETURN_IF_ERROR(p.Connect(c.cluster().segment_endpoint()));
+  for (const std::string& e : segment_endpoints) RETURN_IF_ERROR(p.Connect(e));
   push.emplace(std::move(p));
   net::SocketOptions sub_options;
   sub_options.max_message_bytes = static_cast<int64_t>(kMaxParameterBytes);

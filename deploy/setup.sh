@@ -8,7 +8,8 @@ set -euo pipefail
 # Debian packages needed to build and test. Later modules extend this list.
 PACKAGES="build-essential cmake ninja-build ccache git pkg-config libabsl-dev \
 libgtest-dev libgmock-dev googletest nlohmann-json3-dev zlib1g-dev \
-libprotobuf-dev protobuf-compiler libzmq3-dev cppzmq-dev libtorch-dev libgloo-dev"
+libprotobuf-dev protobuf-compiler libzmq3-dev cppzmq-dev libtorch-dev libgloo-dev \
+openssh-server openssh-client slurmctld slurmd slurm-client munge"
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 

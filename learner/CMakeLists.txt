@@ -10,7 +10,8 @@ luxrl_cc_library(
   NAME learner_collectives
   SRCS collectives.cc
   HDRS collectives.h
-  DEPS config_rendezvous torch gloo absl::status absl::statusor absl::strings
+  DEPS config_rendezvous learner_ppo luxrl_clock torch gloo absl::status
+       absl::statusor absl::strings
 )
 
 luxrl_cc_library(
@@ -50,8 +51,8 @@ luxrl_cc_library(
   NAME learner_distributed
   SRCS distributed_learner.cc
   HDRS distributed_learner.h
-  DEPS learner_checkpoint learner_ppo learner_segment_batch learner_trainer
-       rollout_worker trajectory_parameters trajectory_segment config_run
+  DEPS learner_checkpoint learner_collectives learner_ppo learner_segment_batch
+       learner_trainer rollout_worker trajectory_parameters trajectory_segment config_run
        config_text league_client luxrl_net luxrl_clock luxrl_csv_log luxrl_seed
        luxrl_file_system absl::str_format absl::strings
 )
@@ -59,7 +60,7 @@ luxrl_cc_library(
 luxrl_cc_binary(
   NAME learner
   SRCS learner_main.cc
-  DEPS learner_distributed config_run_args
+  DEPS learner_distributed config_rendezvous config_run_args
 )
 
 luxrl_cc_binary(
@@ -80,7 +81,7 @@ luxrl_cc_binary(
 luxrl_cc_test(
   NAME learner_test
   SRCS checkpoint_test.cc collectives_test.cc distributed_learner_test.cc ppo_test.cc
-       segment_batch_test.cc trainer_test.cc
+       segment_batch_test.cc trainer_test.cc testing/on_ranks.h
   DEPS learner_trainer learner_collectives learner_distributed learner_segment_batch
        rollout_segment_sink league_test_util luxrl_status_matchers
        luxrl_file_system_testing

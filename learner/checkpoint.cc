@@ -339,4 +339,85 @@ absl::StatusOr<LoadedCheckpoint> ReadLatestCheckpoint(
                                           absl::StrJoin(loaded.skipped, "\n  ")));
 }
 
+namespace {
+constexpr absl::string_view kBytesMagic = "luxrl-checkpoint-bytes-1\n";
+}  // namespace
+
+absl::StatusOr<std::string> EncodeCheckpointBytes(
+    nn::PolicyNet& net, torch::optim::Optimizer& optimizer,
+    const TrainerState& state) {
+  ASSIGN_OR_RETURN(std::string optimizer_bytes, SerializeOptimizer(optimizer));
+  const std::string model_bytes = nn::SerializeWeights(net);
+  const std::string state_text = StateToJson(state);
+  // The manifest first (its own length in a fixed-width header), then the
+  // files in kCheckpointFiles order.
+  const std::string manifest =
+      ManifestJson({{"model.pt", &model_bytes},
+                    {"optimizer.pt", &optimizer_bytes},
+                    {"state.json", &state_text}});
+  return absl::StrCat(kBytesMagic, absl::StrFormat("%016x", manifest.size()),
+                      manifest, model_bytes, optimizer_bytes, state_text);
+}
+
+absl::StatusOr<TrainerState> DecodeCheckpointBytes(
+    const std::string& bytes, nn::PolicyNet& net,
+    torch::optim::Optimizer& optimizer,
+    const std::string& expected_fingerprint) {
+  const absl::string_view all(bytes);
+  uint64_t manifest_size = 0;
+  if (!absl::StartsWith(all, kBytesMagic) ||
+      all.size() < kBytesMagic.size() + 16 ||
+      !absl::SimpleHexAtoi(
+          std::string(all.substr(kBytesMagic.size(), 16)), &manifest_size) ||
+      manifest_size > all.size() - kBytesMagic.size() - 16) {
+    return absl::DataLossError("checkpoint bytes: no valid header");
+  }
+  size_t offset = kBytesMagic.size() + 16;
+  const nlohmann::json manifest = nlohmann::json::parse(
+      std::string(all.substr(offset, manifest_size)), nullptr,
+      /*allow_exceptions=*/false);
+  offset += manifest_size;
+  if (manifest.is_discarded() || !manifest.contains("files") ||
+      !manifest["files"].is_object()) {
+    return absl::DataLossError("checkpoint bytes: no valid manifest");
+  }
+  std::map<std::string, std::string> contents;
+  for (const char* name : kCheckpointFiles) {
+    const nlohmann::json& entry =
+        manifest["files"].value(name, nlohmann::json());
+    if (!entry.is_object() || !entry.value("size", nlohmann::json()).is_number_unsigned() ||
+        !entry.value("crc32", nlohmann::json()).is_number_unsigned()) {
+      return absl::DataLossError(
+          absl::StrCat("checkpoint bytes: no manifest entry for ", name));
+    }
+    const uint64_t size = entry["size"].get<uint64_t>();
+    if (size > all.size() - offset) {
+      return absl::DataLossError(
+          absl::StrCat("checkpoint bytes: ", name, " is truncated"));
+    }
+    std::string data(all.substr(offset, size));
+    offset += size;
+    if (util::Crc32(data) != entry["crc32"].get<uint64_t>()) {
+      return absl::DataLossError(
+          absl::StrCat("checkpoint bytes: ", name, " fails its checksum"));
+    }
+    contents.emplace(name, std::move(data));
+  }
+  if (offset != all.size()) {
+    return absl::DataLossError("checkpoint bytes: trailing data");
+  }
+  ASSIGN_OR_RETURN(TrainerState state,
+                   StateFromJson(contents.at("state.json"), "state.json"));
+  if (state.model_fingerprint != expected_fingerprint) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the checkpoint holds another model: it was trained with\n  ",
+        state.model_fingerprint, "\nbut the config asks for\n  ",
+        expected_fingerprint));
+  }
+  RETURN_IF_ERROR(nn::DeserializeWeights(net, contents.at("model.pt")));
+  RETURN_IF_ERROR(DeserializeOptimizer(optimizer, contents.at("optimizer.pt"),
+                                       "optimizer.pt"));
+  return state;
+}
+
 }  // namespace luxrl::learner

@@ -80,6 +80,19 @@ absl::StatusOr<LoadedCheckpoint> ReadLatestCheckpoint(
     torch::optim::Optimizer& optimizer, const std::string& expected_fingerprint,
     util::FileSystem* file_system = nullptr);
 
+// A checkpoint as one byte string (what a learner rank sends the others at
+// start-up: its fresh or resumed weights, optimizer state and counters), with
+// each part's size and CRC-32 inside. DecodeCheckpointBytes loads it into
+// `net` and `optimizer`: DataLoss for damaged or truncated bytes,
+// FailedPrecondition for another model's fingerprint (as above).
+absl::StatusOr<std::string> EncodeCheckpointBytes(
+    nn::PolicyNet& net, torch::optim::Optimizer& optimizer,
+    const TrainerState& state);
+absl::StatusOr<TrainerState> DecodeCheckpointBytes(
+    const std::string& bytes, nn::PolicyNet& net,
+    torch::optim::Optimizer& optimizer,
+    const std::string& expected_fingerprint);
+
 }  // namespace luxrl::learner
 
 #endif  // LUXRL_LEARNER_CHECKPOINT_H_

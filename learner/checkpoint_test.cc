@@ -158,5 +158,54 @@ TEST(CheckpointTest, AnotherModelIsRefusedWithoutFallback) {
                        HasSubstr("holds another model")));
 }
 
+// The in-memory form that learner ranks share at start-up: the same state,
+// weights and optimizer moments arrive; damage and another model are
+// refused.
+TEST(CheckpointTest, BytesRoundTripAndRefuseDamage) {
+  Fixture f("bytes");
+  TrainerState state;
+  state.update = 7;
+  state.env_steps = 700;
+  state.run_id = 0x1234567890abcdefull;
+  state.model_fingerprint = "tiny";
+  ASSERT_OK_AND_ASSIGN(std::string bytes,
+                       EncodeCheckpointBytes(f.net, f.optimizer, state));
+  nn::PolicyNet other(TinyShape());
+  torch::optim::Adam other_optimizer(other->parameters());
+  ASSERT_OK_AND_ASSIGN(TrainerState got, DecodeCheckpointBytes(
+                                             bytes, other, other_optimizer,
+                                             "tiny"));
+  EXPECT_TRUE(got == state);
+  const auto a = f.net->parameters(), b = other->parameters();
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i]));
+  // The optimizer's moments came too: both take the same next step.
+  f.optimizer.zero_grad();
+  other_optimizer.zero_grad();
+  for (auto* net : {&f.net, &other}) {
+    torch::Tensor loss = torch::zeros({});
+    for (const torch::Tensor& p : (*net)->parameters()) loss = loss + p.sum();
+    loss.backward();
+  }
+  f.optimizer.step();
+  other_optimizer.step();
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i]));
+
+  std::string flipped = bytes;
+  flipped[flipped.size() / 2] ^= 0x01;
+  EXPECT_THAT(DecodeCheckpointBytes(flipped, other, other_optimizer, "tiny")
+                  .status(),
+              StatusIs(absl::StatusCode::kDataLoss));
+  EXPECT_THAT(DecodeCheckpointBytes(bytes.substr(0, bytes.size() - 3), other,
+                                    other_optimizer, "tiny")
+                  .status(),
+              StatusIs(absl::StatusCode::kDataLoss));
+  EXPECT_THAT(DecodeCheckpointBytes("junk", other, other_optimizer, "tiny")
+                  .status(),
+              StatusIs(absl::StatusCode::kDataLoss));
+  EXPECT_THAT(
+      DecodeCheckpointBytes(bytes, other, other_optimizer, "big").status(),
+      StatusIs(absl::StatusCode::kFailedPrecondition));
+}
+
 }  // namespace
 }  // namespace luxrl::learner

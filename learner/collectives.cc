@@ -1,32 +1,65 @@
 #include "learner/collectives.h"
 
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <utility>
 
 #define USE_C10D_GLOO 1
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "common/util/clock.h"
 #include "torch/csrc/distributed/c10d/ProcessGroupGloo.hpp"
 #include "torch/csrc/distributed/c10d/TCPStore.hpp"
 
 namespace luxrl::learner {
 namespace {
 
+std::string ErrorText(const std::exception& e) {
+  if (const auto* c10 = dynamic_cast<const c10::Error*>(&e)) {
+    return c10->what_without_backtrace();
+  }
+  return e.what();
+}
+
 absl::Status C10dError(const std::string& what, const std::exception& e) {
   // c10d reports timeouts and lost peers alike as c10::Error text.
-  return absl::UnavailableError(absl::StrCat("c10d ", what, ": ", e.what()));
+  return absl::UnavailableError(
+      absl::StrCat("c10d ", what, ": ", ErrorText(e)));
+}
+
+constexpr const char* kSharedPrefix = "luxrl/shared/";
+constexpr const char* kHeartbeatPrefix = "luxrl/heartbeat/";
+constexpr const char* kStopKey = "luxrl/stop";
+
+std::vector<uint8_t> Bytes(const std::string& s) {
+  return std::vector<uint8_t>(s.begin(), s.end());
 }
 
 }  // namespace
 
 struct Collectives::Impl {
   config::Rendezvous rendezvous;
+  std::chrono::milliseconds timeout{0};
   c10::intrusive_ptr<c10d::TCPStore> store;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+
+  std::thread watchdog;
+  std::mutex watchdog_mu;
+  std::condition_variable watchdog_cv;
+  bool watchdog_stop = false;
+  std::atomic<bool> stop_wanted{false};
+
+  void Watch(double interval, double peer_timeout,
+             const std::function<void(WatchdogEvent, const std::string&)>&
+                 on_event);
 };
 
 Collectives::Collectives(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
-Collectives::~Collectives() = default;
+Collectives::~Collectives() { StopWatchdog(); }
 
 absl::StatusOr<std::unique_ptr<Collectives>> Collectives::Connect(
     const config::Rendezvous& rendezvous, int timeout_ms,
@@ -36,21 +69,21 @@ absl::StatusOr<std::unique_ptr<Collectives>> Collectives::Connect(
   }
   auto impl = std::make_unique<Impl>();
   impl->rendezvous = rendezvous;
-  const auto timeout = std::chrono::milliseconds(timeout_ms);
+  impl->timeout = std::chrono::milliseconds(timeout_ms);
   try {
     c10d::TCPStoreOptions options;
     options.port = static_cast<uint16_t>(rendezvous.master_port);
     options.isServer = rendezvous.rank == 0;
     options.numWorkers = rendezvous.world_size;
     options.waitWorkers = false;
-    options.timeout = timeout;
+    options.timeout = impl->timeout;
     impl->store = c10::make_intrusive<c10d::TCPStore>(rendezvous.master_addr,
                                                       options);
     if (rendezvous.rank == 0 && on_store_bound) {
       on_store_bound(impl->store->getPort());
     }
     auto group_options = c10d::ProcessGroupGloo::Options::create();
-    group_options->timeout = timeout;
+    group_options->timeout = impl->timeout;
     group_options->devices.push_back(
         c10d::ProcessGroupGloo::createDefaultDevice());
     impl->group = c10::make_intrusive<c10d::ProcessGroupGloo>(
@@ -71,11 +104,13 @@ int Collectives::store_port() const { return impl_->store->getPort(); }
 
 absl::Status Collectives::AllReduceMean(std::vector<torch::Tensor>& tensors) {
   if (world_size() == 1 || tensors.empty()) return absl::OkStatus();
-  // One flat buffer, one collective: Gloo takes one tensor per rank per call
-  // and a call's latency dominates small tensors.
+  // One flat host buffer, one collective: Gloo takes one tensor per rank per
+  // call and a call's latency dominates small tensors.
   std::vector<torch::Tensor> flat_parts;
   flat_parts.reserve(tensors.size());
-  for (const torch::Tensor& t : tensors) flat_parts.push_back(t.reshape({-1}));
+  for (const torch::Tensor& t : tensors) {
+    flat_parts.push_back(t.detach().reshape({-1}).to(torch::kCPU));
+  }
   std::vector<torch::Tensor> buffer = {torch::cat(flat_parts)};
   try {
     impl_->group->allreduce(buffer)->wait();
@@ -86,7 +121,7 @@ absl::Status Collectives::AllReduceMean(std::vector<torch::Tensor>& tensors) {
   int64_t offset = 0;
   for (torch::Tensor& t : tensors) {
     const int64_t n = t.numel();
-    t.copy_(buffer[0].slice(0, offset, offset + n).view_as(t));
+    t.detach().copy_(buffer[0].slice(0, offset, offset + n).view_as(t));
     offset += n;
   }
   return absl::OkStatus();
@@ -97,13 +132,149 @@ absl::Status Collectives::Broadcast(std::vector<torch::Tensor>& tensors) {
   try {
     // One tensor per call: Gloo's broadcast takes a single input per rank.
     for (torch::Tensor& t : tensors) {
-      std::vector<torch::Tensor> one = {t};
+      std::vector<torch::Tensor> one = {t.detach().to(torch::kCPU)};
       impl_->group->broadcast(one)->wait();
+      if (!t.is_cpu()) t.detach().copy_(one[0]);
     }
   } catch (const std::exception& e) {
     return C10dError("broadcast", e);
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<int64_t>> Collectives::AllGather(int64_t value) {
+  if (world_size() == 1) return std::vector<int64_t>{value};
+  std::vector<torch::Tensor> input = {
+      torch::tensor({value}, torch::TensorOptions(torch::kLong))};
+  std::vector<std::vector<torch::Tensor>> output(1);
+  for (int r = 0; r < world_size(); ++r) {
+    output[0].push_back(torch::empty({1}, torch::TensorOptions(torch::kLong)));
+  }
+  try {
+    impl_->group->allgather(output, input)->wait();
+  } catch (const std::exception& e) {
+    return C10dError("allgather", e);
+  }
+  std::vector<int64_t> values;
+  for (const torch::Tensor& t : output[0]) values.push_back(t.item<int64_t>());
+  return values;
+}
+
+absl::StatusOr<int64_t> Collectives::AgreeOnCount(int64_t count) {
+  absl::StatusOr<std::vector<int64_t>> counts = AllGather(count);
+  if (!counts.ok()) return counts.status();
+  return *std::min_element(counts->begin(), counts->end());
+}
+
+absl::Status Collectives::SetShared(const std::string& key,
+                                    const std::string& value) {
+  try {
+    impl_->store->set(kSharedPrefix + key, Bytes(value));
+  } catch (const std::exception& e) {
+    return C10dError(absl::StrCat("store set ", key), e);
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> Collectives::GetShared(const std::string& key) {
+  try {
+    const std::vector<uint8_t> v = impl_->store->get(kSharedPrefix + key);
+    return std::string(v.begin(), v.end());
+  } catch (const std::exception& e) {
+    return C10dError(absl::StrCat("store get ", key), e);
+  }
+}
+
+void Collectives::RequestStop() { impl_->stop_wanted.store(true); }
+
+void Collectives::StartWatchdog(
+    double interval_seconds, double peer_timeout_seconds,
+    std::function<void(WatchdogEvent, const std::string&)> on_event) {
+  if (impl_->watchdog.joinable() || world_size() == 1) return;
+  impl_->watchdog = std::thread([this, interval_seconds, peer_timeout_seconds,
+                                 on_event = std::move(on_event)] {
+    impl_->Watch(interval_seconds, peer_timeout_seconds, on_event);
+  });
+}
+
+void Collectives::StopWatchdog() {
+  {
+    std::lock_guard<std::mutex> lock(impl_->watchdog_mu);
+    impl_->watchdog_stop = true;
+  }
+  impl_->watchdog_cv.notify_all();
+  if (impl_->watchdog.joinable()) impl_->watchdog.join();
+}
+
+void Collectives::Impl::Watch(
+    double interval, double peer_timeout,
+    const std::function<void(WatchdogEvent, const std::string&)>& on_event) {
+  const int world = rendezvous.world_size;
+  const std::string store_address =
+      absl::StrCat(rendezvous.master_addr, ":", store->getPort());
+  // Its own connection: the update thread may sit in a long store wait.
+  c10::intrusive_ptr<c10d::TCPStore> client;
+  std::vector<int64_t> last_count(world, -1);
+  std::vector<double> last_change(world, util::MonotonicSeconds());
+  bool stop_posted = false, stop_seen = false;
+  auto lost = [&](const std::string& why) {
+    on_event(WatchdogEvent::kPeerLost, why);
+  };
+  while (true) {
+    {
+      std::unique_lock<std::mutex> lock(watchdog_mu);
+      if (watchdog_cv.wait_for(
+              lock, std::chrono::duration<double>(interval),
+              [this] { return watchdog_stop; })) {
+        return;
+      }
+    }
+    try {
+      if (client == nullptr) {
+        c10d::TCPStoreOptions options;
+        options.port = store->getPort();
+        options.isServer = false;
+        options.numWorkers = world;
+        options.waitWorkers = false;
+        options.timeout = std::chrono::milliseconds(
+            static_cast<int64_t>(1000 * std::max(peer_timeout, interval)));
+        client = c10::make_intrusive<c10d::TCPStore>(rendezvous.master_addr,
+                                                     options);
+      }
+      client->add(absl::StrCat(kHeartbeatPrefix, rendezvous.rank), 1);
+      if (stop_wanted.load() && !stop_posted) {
+        client->set(kStopKey, Bytes(std::to_string(rendezvous.rank)));
+        stop_posted = true;
+      }
+      if (!stop_seen && client->check({kStopKey})) {
+        stop_seen = true;
+        on_event(WatchdogEvent::kStopRequested, "");
+      }
+      const double now = util::MonotonicSeconds();
+      std::vector<std::string> silent;
+      for (int r = 0; r < world; ++r) {
+        if (r == rendezvous.rank) continue;
+        const int64_t count = client->add(absl::StrCat(kHeartbeatPrefix, r), 0);
+        if (count != last_count[r]) {
+          last_count[r] = count;
+          last_change[r] = now;
+        } else if (now - last_change[r] > peer_timeout) {
+          silent.push_back(absl::StrCat(r));
+        }
+      }
+      if (!silent.empty()) {
+        lost(absl::StrCat(silent.size() == 1 ? "rank " : "ranks ",
+                          absl::StrJoin(silent, ", "),
+                          " sent no heartbeat for ", peer_timeout,
+                          " s (dead or hung)"));
+        return;
+      }
+    } catch (const std::exception& e) {
+      lost(absl::StrCat("rank 0 (it serves the rendezvous store at ",
+                        store_address, ") is unreachable: ", ErrorText(e)));
+      return;
+    }
+  }
 }
 
 }  // namespace luxrl::learner

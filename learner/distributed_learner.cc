@@ -18,6 +18,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
 #include "common/net/zmq_util.h"
@@ -26,9 +27,11 @@
 #include "common/trajectory/segment.h"
 #include "common/util/clock.h"
 #include "common/util/csv_log.h"
+#include "common/util/fnv.h"
 #include "common/util/seed.h"
 #include "common/util/status_macros.h"
 #include "league/client.h"
+#include "learner/collectives.h"
 #include "learner/ppo.h"
 #include "learner/segment_batch.h"
 #include "learner/trainer.h"
@@ -58,13 +61,6 @@ double Percentile(std::vector<int64_t> v, double q) {
   const size_t i = static_cast<size_t>(
       std::min<double>(v.size() - 1, std::floor(q * (v.size() - 1) + 0.5)));
   return static_cast<double>(v[i]);
-}
-
-double MeanOr(const std::vector<double>& v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  double s = 0;
-  for (double x : v) s += x;
-  return s / static_cast<double>(v.size());
 }
 
 net::Frames FramesOf(const std::vector<std::string>& parts) {
@@ -140,6 +136,81 @@ struct Incoming {
   size_t bytes = 0;
 };
 
+// FNV-1a over the bytes of every parameter and buffer and the value
+// statistics: equal on all ranks exactly when the replicas are identical.
+uint64_t ReplicaChecksum(nn::PolicyNet& net, const ValueNormalizer* norm) {
+  uint64_t hash = util::kFnv64OffsetBasis;
+  auto add = [&hash](const torch::Tensor& t) {
+    const torch::Tensor c = t.detach().to(torch::kCPU).contiguous();
+    hash = util::Fnv1a64(
+        std::string_view(static_cast<const char*>(c.data_ptr()),
+                         static_cast<size_t>(c.numel() * c.element_size())),
+        hash);
+  };
+  for (const auto& p : net->named_parameters(/*recurse=*/true)) add(p.value());
+  for (const auto& b : net->named_buffers(/*recurse=*/true)) add(b.value());
+  if (norm != nullptr) {
+    const ValueNormMoments& m = norm->moments();
+    const double v[3] = {m.mean, m.mean_sq, m.debias};
+    hash = util::Fnv1a64(
+        std::string_view(reinterpret_cast<const char*>(v), sizeof(v)), hash);
+  }
+  return hash;
+}
+
+std::string Hex(uint64_t v) { return absl::StrFormat("%016x", v); }
+
+// The config with the fields that may differ between ranks (where each
+// binds, logs and finds the league) cleared: the rest must be equal.
+std::string TrainingConfigText(const proto::RunConfig& c) {
+  proto::RunConfig t = c;
+  t.clear_cluster();
+  t.clear_logging();
+  t.clear_league();
+  return config::ToTextConfig(t);
+}
+
+// "tcp://host:P" -> "tcp://host:(P + offset)" for P != 0; other transports
+// get a suffix, so that ranks on one machine do not collide.
+absl::StatusOr<std::string> RankEndpoint(const std::string& endpoint,
+                                         int offset) {
+  if (offset == 0) return endpoint;
+  const size_t colon = endpoint.rfind(':');
+  if (endpoint.rfind("tcp://", 0) != 0 || colon == std::string::npos) {
+    return absl::StrCat(endpoint, "-", offset);
+  }
+  int port = 0;
+  if (!absl::SimpleAtoi(endpoint.substr(colon + 1), &port) || port < 0 ||
+      port > 65535) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cluster.segment_endpoint \"", endpoint,
+                     "\" has no valid port"));
+  }
+  if (port == 0) return endpoint;
+  if (port + offset > 65535) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "cluster.segment_endpoint port ", port, " + local rank ", offset,
+        " is above 65535"));
+  }
+  return absl::StrCat(endpoint.substr(0, colon + 1), port + offset);
+}
+
+// Adam's moments follow the parameters to the learner's device (a resumed
+// checkpoint's state is read onto the CPU).
+void MoveOptimizerState(torch::optim::Adam& optimizer,
+                        const torch::Device& device) {
+  for (auto& [key, st] : optimizer.state()) {
+    auto& adam = static_cast<torch::optim::AdamParamState&>(*st);
+    if (adam.exp_avg().defined()) adam.exp_avg(adam.exp_avg().to(device));
+    if (adam.exp_avg_sq().defined()) {
+      adam.exp_avg_sq(adam.exp_avg_sq().to(device));
+    }
+    if (adam.max_exp_avg_sq().defined()) {
+      adam.max_exp_avg_sq(adam.max_exp_avg_sq().to(device));
+    }
+  }
+}
+
 }  // namespace
 
 struct DistributedLearner::Impl {
@@ -148,6 +219,15 @@ struct DistributedLearner::Impl {
   TrainerState state;
   LearnerEndpoints endpoints;
   std::string run_dir;
+  // Data-parallel ranks (nullptr with one).
+  int rank = 0, world = 1;
+  std::unique_ptr<Collectives> collectives;
+  std::atomic<bool> peer_stop{false};  // some rank asked to stop
+  std::atomic<bool> peer_lost{false};
+  std::string peer_lost_message;  // guarded by mu
+  bool replicas_consistent = true;  // false after a failed collective
+  double deadline = std::numeric_limits<double>::infinity();
+  torch::Device device{torch::kCPU};
 
   zmq::context_t context{1};
   std::optional<net::Socket> pull, router, pub;
@@ -187,11 +267,19 @@ struct DistributedLearner::Impl {
 
   void Say(const std::string& line) {
     if (options.console == nullptr) return;
-    *options.console << "learner: " << line << "\n";
+    *options.console << (rank == 0 ? std::string("learner: ")
+                                   : absl::StrCat("learner rank ", rank, ": "))
+                     << line << "\n";
     options.console->flush();
   }
 
+  absl::Status ConnectRanks();
+  absl::Status ShareStartState();
+  absl::Status CheckReplicas(bool report);
+  absl::Status PeerFailure(const absl::Status& status);
+
   absl::Status Init();
+  absl::Status FinishInit();
   absl::Status InitRunDir(bool* has_checkpoint);
   void IntakeLoop();
   void HandleSegment(const net::Frames& frames);
@@ -205,6 +293,15 @@ struct DistributedLearner::Impl {
 };
 
 absl::Status DistributedLearner::Impl::InitRunDir(bool* has_checkpoint) {
+  *has_checkpoint = false;
+  if (rank > 0) {
+    // Its state comes from rank 0; its folder holds its own logs only.
+    if (absl::Status made = files->CreateDir(run_dir); !made.ok()) {
+      return absl::PermissionDeniedError(absl::StrCat(
+          "cannot create rank folder ", run_dir, ": ", made.message()));
+    }
+    return absl::OkStatus();
+  }
   const std::string checkpoint_dir = run_dir + "/checkpoints";
   if (absl::Status made = files->CreateDir(checkpoint_dir); !made.ok()) {
     return absl::PermissionDeniedError(absl::StrCat(
@@ -236,13 +333,35 @@ absl::Status DistributedLearner::Impl::InitRunDir(bool* has_checkpoint) {
 absl::Status DistributedLearner::Impl::Init() {
   const proto::RunConfig& c = options.config;
   if (c.torch_threads() > 0) at::set_num_threads(c.torch_threads());
-  run_dir = c.logging().run_dir();
+  rank = options.rendezvous.rank;
+  world = options.rendezvous.world_size;
+  if (world < 1 || rank < 0 || rank >= world) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "rank ", rank, " is not in [0, world size ", world, ")"));
+  }
+  run_dir = rank == 0 ? c.logging().run_dir()
+                      : absl::StrCat(c.logging().run_dir(), "/rank", rank);
   bool has_checkpoint = false;
   RETURN_IF_ERROR(InitRunDir(&has_checkpoint));
+  if (c.device() == "cuda") {
+    if (!torch::cuda::is_available()) {
+      return absl::FailedPreconditionError(
+          "device \"cuda\": this LibTorch has no CUDA or no GPU is visible "
+          "(build against a CUDA LibTorch, see README \"CUDA\")");
+    }
+    const int local = options.rendezvous.local_rank;
+    if (local >= static_cast<int>(torch::cuda::device_count())) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "local rank ", local, " has no GPU: ", torch::cuda::device_count(),
+          " visible"));
+    }
+    device = torch::Device(torch::kCUDA, static_cast<int8_t>(local));
+  }
 
   ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(c));
   torch::manual_seed(util::MixSeed(c.env().seed(), 0, kSeedWeights));
   net = nn::PolicyNet(shape);
+  net->to(device);
   optimizer = std::make_unique<torch::optim::Adam>(
       net->parameters(), torch::optim::AdamOptions(c.ppo().learning_rate())
                              .eps(c.ppo().adam_eps()));
@@ -260,18 +379,19 @@ absl::Status DistributedLearner::Impl::Init() {
       Say(absl::StrCat("skipped a damaged checkpoint: ", why));
     }
     state = std::move(loaded.state);
+    MoveOptimizerState(*optimizer, device);
     state.config_hash = config::ConfigHash(c);
     if (value_norm != nullptr) value_norm->set_moments(state.value_norm);
     last_checkpoint_update = state.update;
     Say(absl::StrCat("resuming from ", loaded.path, " (update ", state.update,
                      ")"));
   }
-  if (state.run_id == 0) {
+  if (state.run_id == 0 && rank == 0) {
     // A fresh run (or one from train_local's checkpoint): a new id that
     // actors of older runs cannot match by accident.
-    std::random_device device;
+    std::random_device entropy;
     while (state.run_id == 0) {
-      state.run_id = (uint64_t{device()} << 32) ^ device();
+      state.run_id = (uint64_t{entropy()} << 32) ^ entropy();
     }
   }
   version.store(state.update);
@@ -312,9 +432,23 @@ absl::Status DistributedLearner::Impl::Init() {
   ASSIGN_OR_RETURN(net::Socket pull_socket,
                    net::Socket::Create(context, zmq::socket_type::pull,
                                        pull_options));
-  ASSIGN_OR_RETURN(endpoints.segments,
-                   pull_socket.Bind(c.cluster().segment_endpoint()));
+  ASSIGN_OR_RETURN(const std::string segment_endpoint,
+                   RankEndpoint(c.cluster().segment_endpoint(),
+                                options.rendezvous.local_rank));
+  ASSIGN_OR_RETURN(endpoints.segments, pull_socket.Bind(segment_endpoint));
   pull.emplace(std::move(pull_socket));
+  endpoints.all_segments = {endpoints.segments};
+  if (world > 1) {
+    RETURN_IF_ERROR(ConnectRanks());
+    RETURN_IF_ERROR(ShareStartState());
+  }
+  if (rank > 0) {
+    RETURN_IF_ERROR(files->WriteFileAtomic(
+        run_dir + "/learner.endpoints",
+        absl::StrCat("segments=", endpoints.segments, "\nrank=", rank,
+                     "\nrun_id=", Hex(state.run_id), "\n")));
+    return FinishInit();
+  }
   net::SocketOptions router_options;
   router_options.max_message_bytes = 4096;
   ASSIGN_OR_RETURN(net::Socket router_socket,
@@ -341,11 +475,16 @@ absl::Status DistributedLearner::Impl::Init() {
                                          config::ToTextConfig(c)));
   RETURN_IF_ERROR(files->WriteFileAtomic(
       run_dir + "/learner.endpoints",
-      absl::StrCat("segments=", endpoints.segments, "\nparameters=",
-                   endpoints.parameters, "\nparameter_requests=",
-                   endpoints.parameter_requests, "\nrun_id=",
-                   absl::StrFormat("%016x", state.run_id), "\n")));
+      absl::StrCat("segments=", absl::StrJoin(endpoints.all_segments, ","),
+                   "\nparameters=", endpoints.parameters,
+                   "\nparameter_requests=", endpoints.parameter_requests,
+                   "\nrun_id=", Hex(state.run_id), "\nworld_size=", world,
+                   "\n")));
+  return FinishInit();
+}
 
+absl::Status DistributedLearner::Impl::FinishInit() {
+  const proto::RunConfig& c = options.config;
   std::vector<std::string> columns;
   for (auto& [name, value] : Metrics(LearnerLog{})) columns.push_back(name);
   const std::string csv_path = run_dir + "/metrics.csv";
@@ -362,22 +501,154 @@ absl::Status DistributedLearner::Impl::Init() {
 
   // The league: this update's snapshot (adopted when a crash came after
   // registering it), the first opponent of a fresh run.
-  if (state.update % c.self_play().snapshot_every_updates() == 0) {
+  if (rank == 0 &&
+      state.update % c.self_play().snapshot_every_updates() == 0) {
     if (absl::Status s = AdoptSnapshot(); !s.ok()) {
       Say(absl::StrCat("league not reachable yet (", s.message(),
                        "); the snapshot is registered when it is"));
       snapshot_pending = true;
     }
   }
-  RETURN_IF_ERROR(Publish());
+  if (rank == 0) RETURN_IF_ERROR(Publish());
+  if (collectives != nullptr) {
+    collectives->StartWatchdog(
+        /*interval_seconds=*/1.0, c.learner().peer_timeout_seconds(),
+        [this](Collectives::WatchdogEvent event, const std::string& why) {
+          if (event == Collectives::WatchdogEvent::kStopRequested) {
+            peer_stop.store(true);
+            return;
+          }
+          {
+            std::lock_guard<std::mutex> lock(mu);
+            peer_lost_message = why;
+          }
+          peer_lost.store(true);
+          queue_cv.notify_all();
+        });
+  }
   intake = std::thread([this] { IntakeLoop(); });
   last_update_end = util::MonotonicSeconds();
-  Say(absl::StrCat("run ", absl::StrFormat("%016x", state.run_id),
-                   " update ", state.update, "; segments ", endpoints.segments,
-                   ", parameters ", endpoints.parameters, ", requests ",
-                   endpoints.parameter_requests, ", league ",
-                   c.league().endpoint()));
+  if (rank == 0) {
+    Say(absl::StrCat("run ", Hex(state.run_id), " update ", state.update,
+                     world > 1 ? absl::StrCat(" on ", world, " ranks") : "",
+                     "; segments ", absl::StrJoin(endpoints.all_segments, ","),
+                     ", parameters ", endpoints.parameters, ", requests ",
+                     endpoints.parameter_requests, ", league ",
+                     c.league().endpoint()));
+  } else {
+    Say(absl::StrCat("run ", Hex(state.run_id), " update ", state.update,
+                     "; segments ", endpoints.segments));
+  }
   return absl::OkStatus();
+}
+
+absl::Status DistributedLearner::Impl::ConnectRanks() {
+  const proto::RunConfig& c = options.config;
+  const config::Rendezvous& rv = options.rendezvous;
+  const std::string rendezvous_file =
+      c.logging().run_dir() + "/learner.rendezvous";
+  absl::Status file_status;
+  const int timeout_ms = static_cast<int>(
+      std::min(1e9, 1000 * c.learner().collective_timeout_seconds()));
+  Say(absl::StrCat("joining ", world, " ranks at ", rv.master_addr, ":",
+                   rv.master_port == 0 ? std::string("(any port)")
+                                       : absl::StrCat(rv.master_port),
+                   " (", rv.source, ")"));
+  absl::StatusOr<std::unique_ptr<Collectives>> connected = Collectives::Connect(
+      rv, timeout_ms, [&](int port) {
+        file_status = files->WriteFileAtomic(
+            rendezvous_file, absl::StrCat("master_addr=", rv.master_addr,
+                                          "\nmaster_port=", port, "\n"));
+      });
+  RETURN_IF_ERROR(file_status);
+  if (!connected.ok()) return connected.status();
+  collectives = *std::move(connected);
+  return absl::OkStatus();
+}
+
+// Rank 0's state (weights, optimizer, counters, run id: fresh or resumed)
+// goes to every rank through the store, as a checkpoint in memory, so ranks
+// need no shared file system; the ranks' configs must agree; the segment
+// endpoints come back to rank 0.
+absl::Status DistributedLearner::Impl::ShareStartState() {
+  const proto::RunConfig& c = options.config;
+  const std::string training_config = TrainingConfigText(c);
+  if (rank == 0) {
+    if (value_norm != nullptr) state.value_norm = value_norm->moments();
+    ASSIGN_OR_RETURN(std::string bytes,
+                     EncodeCheckpointBytes(net, *optimizer, state));
+    RETURN_IF_ERROR(collectives->SetShared("config", training_config));
+    RETURN_IF_ERROR(collectives->SetShared("state", bytes));
+    for (int r = 1; r < world; ++r) {
+      ASSIGN_OR_RETURN(std::string endpoint,
+                       collectives->GetShared(absl::StrCat("segments/", r)));
+      endpoints.all_segments.push_back(std::move(endpoint));
+    }
+  } else {
+    RETURN_IF_ERROR(collectives->SetShared(absl::StrCat("segments/", rank),
+                                           endpoints.segments));
+    ASSIGN_OR_RETURN(std::string rank0_config, collectives->GetShared("config"));
+    if (rank0_config != training_config) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "rank ", rank, "'s run config differs from rank 0's (only cluster, "
+          "logging and league may differ); rank 0 has:\n", rank0_config,
+          "\nrank ", rank, " has:\n", training_config));
+    }
+    ASSIGN_OR_RETURN(std::string bytes, collectives->GetShared("state"));
+    const std::string config_hash = state.config_hash;
+    ASSIGN_OR_RETURN(state, DecodeCheckpointBytes(bytes, net, *optimizer,
+                                                  state.model_fingerprint));
+    MoveOptimizerState(*optimizer, device);
+    state.config_hash = config_hash;
+    if (value_norm != nullptr) value_norm->set_moments(state.value_norm);
+    version.store(state.update);
+  }
+  return CheckReplicas(/*report=*/true);
+}
+
+// Every rank's checksum; an error naming the ranks that differ from rank 0.
+absl::Status DistributedLearner::Impl::CheckReplicas(bool report) {
+  const uint64_t mine = ReplicaChecksum(net, value_norm.get());
+  absl::StatusOr<std::vector<int64_t>> all =
+      collectives->AllGather(static_cast<int64_t>(mine));
+  if (!all.ok()) return PeerFailure(all.status());
+  std::vector<std::string> differ;
+  for (int r = 1; r < world; ++r) {
+    if ((*all)[r] != (*all)[0]) {
+      differ.push_back(absl::StrCat("rank ", r, " ",
+                                    Hex(static_cast<uint64_t>((*all)[r]))));
+    }
+  }
+  if (!differ.empty()) {
+    return absl::InternalError(absl::StrCat(
+        "the ranks' weights differ at update ", state.update, ": rank 0 ",
+        Hex(static_cast<uint64_t>((*all)[0])), ", ",
+        absl::StrJoin(differ, ", "),
+        " (nondeterministic kernels, different LibTorch builds or thread "
+        "counts?)"));
+  }
+  if (report && rank == 0) {
+    Say(absl::StrCat("weights agree on ", world, " ranks at update ",
+                     state.update, " (checksum ", Hex(mine), ")"));
+  }
+  return absl::OkStatus();
+}
+
+// A failed collective: the watchdog usually knows who is gone (a dead
+// peer's connections close at once, its heartbeat stops a little later).
+absl::Status DistributedLearner::Impl::PeerFailure(const absl::Status& status) {
+  replicas_consistent = false;
+  const double until =
+      util::MonotonicSeconds() + options.config.learner().peer_timeout_seconds() + 3;
+  std::unique_lock<std::mutex> lock(mu);
+  while (!peer_lost.load() && util::MonotonicSeconds() < until) {
+    queue_cv.wait_for(lock, std::chrono::milliseconds(200));
+  }
+  if (peer_lost.load()) {
+    return absl::UnavailableError(
+        absl::StrCat(peer_lost_message, "; ", status.message()));
+  }
+  return status;
 }
 
 void DistributedLearner::Impl::IntakeLoop() {
@@ -389,7 +660,10 @@ void DistributedLearner::Impl::IntakeLoop() {
       std::lock_guard<std::mutex> lock(mu);
       room = queue.size() < capacity;
     }
-    std::vector<net::Socket*> sockets = {&*router};
+    // Rank 0 alone answers parameter requests.
+    std::vector<net::Socket*> sockets;
+    if (router.has_value()) sockets.push_back(&*router);
+    const size_t pull_index = sockets.size();
     if (room) sockets.push_back(&*pull);
     absl::StatusOr<std::vector<bool>> readable =
         net::PollReadable(sockets, 100);
@@ -397,14 +671,14 @@ void DistributedLearner::Impl::IntakeLoop() {
       Say(absl::StrCat("intake poll failed: ", readable.status().message()));
       return;
     }
-    if ((*readable)[0]) {
+    if (router.has_value() && (*readable)[0]) {
       for (int i = 0; i < 64; ++i) {
         absl::StatusOr<net::Frames> frames = router->Receive(0);
         if (!frames.ok()) break;
         HandleRequest(*frames);
       }
     }
-    if (room && (*readable)[1]) {
+    if (room && (*readable)[pull_index]) {
       for (int i = 0; i < 16; ++i) {
         {
           std::lock_guard<std::mutex> lock(mu);
@@ -560,7 +834,9 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   const int64_t need = storage->num_steps() * storage->num_envs();
   LearnerLog log;
   std::vector<int64_t> lags;
-  std::vector<double> episode_returns, episode_lengths, wins, ice, water;
+  // Sums over this rank's finished games (averaged over all ranks below).
+  double episodes = 0, return_sum = 0, returns_n = 0, length_sum = 0,
+         win_sum = 0, ice_sum = 0, ice_n = 0, water_sum = 0, water_n = 0;
   int64_t segments = 0, segment_bytes = 0, segment_steps = 0;
   double wait = 0, replay = 0;
   trajectory::ReplayExpectations expect;
@@ -568,14 +844,25 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   expect.model_fingerprint = state.model_fingerprint;
   expect.max_steps = c.actor().segment_steps();
 
-  while (batcher->pending_steps() < need) {
-    if (stop.load()) return absl::CancelledError("stopped");
+  bool want_stop = false;
+  while (true) {
+    if (peer_lost.load()) {
+      std::lock_guard<std::mutex> lock(mu);
+      replicas_consistent = false;
+      return absl::UnavailableError(peer_lost_message);
+    }
+    if (stop.load() || peer_stop.load() ||
+        util::MonotonicSeconds() >= deadline) {
+      want_stop = true;
+      break;
+    }
+    if (batcher->pending_steps() >= need) break;
     std::optional<Incoming> in;
     {
       const double t0 = util::MonotonicSeconds();
       std::unique_lock<std::mutex> lock(mu);
       queue_cv.wait_for(lock, std::chrono::milliseconds(200),
-                        [&] { return !queue.empty(); });
+                        [&] { return !queue.empty() || peer_lost.load(); });
       if (!queue.empty()) {
         in = std::move(queue.front());
         queue.pop_front();
@@ -613,16 +900,22 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
         auto it = returns.find({s.actor_id(), s.game_id(), p});
         // A game whose first segments were dropped has a partial return.
         if (it != returns.end()) {
-          episode_returns.push_back(it->second);
+          return_sum += it->second;
+          ++returns_n;
           returns.erase(it);
         }
-        episode_lengths.push_back(s.end().length());
-        wins.push_back(s.end().winner() == p    ? 1.0
-                       : s.end().winner() == -1 ? 0.5
-                                                : 0.0);
-        if (s.end().ice_dug_size() == 2) ice.push_back(s.end().ice_dug(p));
+        ++episodes;
+        length_sum += s.end().length();
+        win_sum += s.end().winner() == p    ? 1.0
+                   : s.end().winner() == -1 ? 0.5
+                                            : 0.0;
+        if (s.end().ice_dug_size() == 2) {
+          ice_sum += s.end().ice_dug(p);
+          ++ice_n;
+        }
         if (s.end().water_made_size() == 2) {
-          water.push_back(s.end().water_made(p));
+          water_sum += s.end().water_made(p);
+          ++water_n;
         }
       }
     }
@@ -635,27 +928,71 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
     }
     batcher->Add(*std::move(replayed));
   }
+  if (collectives != nullptr) {
+    // All ranks stop at the same update: a rank that wants to stop tells the
+    // others' waits (through the store) and every rank votes here.
+    if (want_stop && !peer_stop.load()) collectives->RequestStop();
+    absl::StatusOr<std::vector<int64_t>> votes =
+        collectives->AllGather(want_stop ? 1 : 0);
+    if (!votes.ok()) return PeerFailure(votes.status());
+    want_stop = std::find(votes->begin(), votes->end(), 1) != votes->end();
+  }
+  if (want_stop) return absl::CancelledError("stopped");
 
   const double u0 = util::MonotonicSeconds();
   const auto value_of = [this](const torch::Tensor& obs) {
     rollout::PlayerBatch b;
-    b.obs = obs;
-    return policy->Value(b);
+    b.obs = obs.to(device);
+    return policy->Value(b).to(torch::kCPU);
   };
   ASSIGN_OR_RETURN(torch::Tensor next_value, batcher->Fill(*storage, value_of));
-  state.env_steps += need;
+  state.env_steps += need * world;
   log.learning_rate = AnnealedLearningRate(c.ppo(), state.env_steps);
   at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(
       util::MixSeed(c.env().seed(), static_cast<uint64_t>(state.update),
                     kSeedShuffle));
-  ASSIGN_OR_RETURN(log.ppo, LearnFromStorage(net, *optimizer, *storage,
-                                             next_value, c.ppo(),
-                                             log.learning_rate, generator,
-                                             value_norm.get()));
+  absl::StatusOr<UpdateStats> learned = LearnFromStorage(
+      net, *optimizer, *storage, next_value, c.ppo(), log.learning_rate,
+      generator, value_norm.get(), collectives.get());
+  if (!learned.ok()) {
+    if (collectives != nullptr && absl::IsUnavailable(learned.status())) {
+      return PeerFailure(learned.status());
+    }
+    return learned.status();
+  }
+  log.ppo = *learned;
+  // The figures of all ranks' games (identical on every rank, so the
+  // counters in the checkpoint are too).
+  std::vector<double> sums = {episodes, return_sum, returns_n, length_sum,
+                              win_sum, ice_sum, ice_n, water_sum, water_n,
+                              static_cast<double>(segments),
+                              static_cast<double>(segment_bytes),
+                              static_cast<double>(segment_steps)};
+  if (collectives != nullptr) {
+    std::vector<torch::Tensor> t = {
+        torch::tensor(sums, torch::TensorOptions(torch::kDouble))};
+    if (absl::Status s = collectives->AllReduceMean(t); !s.ok()) {
+      return PeerFailure(s);
+    }
+    for (size_t i = 0; i < sums.size(); ++i) {
+      sums[i] = t[0][static_cast<int64_t>(i)].item<double>() * world;
+    }
+  }
+  const auto ratio = [](double sum, double n) {
+    return n > 0 ? sum / n : std::numeric_limits<double>::quiet_NaN();
+  };
+  const int64_t all_episodes = std::llround(sums[0]);
   if (value_norm != nullptr) state.value_norm = value_norm->moments();
   ++state.update;
-  state.episodes += static_cast<int64_t>(wins.size());
-  const bool snapshot = state.update % c.self_play().snapshot_every_updates() == 0;
+  state.episodes += all_episodes;
+  if (collectives != nullptr) {
+    const int every = c.learner().weight_check_every_updates();
+    if (every > 0 && state.update % every == 0) {
+      RETURN_IF_ERROR(CheckReplicas(/*report=*/true));
+    }
+  }
+  const bool snapshot =
+      rank == 0 && state.update % c.self_play().snapshot_every_updates() == 0;
   if (snapshot) {
     RETURN_IF_ERROR(SaveCheckpoint());
     snapshot_pending = true;
@@ -667,8 +1004,13 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
                        s.message()));
     }
   }
-  RETURN_IF_ERROR(Publish());
-  if (!snapshot && state.update % c.logging().checkpoint_every_updates() == 0) {
+  if (rank == 0) {
+    RETURN_IF_ERROR(Publish());
+  } else {
+    version.store(state.update);
+  }
+  if (rank == 0 && !snapshot &&
+      state.update % c.logging().checkpoint_every_updates() == 0) {
     RETURN_IF_ERROR(SaveCheckpoint());
   }
   const double end = util::MonotonicSeconds();
@@ -678,11 +1020,9 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   log.env_steps = state.env_steps;
   const double wall = std::max(1e-9, end - last_update_end);
   last_update_end = end;
-  log.sps = static_cast<double>(need) / wall;
-  log.segments_per_s = static_cast<double>(segments) / wall;
-  log.bytes_per_step =
-      segment_steps > 0 ? static_cast<double>(segment_bytes) / segment_steps
-                        : std::numeric_limits<double>::quiet_NaN();
+  log.sps = static_cast<double>(need * world) / wall;
+  log.segments_per_s = sums[9] / wall;
+  log.bytes_per_step = ratio(sums[10], sums[11]);
   log.lag_p50 = Percentile(lags, 0.5);
   log.lag_p95 = Percentile(lags, 0.95);
   log.lag_max = lags.empty() ? std::numeric_limits<double>::quiet_NaN()
@@ -693,12 +1033,12 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
     log.queue_depth = static_cast<int64_t>(queue.size());
     log.dropped = counters.dropped;
   }
-  log.episodes = static_cast<int64_t>(wins.size());
-  log.episode_return = MeanOr(episode_returns);
-  log.episode_length = MeanOr(episode_lengths);
-  log.win_rate = MeanOr(wins);
-  log.ice_dug = MeanOr(ice);
-  log.water_made = MeanOr(water);
+  log.episodes = all_episodes;
+  log.episode_return = ratio(sums[1], sums[2]);
+  log.episode_length = ratio(sums[3], sums[0]);
+  log.win_rate = ratio(sums[4], sums[0]);
+  log.ice_dug = ratio(sums[5], sums[6]);
+  log.water_made = ratio(sums[7], sums[8]);
   if (value_norm != nullptr) {
     log.value_norm_mean = value_norm->mean();
     log.value_norm_std = value_norm->std();
@@ -723,6 +1063,7 @@ void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
   for (auto& [reason, n] : l.dropped) dropped += n;
   std::string actors;
   for (uint64_t a : l.actors) absl::StrAppend(&actors, actors.empty() ? "" : ",", a);
+  if (rank > 0) *options.console << "learner rank " << rank << ": ";
   *options.console << absl::StrFormat(
       "update %4d | steps %8d | %5.0f sps | seg/s %5.1f %4.0f B/step | lag "
       "p50 %.0f p95 %.0f max %.0f | queue %2d drop %d | episodes %2d ret "
@@ -764,30 +1105,42 @@ absl::Status DistributedLearner::RunUpdates(int n) {
 }
 
 absl::Status DistributedLearner::Run() {
-  const proto::RunConfig& c = impl_->options.config;
-  const double start = util::MonotonicSeconds();
+  Impl& m = *impl_;
+  const proto::RunConfig& c = m.options.config;
+  // The time limit is a stop request like a signal (ranks agree on it in
+  // Update); the counters are equal on all ranks, so they need no vote.
+  if (c.max_minutes() > 0) {
+    m.deadline = util::MonotonicSeconds() + 60 * c.max_minutes();
+  }
   absl::Status status;
-  while (!stop_.load()) {
-    const TrainerState& s = impl_->state;
+  while (true) {
+    const TrainerState& s = m.state;
     if (c.max_updates() > 0 && s.update >= c.max_updates()) break;
     if (c.total_env_steps() > 0 && s.env_steps >= c.total_env_steps()) break;
-    if (c.max_minutes() > 0 &&
-        util::MonotonicSeconds() - start >= 60 * c.max_minutes()) {
-      break;
-    }
-    status = impl_->Update(stop_);
+    status = m.Update(stop_);
     if (absl::IsCancelled(status)) {
       status = absl::OkStatus();
       break;
     }
     if (!status.ok()) break;
   }
-  if (impl_->last_checkpoint_update != impl_->state.update) {
-    absl::Status saved = impl_->SaveCheckpoint();
+  if (m.collectives != nullptr) m.collectives->StopWatchdog();
+  // After a failed collective the weights may be half-way through an update:
+  // the last checkpoint stays the one to resume from.
+  if (m.rank == 0 && m.replicas_consistent &&
+      m.last_checkpoint_update != m.state.update) {
+    absl::Status saved = m.SaveCheckpoint();
     if (status.ok()) status = saved;
   }
-  impl_->Say(absl::StrCat("stopped at update ", impl_->state.update,
-                          status.ok() ? "" : absl::StrCat(": ", status.message())));
+  m.Say(absl::StrCat("stopped at update ", m.state.update,
+                     status.ok() ? "" : absl::StrCat(": ", status.message())));
+  if (m.options.console != nullptr && m.replicas_consistent) {
+    *m.options.console << "learner: rank " << m.rank
+                       << " final weights checksum "
+                       << Hex(ReplicaChecksum(m.net, m.value_norm.get()))
+                       << " at update " << m.state.update << "\n";
+    m.options.console->flush();
+  }
   return status;
 }
 

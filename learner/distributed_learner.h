@@ -25,6 +25,21 @@
 // learner.endpoints (the bound endpoints, key=value lines), metrics.csv,
 // config.textproto, checkpoints/ (with the run id, kept across --resume).
 //
+// Data-parallel ranks (options.rendezvous.world_size W > 1): every rank binds
+// its own segment endpoint (a non-zero port P becomes P + local_rank), takes
+// its own actors' segments and runs the same update, with gradients and
+// value statistics averaged over the ranks each minibatch
+// (learner/collectives.h), so the replicas stay identical (checked by a
+// weight checksum every learner.weight_check_every_updates). Rank 0 serves
+// the rendezvous store (master_port 0: a free port, written to
+// <run_dir>/learner.rendezvous), sends its start-up state (fresh or resumed
+// from its checkpoint) to the others, binds the parameter endpoints,
+// registers snapshots, writes checkpoints and learner.endpoints (with every
+// rank's segment endpoint); ranks r > 0 keep their files in
+// <run_dir>/rank<r>/. A stop (signal, time limit) on any rank stops all at
+// the same update; a rank that dies or hangs makes the others fail within
+// learner.peer_timeout_seconds with an error naming it.
+//
 // Thread-safety: Run on one thread; Stop() from any thread or a signal
 // handler (it sets an atomic flag).
 #ifndef LUXRL_LEARNER_DISTRIBUTED_LEARNER_H_
@@ -36,9 +51,11 @@
 #include <memory>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/config/rendezvous.h"
 #include "common/nn/policy_net.h"
 #include "common/util/file_system.h"
 #include "learner/checkpoint.h"
@@ -47,12 +64,18 @@
 namespace luxrl::learner {
 
 struct LearnerEndpoints {
+  // This rank's segment endpoint; rank 0 binds the other two.
   std::string segments, parameters, parameter_requests;
+  // Every rank's segment endpoint by rank (rank 0 only; {segments} for one
+  // rank).
+  std::vector<std::string> all_segments;
 };
 
 struct DistributedLearnerOptions {
   proto::RunConfig config;
   bool resume = false;
+  // This process as rank r of W data-parallel ranks (see below).
+  config::Rendezvous rendezvous;
   std::ostream* console = nullptr;  // progress lines; nullptr = none
   util::FileSystem* file_system = nullptr;  // nullptr: util::PosixFileSystem()
 };

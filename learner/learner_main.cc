@@ -1,8 +1,12 @@
 // learner: the distributed PPO learner (learner/distributed_learner.h).
 //
 //   learner [--config FILE.textproto] [--set FIELD=VALUE]... [--resume]
-//           [--print_config]
+//           [--print_config] [--rank R --world_size W [--local_rank L]
+//           [--master_addr A] [--master_port P]]
 //
+// Data-parallel ranks (learner/distributed_learner.h) take their rendezvous
+// from the flags, else torchrun's or Slurm's environment
+// (common/config/rendezvous.h); one rank without either.
 // Binds cluster.segment_endpoint, cluster.parameter_endpoint and
 // cluster.parameter_request_endpoint (port 0 = any free port; the bound ones
 // go to <logging.run_dir>/learner.endpoints), registers snapshots with the
@@ -16,6 +20,8 @@
 #include <iostream>
 #include <string>
 
+#include "absl/strings/numbers.h"
+#include "common/config/rendezvous.h"
 #include "common/config/run_args.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
@@ -36,12 +42,20 @@ void HandleSignal(int) {
 void Usage(std::FILE* out) {
   std::fputs(
       "Usage: learner [--config FILE.textproto] [--set FIELD=VALUE]...\n"
-      "               [--resume] [--print_config]\n"
+      "               [--resume] [--print_config] [--rank R --world_size W]\n"
       "  --config FILE   run config in protobuf text format (deploy/configs/)\n"
       "  --set F=V       override one config field, e.g. "
       "cluster.segment_endpoint=tcp://127.0.0.1:0\n"
       "  --resume        continue the run in logging.run_dir (same run id)\n"
-      "  --print_config  print the resolved config and exit\n",
+      "  --print_config  print the resolved config and exit\n"
+      "  --rank R --world_size W --local_rank L\n"
+      "                  this process as rank R of W data-parallel ranks (else\n"
+      "                  RANK/WORLD_SIZE/LOCAL_RANK or SLURM_PROCID/SLURM_NTASKS/\n"
+      "                  SLURM_LOCALID from the environment)\n"
+      "  --master_addr A --master_port P\n"
+      "                  rank 0's rendezvous store (else MASTER_ADDR/MASTER_PORT,\n"
+      "                  the first host of SLURM_JOB_NODELIST; port 0 on rank 0:\n"
+      "                  any free port, written to <run_dir>/learner.rendezvous)\n",
       out);
 }
 
@@ -51,14 +65,39 @@ int main(int argc, char** argv) {
   luxrl::config::RunArgs args;
   luxrl::learner::DistributedLearnerOptions options;
   bool print_config = false;
+  luxrl::config::RendezvousFlags rendezvous_flags;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
-    std::string error;
-    if (luxrl::config::ConsumeRunArg(argc, argv, i, args, &error)) {
+    std::string error, value;
+    const auto number_flag = [&](const char* name,
+                                 std::optional<int>* out) -> bool {
+      if (!luxrl::config::ConsumeFlag(argc, argv, i, name, &value, &error)) {
+        return false;
+      }
+      int n = 0;
+      if (error.empty() && !absl::SimpleAtoi(value, &n)) {
+        error = std::string(name) + " needs an integer, got \"" +
+                value + "\"";
+      }
+      *out = n;
+      return true;
+    };
+    if (luxrl::config::ConsumeRunArg(argc, argv, i, args, &error) ||
+        number_flag("--rank", &rendezvous_flags.rank) ||
+        number_flag("--world_size", &rendezvous_flags.world_size) ||
+        number_flag("--local_rank", &rendezvous_flags.local_rank) ||
+        number_flag("--master_port", &rendezvous_flags.master_port)) {
       if (!error.empty()) {
         std::fprintf(stderr, "learner: %s\n", error.c_str());
         return 2;
       }
+    } else if (luxrl::config::ConsumeFlag(argc, argv, i, "--master_addr", &value,
+                                          &error)) {
+      if (!error.empty()) {
+        std::fprintf(stderr, "learner: %s\n", error.c_str());
+        return 2;
+      }
+      rendezvous_flags.master_addr = value;
     } else if (arg == "--resume") {
       options.resume = true;
     } else if (arg == "--print_config") {
@@ -82,7 +121,15 @@ int main(int argc, char** argv) {
     std::cout << luxrl::config::ToTextConfig(*config);
     return 0;
   }
+  absl::StatusOr<luxrl::config::Rendezvous> rendezvous =
+      luxrl::config::ResolveRendezvousFromEnvironment(rendezvous_flags);
+  if (!rendezvous.ok()) {
+    std::fprintf(stderr, "learner: %s\n",
+                 rendezvous.status().ToString().c_str());
+    return 2;
+  }
   options.config = *config;
+  options.rendezvous = *rendezvous;
   options.console = &std::cout;
   luxrl::nn::RetainFreedCpuMemory();
   // Installed before the sockets exist: a stop request during start-up is

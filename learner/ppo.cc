@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "common/util/check.h"
+#include "common/util/status_macros.h"
 
 namespace luxrl::learner {
 namespace {
@@ -126,8 +127,12 @@ absl::Status ValueNormalizer::Update(const torch::Tensor& returns) {
   if (r.numel() == 0) {
     return absl::InvalidArgumentError("value normalisation: empty batch");
   }
-  const double batch_mean = r.mean().item<double>();
-  const double batch_sq = r.pow(2).mean().item<double>();
+  return UpdateFromBatchMoments(r.mean().item<double>(),
+                                r.pow(2).mean().item<double>());
+}
+
+absl::Status ValueNormalizer::UpdateFromBatchMoments(double batch_mean,
+                                                     double batch_sq) {
   if (!std::isfinite(batch_mean) || !std::isfinite(batch_sq)) {
     return absl::InvalidArgumentError(
         "value normalisation: non-finite returns (the critic diverged?)");
@@ -310,10 +315,13 @@ double AnnealedLearningRate(const proto::PpoConfig& config, int64_t env_steps) {
   return lr * std::max(0.0, frac);
 }
 
-UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
-                      const PpoBatch& batch, const proto::PpoConfig& config,
-                      at::Generator& generator,
-                      const ValueNormalizer* value_norm) {
+absl::StatusOr<UpdateStats> PpoUpdate(nn::PolicyNet& net,
+                                      torch::optim::Adam& optimizer,
+                                      const PpoBatch& batch,
+                                      const proto::PpoConfig& config,
+                                      at::Generator& generator,
+                                      const ValueNormalizer* value_norm,
+                                      DataParallel* parallel) {
   LUXRL_CHECK(batch.obs.defined() && batch.obs.dim() == 4);
   const int64_t b = batch.obs.size(0);
   LUXRL_CHECK(b > 0);
@@ -334,10 +342,19 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
   const int64_t mb_size = config.minibatch_size();
   net->train();
 
+  // Ranks must take the same number of optimizer steps; with equal batch
+  // sizes they do, but that is checked, not assumed.
+  int64_t minibatches =
+      int64_t{config.update_epochs()} * ((b + mb_size - 1) / mb_size);
+  if (parallel != nullptr) {
+    ASSIGN_OR_RETURN(minibatches, parallel->AgreeOnCount(minibatches));
+  }
   UpdateStats stats;
   for (int epoch = 0; epoch < config.update_epochs(); ++epoch) {
+    if (stats.minibatches >= minibatches) break;
     const torch::Tensor perm = torch::randperm(b, generator, torch::kLong);
-    for (int64_t start = 0; start < b; start += mb_size) {
+    for (int64_t start = 0; start < b && stats.minibatches < minibatches;
+         start += mb_size) {
       const torch::Tensor idx =
           perm.slice(0, start, std::min(start + mb_size, b));
       const torch::Tensor obs = Rows(batch.obs, idx, device).to(torch::kFloat);
@@ -366,6 +383,17 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
 
       optimizer.zero_grad();
       loss.total.backward();
+      if (parallel != nullptr) {
+        // Every parameter takes part, with a zero gradient if unused, so that
+        // the ranks' flat buffers line up.
+        std::vector<torch::Tensor> grads;
+        grads.reserve(params.size());
+        for (torch::Tensor& p : params) {
+          if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+          grads.push_back(p.grad());
+        }
+        RETURN_IF_ERROR(parallel->AverageTensors(grads));
+      }
       const double grad_norm =
           torch::nn::utils::clip_grad_norm_(params, config.max_grad_norm());
       optimizer.step();
@@ -390,6 +418,21 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
     stats.total_loss /= m;
     stats.grad_norm /= m;
   }
+  if (parallel != nullptr) {
+    std::vector<torch::Tensor> figures = {torch::tensor(
+        {stats.policy_loss, stats.value_loss, stats.entropy, stats.approx_kl,
+         stats.clip_fraction, stats.total_loss, stats.grad_norm},
+        torch::TensorOptions(torch::kDouble))};
+    RETURN_IF_ERROR(parallel->AverageTensors(figures));
+    const torch::Tensor f = figures[0];
+    stats.policy_loss = f[0].item<double>();
+    stats.value_loss = f[1].item<double>();
+    stats.entropy = f[2].item<double>();
+    stats.approx_kl = f[3].item<double>();
+    stats.clip_fraction = f[4].item<double>();
+    stats.total_loss = f[5].item<double>();
+    stats.grad_norm = f[6].item<double>();
+  }
 
   // 1 - Var[R - V] / Var[R] over the batch with the collection values
   // (CleanRL); NaN when the returns have no variance.
@@ -407,7 +450,8 @@ absl::StatusOr<UpdateStats> LearnFromStorage(
     nn::PolicyNet& net, torch::optim::Adam& optimizer,
     const RolloutStorage& storage, const torch::Tensor& next_value,
     const proto::PpoConfig& config, double learning_rate,
-    at::Generator& generator, ValueNormalizer* value_norm) {
+    at::Generator& generator, ValueNormalizer* value_norm,
+    DataParallel* parallel) {
   const GaeResult gae =
       ComputeGae(storage.rewards, storage.values, storage.dones,
                  storage.truncated, storage.truncation_values, next_value,
@@ -416,7 +460,14 @@ absl::StatusOr<UpdateStats> LearnFromStorage(
   if (value_norm != nullptr) {
     const double old_mean = value_norm->mean();
     const double old_std = value_norm->std();
-    if (absl::Status s = value_norm->Update(gae.returns); !s.ok()) return s;
+    const torch::Tensor r = ToCpuDouble(gae.returns).reshape({-1});
+    std::vector<torch::Tensor> moments = {
+        torch::stack({r.mean(), r.pow(2).mean()})};
+    if (parallel != nullptr) {
+      RETURN_IF_ERROR(parallel->AverageTensors(moments));
+    }
+    RETURN_IF_ERROR(value_norm->UpdateFromBatchMoments(
+        moments[0][0].item<double>(), moments[0][1].item<double>()));
     net->RescaleValueOutput(
         old_std / value_norm->std(),
         (old_mean - value_norm->mean()) / value_norm->std());
@@ -424,7 +475,8 @@ absl::StatusOr<UpdateStats> LearnFromStorage(
   for (auto& group : optimizer.param_groups()) {
     static_cast<torch::optim::AdamOptions&>(group.options()).lr(learning_rate);
   }
-  return PpoUpdate(net, optimizer, batch, config, generator, value_norm);
+  return PpoUpdate(net, optimizer, batch, config, generator, value_norm,
+                   parallel);
 }
 
 }  // namespace luxrl::learner

@@ -73,6 +73,9 @@ class ValueNormalizer {
   // statistics unchanged, for an empty batch or non-finite returns (a
   // diverged critic).
   absl::Status Update(const torch::Tensor& returns);
+  // The same from a batch's mean and mean square (data-parallel ranks fold
+  // in the means over all ranks' batches); InvalidArgument when not finite.
+  absl::Status UpdateFromBatchMoments(double batch_mean, double batch_mean_sq);
   // InvalidArgument unless the moments are finite, debias in [0, 1] and
   // mean_sq >= 0 (e.g. from a damaged checkpoint).
   static absl::Status ValidateMoments(const Moments& m);
@@ -184,6 +187,20 @@ struct UpdateStats {
   int64_t minibatches = 0;
 };
 
+// Data-parallel training (learner ranks, learner/collectives.h): every rank
+// runs the same update on its own batch; the hooks make the ranks' results
+// identical. nullptr everywhere = one process.
+class DataParallel {
+ public:
+  virtual ~DataParallel() = default;
+  virtual int world_size() const = 0;
+  // In place: each tensor becomes its mean over the ranks, bit-identical on
+  // every rank. All tensors of one call have one dtype.
+  virtual absl::Status AverageTensors(std::vector<torch::Tensor>& tensors) = 0;
+  // The count every rank uses: the smallest of the ranks' `count`s.
+  virtual absl::StatusOr<int64_t> AgreeOnCount(int64_t count) = 0;
+};
+
 // The learning rate after `env_steps` with the linear anneal:
 // learning_rate * max(0, 1 - env_steps / anneal_env_steps), the constant
 // learning_rate when anneal_env_steps <= 0 (negative env_steps count as 0).
@@ -202,10 +219,19 @@ double AnnealedLearningRate(const proto::PpoConfig& config, int64_t env_steps);
 // standardised: the value loss (and its clip) compares it with
 // value_norm->Normalize(returns / old values). The caller updates the
 // statistics (and rescales the value output) before calling.
-UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
-                      const PpoBatch& batch, const proto::PpoConfig& config,
-                      at::Generator& generator,
-                      const ValueNormalizer* value_norm = nullptr);
+//
+// With `parallel`, the ranks agree on the number of minibatches (the
+// smallest), average the gradients of each minibatch before clipping and the
+// optimizer step (so replicas stay identical), and average the returned
+// statistics (explained_variance stays this rank's). Errors only come from
+// `parallel` (a lost peer); the net may then be part-way through the update.
+absl::StatusOr<UpdateStats> PpoUpdate(nn::PolicyNet& net,
+                                      torch::optim::Adam& optimizer,
+                                      const PpoBatch& batch,
+                                      const proto::PpoConfig& config,
+                                      at::Generator& generator,
+                                      const ValueNormalizer* value_norm = nullptr,
+                                      DataParallel* parallel = nullptr);
 
 // The learning step of both trainers (train_local and the distributed
 // learner), on a filled storage whose values are in the reward's scale:
@@ -214,12 +240,15 @@ UpdateStats PpoUpdate(nn::PolicyNet& net, torch::optim::Adam& optimizer,
 // and the critic's output is rescaled so that its de-normalised predictions
 // stay what they were (PopArt); the optimizer's learning rate is set to
 // learning_rate; then PpoUpdate. InvalidArgument (nothing changed) for
-// non-finite returns.
+// non-finite returns. With `parallel` the value statistics move to the
+// returns of all ranks' batches (equal batch sizes: the mean of the ranks'
+// means) and PpoUpdate runs data-parallel.
 absl::StatusOr<UpdateStats> LearnFromStorage(
     nn::PolicyNet& net, torch::optim::Adam& optimizer,
     const RolloutStorage& storage, const torch::Tensor& next_value,
     const proto::PpoConfig& config, double learning_rate,
-    at::Generator& generator, ValueNormalizer* value_norm);
+    at::Generator& generator, ValueNormalizer* value_norm,
+    DataParallel* parallel = nullptr);
 
 }  // namespace luxrl::learner
 

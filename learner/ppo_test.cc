@@ -4,11 +4,14 @@
 
 #include <cmath>
 #include <cstdint>
+#include <future>
 #include <vector>
 
 #include "common/nn/distributions.h"
 #include "common/nn/model_shape.h"
 #include "common/nn/policy_net.h"
+#include "learner/collectives.h"
+#include "learner/testing/on_ranks.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "proto/config.pb.h"
@@ -572,7 +575,7 @@ TEST(PpoUpdate, OneUpdateLowersTheLossOnAFixedBatch) {
 
   const double before = BatchLoss(net, batch, config);
   const std::vector<torch::Tensor> weights = CloneParams(net);
-  const UpdateStats stats = PpoUpdate(net, optimizer, batch, config, gen);
+  const UpdateStats stats = PpoUpdate(net, optimizer, batch, config, gen).value();
   const double after = BatchLoss(net, batch, config);
 
   EXPECT_EQ(stats.minibatches, 1);
@@ -583,6 +586,73 @@ TEST(PpoUpdate, OneUpdateLowersTheLossOnAFixedBatch) {
   EXPECT_GT(stats.entropy, 0.0);
   EXPECT_LT(after, before);
   EXPECT_GT(MaxAbsChange(net, weights), 1e-4);
+}
+
+PpoBatch Concat(const PpoBatch& a, const PpoBatch& b) {
+  PpoBatch c;
+  c.obs = torch::cat({a.obs, b.obs});
+  c.robot_mask = torch::cat({a.robot_mask, b.robot_mask});
+  c.factory_mask = torch::cat({a.factory_mask, b.factory_mask});
+  c.actions.robot = torch::cat({a.actions.robot, b.actions.robot});
+  c.actions.factory = torch::cat({a.actions.factory, b.actions.factory});
+  c.old_log_probs = torch::cat({a.old_log_probs, b.old_log_probs});
+  c.old_values = torch::cat({a.old_values, b.old_values});
+  c.advantages = torch::cat({a.advantages, b.advantages});
+  c.returns = torch::cat({a.returns, b.returns});
+  return c;
+}
+
+// Two data-parallel ranks, each with half the data, take the step one
+// process takes on all of it (the mean loss of two equal halves is the mean
+// over the whole; advantages unnormalised, which is per minibatch), and end
+// bit-identical to each other.
+TEST(PpoUpdate, TwoRanksStepAsOneProcessOnTheWholeBatch) {
+  std::vector<nn::PolicyNet> nets;
+  for (int i = 0; i < 3; ++i) {
+    torch::manual_seed(5);
+    nets.emplace_back(TinyShape());
+  }
+  const PpoBatch halves[2] = {CollectBatch(nets[0]), CollectBatch(nets[0])};
+  proto::PpoConfig config = UpdateConfig(halves[0].obs.size(0));
+  config.set_norm_adv(false);
+  config.set_update_epochs(2);
+
+  std::vector<absl::StatusOr<UpdateStats>> stats =
+      testing::OnRanks<UpdateStats>(
+          2, [&](int r, Collectives& c) -> absl::StatusOr<UpdateStats> {
+            torch::optim::Adam optimizer(
+                nets[r]->parameters(),
+                torch::optim::AdamOptions(1e-3).eps(1e-5));
+            at::Generator gen = at::make_generator<at::CPUGeneratorImpl>(7 + r);
+            return PpoUpdate(nets[r], optimizer, halves[r], config, gen,
+                             nullptr, &c);
+          });
+  const absl::StatusOr<UpdateStats>&s0 = stats[0], &s1 = stats[1];
+  ASSERT_TRUE(s0.ok()) << s0.status();
+  ASSERT_TRUE(s1.ok()) << s1.status();
+
+  const std::vector<torch::Tensor> start = CloneParams(nets[2]);
+  proto::PpoConfig whole = config;
+  whole.set_minibatch_size(2 * config.minibatch_size());
+  torch::optim::Adam optimizer(nets[2]->parameters(),
+                               torch::optim::AdamOptions(1e-3).eps(1e-5));
+  at::Generator gen = at::make_generator<at::CPUGeneratorImpl>(7);
+  const UpdateStats one =
+      PpoUpdate(nets[2], optimizer, Concat(halves[0], halves[1]), whole, gen)
+          .value();
+
+  EXPECT_EQ(s0->minibatches, 2);
+  EXPECT_EQ(s0->total_loss, s1->total_loss);
+  EXPECT_NEAR(s0->total_loss, one.total_loss, 1e-5);
+  const auto p0 = nets[0]->parameters(), p1 = nets[1]->parameters(),
+             p2 = nets[2]->parameters();
+  double gap = 0;
+  for (size_t i = 0; i < p0.size(); ++i) {
+    EXPECT_TRUE(torch::equal(p0[i], p1[i])) << "parameter " << i;
+    gap = std::max(gap, (p0[i] - p2[i]).abs().max().item<double>());
+  }
+  EXPECT_LT(gap, 1e-5);
+  EXPECT_GT(MaxAbsChange(nets[2], start), 1e-4);  // a real step
 }
 
 TEST(PpoUpdate, GradNormIsClipped) {
@@ -605,7 +675,7 @@ TEST(PpoUpdate, GradNormIsClipped) {
   torch::optim::Adam opt_loose(net->parameters(),
                                torch::optim::AdamOptions(lr).eps(1e-5));
   at::Generator gen1 = at::make_generator<at::CPUGeneratorImpl>(7);
-  const UpdateStats s_loose = PpoUpdate(net, opt_loose, batch, loose, gen1);
+  const UpdateStats s_loose = PpoUpdate(net, opt_loose, batch, loose, gen1).value();
   const double change_loose = MaxAbsChange(net, weights);
 
   proto::PpoConfig tight = loose;
@@ -613,7 +683,7 @@ TEST(PpoUpdate, GradNormIsClipped) {
   torch::optim::Adam opt_tight(twin->parameters(),
                                torch::optim::AdamOptions(lr).eps(1e-5));
   at::Generator gen2 = at::make_generator<at::CPUGeneratorImpl>(7);
-  const UpdateStats s_tight = PpoUpdate(twin, opt_tight, batch, tight, gen2);
+  const UpdateStats s_tight = PpoUpdate(twin, opt_tight, batch, tight, gen2).value();
   const double change_tight = MaxAbsChange(twin, weights);
 
   // The reported norm is the one before clipping: the same for both.
@@ -637,7 +707,7 @@ TEST(PpoUpdate, CountsMinibatchesIncludingThePartialLast) {
   torch::optim::Adam optimizer(net->parameters(),
                                torch::optim::AdamOptions(1e-3).eps(1e-5));
   at::Generator gen = at::make_generator<at::CPUGeneratorImpl>(11);
-  const UpdateStats stats = PpoUpdate(net, optimizer, batch, config, gen);
+  const UpdateStats stats = PpoUpdate(net, optimizer, batch, config, gen).value();
   EXPECT_EQ(stats.minibatches, 8);
   EXPECT_TRUE(std::isfinite(stats.total_loss));
   EXPECT_TRUE(std::isfinite(stats.grad_norm));
@@ -656,7 +726,7 @@ TEST(PpoUpdate, ExplainedVarianceOverTheBatch) {
   torch::optim::Adam optimizer(net->parameters(),
                                torch::optim::AdamOptions(1e-3));
   at::Generator gen = at::make_generator<at::CPUGeneratorImpl>(1);
-  const UpdateStats stats = PpoUpdate(net, optimizer, batch, config, gen);
+  const UpdateStats stats = PpoUpdate(net, optimizer, batch, config, gen).value();
   // Var[R] = 1.25; R - V = (0, 0, 0, -1): Var = 0.1875; 1 - 0.15 = 0.85.
   EXPECT_EQ(stats.minibatches, 0);
   EXPECT_NEAR(stats.explained_variance, 0.85, 1e-9);

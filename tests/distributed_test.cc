@@ -18,6 +18,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iterator>
@@ -911,6 +912,202 @@ TEST(DistributedTest, LaunchScriptStartsShowsAndStopsALocalRun) {
               HasSubstr("actor 0: playing with version "));
   EXPECT_THAT(ReadText(run_dir + "/logs/actor-1.log"),
               HasSubstr("actor 1: playing with version "));
+}
+
+// Data-parallel learner ranks (issue 13).
+constexpr int kWeightCheckEvery = 3;
+
+std::vector<std::string> RankRun() {
+  return Concat({TinyRun(),
+                 {"--set", absl::StrCat("learner.weight_check_every_updates=",
+                                        kWeightCheckEvery),
+                  "--set", "learner.peer_timeout_seconds=5"}});
+}
+
+// Rank `rank` of two, run folder run_dir; rank 0 picks the rendezvous
+// port, the others get `port`.
+std::unique_ptr<Child> StartRank(int rank, const std::string& run_dir,
+                                 const std::string& league, int port,
+                                 bool resume) {
+  std::vector<std::string> argv = Concat(
+      {{LEARNER_BIN},
+       RankRun(),
+       {"--set", "logging.run_dir=" + run_dir, "--set",
+        "league.endpoint=" + league, "--set",
+        "cluster.segment_endpoint=tcp://127.0.0.1:0", "--set",
+        "cluster.parameter_endpoint=tcp://127.0.0.1:0", "--set",
+        "cluster.parameter_request_endpoint=tcp://127.0.0.1:0", "--rank",
+        absl::StrCat(rank), "--world_size", "2", "--master_addr", "127.0.0.1",
+        "--master_port", absl::StrCat(port)}});
+  if (resume) argv.push_back("--resume");
+  return Child::Start(absl::StrCat("learner rank ", rank), argv);
+}
+
+// Both ranks started; the rendezvous file and learner.endpoints read back.
+struct Ranks {
+  std::unique_ptr<Child> rank[2];
+  std::map<std::string, std::string> endpoints;
+};
+
+std::optional<Ranks> StartRanks(const std::string& run_dir,
+                                const std::string& league, bool resume) {
+  std::filesystem::remove(run_dir + "/learner.rendezvous");
+  std::filesystem::remove(run_dir + "/learner.endpoints");
+  Ranks ranks;
+  ranks.rank[0] = StartRank(0, run_dir, league, 0, resume);
+  if (ranks.rank[0] == nullptr) return std::nullopt;
+  const std::optional<std::string> rendezvous = WaitForFile(
+      run_dir + "/learner.rendezvous", *ranks.rank[0], In(kStartSeconds));
+  if (!rendezvous.has_value()) {
+    ADD_FAILURE() << "rank 0 wrote no learner.rendezvous";
+    return std::nullopt;
+  }
+  int port = 0;
+  if (!absl::SimpleAtoi(KeyValues(*rendezvous)["master_port"], &port) ||
+      port <= 0) {
+    ADD_FAILURE() << "bad learner.rendezvous:\n" << *rendezvous;
+    return std::nullopt;
+  }
+  ranks.rank[1] = StartRank(1, run_dir, league, port, resume);
+  if (ranks.rank[1] == nullptr) return std::nullopt;
+  const std::optional<std::string> file = WaitForFile(
+      run_dir + "/learner.endpoints", *ranks.rank[0], In(kStartSeconds));
+  if (!file.has_value()) {
+    ADD_FAILURE() << "rank 0 wrote no learner.endpoints";
+    return std::nullopt;
+  }
+  ranks.endpoints = KeyValues(*file);
+  return ranks;
+}
+
+std::unique_ptr<Child> StartRankActor(
+    int id, const std::string& league,
+    std::map<std::string, std::string>& endpoints) {
+  return Child::Start(
+      absl::StrCat("actor ", id),
+      Concat({{ACTOR_BIN},
+              RankRun(),
+              {"--actor_id", absl::StrCat(id), "--set",
+               "league.endpoint=" + league, "--set",
+               "cluster.segment_endpoint=" + endpoints["segments"], "--set",
+               "cluster.parameter_endpoint=" + endpoints["parameters"],
+               "--set",
+               "cluster.parameter_request_endpoint=" +
+                   endpoints["parameter_requests"]}}));
+}
+
+// "learner: rank R final weights checksum HEX at update N" -> "HEX at
+// update N".
+std::optional<std::string> FinalChecksum(const Child& rank, int r) {
+  const std::string prefix =
+      absl::StrCat("learner: rank ", r, " final weights checksum ");
+  for (const std::string& line : rank.Lines()) {
+    if (absl::StartsWith(line, prefix)) return line.substr(prefix.size());
+  }
+  return std::nullopt;
+}
+
+// Two ranks train one model: both take every update (rank 1's progress
+// lines), their weights agree at each check and at the end; SIGTERM to rank
+// 0 alone stops both at the same update; --resume on both continues from
+// rank 0's checkpoint; kill -9 of rank 1 makes rank 0 exit 1 within the
+// peer timeout, naming rank 1.
+TEST(DistributedTest, TwoLearnerRanksTrainAsOneStopTogetherAndResume) {
+  ScopedTestFolder scoped;
+  const std::string dir = scoped.path();
+  std::string league_endpoint;
+  std::unique_ptr<Child> league = StartLeague(dir, &league_endpoint);
+  ASSERT_NE(league, nullptr);
+  const std::string run_dir = dir + "/learner";
+
+  int64_t stopped_at = -1;
+  {
+    SCOPED_TRACE("first start");
+    std::optional<Ranks> ranks = StartRanks(run_dir, league_endpoint, false);
+    ASSERT_TRUE(ranks.has_value());
+    EXPECT_EQ(ranks->endpoints["world_size"], "2");
+    const std::vector<std::string> segments =
+        absl::StrSplit(ranks->endpoints["segments"], ',');
+    ASSERT_EQ(segments.size(), 2u) << ranks->endpoints["segments"];
+    EXPECT_NE(segments[0], segments[1]);
+    std::unique_ptr<Child> actors[2] = {
+        StartRankActor(0, league_endpoint, ranks->endpoints),
+        StartRankActor(1, league_endpoint, ranks->endpoints)};
+    ASSERT_NE(actors[0], nullptr);
+    ASSERT_NE(actors[1], nullptr);
+    const std::string agree =
+        absl::StrCat("weights agree on 2 ranks at update ",
+                     2 * kWeightCheckEvery, " ");
+    ASSERT_TRUE(ranks->rank[0]
+                    ->WaitForLineWith(agree, 0, In(kPhaseSeconds))
+                    .has_value())
+        << "no \"" << agree << "\" within " << kPhaseSeconds << " s";
+    ASSERT_TRUE(ranks->rank[1]
+                    ->WaitForLine(
+                        [](const std::string& line) {
+                          absl::string_view rest = line;
+                          if (!absl::ConsumePrefix(&rest, "learner rank 1: ")) {
+                            return false;
+                          }
+                          const std::optional<UpdateLine> u = ParseUpdate(rest);
+                          return u.has_value() &&
+                                 u->update >= 2 * kWeightCheckEvery;
+                        },
+                        0, In(kPhaseSeconds))
+                    .has_value())
+        << "rank 1 prints no progress lines";
+    // The stop request of one rank reaches the other through the store.
+    ExpectStopsOnSigterm(*ranks->rank[0]);
+    const std::optional<ProcessResult> other =
+        ranks->rank[1]->Finish(In(kStopSeconds));
+    ASSERT_TRUE(other.has_value()) << "rank 1 did not stop with rank 0";
+    EXPECT_EQ(other->exit_code, 0) << *other;
+    const std::optional<std::string> c0 = FinalChecksum(*ranks->rank[0], 0);
+    const std::optional<std::string> c1 = FinalChecksum(*ranks->rank[1], 1);
+    ASSERT_TRUE(c0.has_value() && c1.has_value());
+    EXPECT_EQ(*c0, *c1);
+    const size_t at = c0->find(" at update ");
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_TRUE(absl::SimpleAtoi(c0->substr(at + 11), &stopped_at)) << *c0;
+    EXPECT_GE(stopped_at, 2 * kWeightCheckEvery);
+    for (auto& actor : actors) ExpectStopsOnSigterm(*actor);
+  }
+  EXPECT_EQ(absl::StripAsciiWhitespace(
+                ReadText(run_dir + "/checkpoints/LATEST")),
+            absl::StrFormat("ckpt-%08d", stopped_at));
+
+  {
+    SCOPED_TRACE("resumed");
+    std::optional<Ranks> ranks = StartRanks(run_dir, league_endpoint, true);
+    ASSERT_TRUE(ranks.has_value());
+    ASSERT_TRUE(ranks->rank[0]
+                    ->WaitForLineWith(absl::StrCat("weights agree on 2 ranks "
+                                                   "at update ",
+                                                   stopped_at, " "),
+                                      0, In(kStartSeconds))
+                    .has_value())
+        << "the resumed ranks do not start from update " << stopped_at;
+    std::unique_ptr<Child> actor =
+        StartRankActor(2, league_endpoint, ranks->endpoints);
+    ASSERT_NE(actor, nullptr);
+    ASSERT_TRUE(ranks->rank[0]
+                    ->WaitForLine(
+                        [&](const std::string& line) {
+                          std::optional<UpdateLine> u = ParseUpdate(line);
+                          return u.has_value() && u->update >= stopped_at + 3;
+                        },
+                        0, In(kPhaseSeconds))
+                    .has_value());
+    // A lost rank: the survivor stops with an error that names it.
+    ranks->rank[1]->Signal(SIGKILL);
+    const std::optional<ProcessResult> r0 =
+        ranks->rank[0]->Finish(In(kStopSeconds));
+    ASSERT_TRUE(r0.has_value()) << "rank 0 hangs after rank 1 died";
+    EXPECT_EQ(r0->exit_code, 1) << *r0;
+    EXPECT_THAT(r0->err, HasSubstr("rank 1 sent no heartbeat")) << *r0;
+    ExpectStopsOnSigterm(*actor);
+  }
+  ExpectStopsOnSigterm(*league);
 }
 
 }  // namespace

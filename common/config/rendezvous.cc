@@ -149,10 +149,13 @@ absl::StatusOr<Rendezvous> ResolveRendezvous(
     return absl::InvalidArgumentError(absl::StrCat(
         "local rank must be >= 0, got ", r.local_rank, " (", r.source, ")"));
   }
-  if (r.master_port < 1 || r.master_port > 65535) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("master port must be in 1..65535, got ", r.master_port,
-                     " (", r.source, ")"));
+  // Port 0: rank 0 serves the store on any free port (and says which); the
+  // other ranks must be told the real one.
+  if (r.master_port < 0 || r.master_port > 65535 ||
+      (r.master_port == 0 && r.rank != 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "master port must be in 1..65535 (0 only on rank 0: any free port), "
+        "got ", r.master_port, " on rank ", r.rank, " (", r.source, ")"));
   }
   if (r.master_addr.empty()) {
     return absl::InvalidArgumentError(

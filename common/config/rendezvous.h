@@ -37,7 +37,8 @@ struct RendezvousFlags {
 
 // `getenv` returns a variable's value or nullopt. InvalidArgument naming
 // the variable or flag for a value that is not a number, a rank outside
-// [0, world_size), a port outside 1..65535, or a node list without hosts.
+// [0, world_size), a port outside 1..65535 (rank 0 may have 0: any free
+// port), or a node list without hosts.
 absl::StatusOr<Rendezvous> ResolveRendezvous(
     const RendezvousFlags& flags,
     const std::function<std::optional<std::string>(const char*)>& getenv);

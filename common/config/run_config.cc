@@ -196,6 +196,11 @@ void CheckLearner(const proto::LearnerConfig& l, Errors& errors) {
   errors.IntAtLeast("learner.max_segment_bytes", l.max_segment_bytes(), 1024);
   errors.IntAtLeast("learner.parameter_chunk_bytes", l.parameter_chunk_bytes(),
                     1024);
+  errors.IntAtLeast("learner.weight_check_every_updates",
+                    l.weight_check_every_updates(), 0);
+  errors.Positive("learner.peer_timeout_seconds", l.peer_timeout_seconds());
+  errors.Positive("learner.collective_timeout_seconds",
+                  l.collective_timeout_seconds());
 }
 
 void CheckCluster(const proto::ClusterConfig& c, Errors& errors) {
@@ -214,6 +219,10 @@ void CheckLimits(const proto::RunConfig& c, Errors& errors) {
   errors.IntAtLeast("max_updates", c.max_updates(), 0);
   errors.NonNegative("max_minutes", c.max_minutes());
   errors.IntAtLeast("torch_threads", c.torch_threads(), 0);
+  if (c.device() != "cpu" && c.device() != "cuda") {
+    errors.Add(absl::StrCat("device must be \"cpu\" or \"cuda\", got \"",
+                            c.device(), "\""));
+  }
 }
 
 }  // namespace
