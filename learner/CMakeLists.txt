@@ -63,6 +63,14 @@ luxrl_cc_binary(
   DEPS learner_distributed config_rendezvous config_run_args
 )
 
+# Update throughput with 1 and 2 data-parallel ranks (README "Performance").
+luxrl_cc_binary(
+  NAME bench_learner
+  SRCS bench_learner.cc
+  DEPS learner_collectives learner_ppo config_run config_run_args luxrl_clock
+       absl::strings
+)
+
 luxrl_cc_binary(
   NAME train_local
   SRCS train_local_main.cc
