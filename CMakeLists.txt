@@ -59,16 +59,28 @@ find_package(ZLIB REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(cppzmq REQUIRED)
-# LibTorch (Debian's libtorch-dev, CPU). Only common/nn and learner/ link it.
+# LibTorch: Debian's libtorch-dev (CPU), or an external one given with
+# -DCMAKE_PREFIX_PATH / -DTorch_DIR (e.g. a pip-installed CUDA PyTorch:
+# python3 -c 'import torch; print(torch.utils.cmake_prefix_path)'; see
+# deploy/gpu_check.sh). Only common/nn and learner/ link it.
 find_package(Torch REQUIRED)
-# Gloo (libgloo-dev): the headers of c10d's ProcessGroupGloo, whose code is
-# in Debian's libtorch_cpu; Debian ships no CMake package for it.
-find_library(LUXRL_GLOO_LIBRARY gloo REQUIRED)
-find_path(LUXRL_GLOO_INCLUDE_DIR gloo/config.h REQUIRED)
-add_library(gloo UNKNOWN IMPORTED)
-set_target_properties(gloo PROPERTIES
-  IMPORTED_LOCATION "${LUXRL_GLOO_LIBRARY}"
-  INTERFACE_INCLUDE_DIRECTORIES "${LUXRL_GLOO_INCLUDE_DIR}")
+message(STATUS "LibTorch ${Torch_VERSION} from ${Torch_DIR}")
+# Gloo: the headers of c10d's ProcessGroupGloo. Its code is inside
+# libtorch_cpu (Debian's and PyTorch's); Debian's headers come with
+# libgloo-dev (no CMake package), PyTorch's are among its own headers.
+find_path(LUXRL_GLOO_INCLUDE_DIR gloo/config.h HINTS ${TORCH_INCLUDE_DIRS}
+          REQUIRED)
+find_library(LUXRL_GLOO_LIBRARY gloo)
+if(LUXRL_GLOO_LIBRARY)
+  add_library(gloo UNKNOWN IMPORTED)
+  set_target_properties(gloo PROPERTIES
+    IMPORTED_LOCATION "${LUXRL_GLOO_LIBRARY}"
+    INTERFACE_INCLUDE_DIRECTORIES "${LUXRL_GLOO_INCLUDE_DIR}")
+else()
+  add_library(gloo INTERFACE IMPORTED)
+  set_target_properties(gloo PROPERTIES
+    INTERFACE_INCLUDE_DIRECTORIES "${LUXRL_GLOO_INCLUDE_DIR}")
+endif()
 
 enable_testing()
 
