@@ -4,11 +4,13 @@
 #include <string>
 
 #include "common/util/status_matchers.h"
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
 namespace luxrl::config {
 namespace {
 
+using ::luxrl::StatusIs;
 using Env = std::map<std::string, std::string>;
 
 absl::StatusOr<Rendezvous> Resolve(const Env& env,
@@ -88,6 +90,21 @@ TEST(SlurmNodeListTest, ExpandsRangesListsAndPadding) {
   for (const char* bad : {"", "a,,b", "gpu[1-", "gpu]1[", "gpu[3-1]", "g[a-b]"}) {
     EXPECT_FALSE(ExpandSlurmNodeList(bad).ok()) << bad;
   }
+}
+
+// Port 0 lets rank 0 pick a free port (it tells the others); another rank
+// must be given the real one.
+TEST(RendezvousTest, PortZeroOnlyOnRankZero) {
+  RendezvousFlags flags;
+  flags.world_size = 2;
+  flags.master_port = 0;
+  flags.rank = 0;
+  ASSERT_OK_AND_ASSIGN(Rendezvous r, Resolve({}, flags));
+  EXPECT_EQ(r.master_port, 0);
+  flags.rank = 1;
+  EXPECT_THAT(Resolve({}, flags).status(),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       ::testing::HasSubstr("0 only on rank 0")));
 }
 
 }  // namespace

@@ -173,6 +173,18 @@ TEST(RunConfigDeploy, LoadValidatesAfterTheOverrides) {
               StatusIs(kInvalid, HasSubstr("gama")));
 }
 
+TEST(RunConfigDeploy, DeviceAndLearnerRankFieldsAreValidated) {
+  EXPECT_THAT(LoadRunConfig("", {"device=gpu"}),
+              StatusIs(kInvalid, HasSubstr("device must be \"cpu\" or \"cuda\"")));
+  EXPECT_THAT(LoadRunConfig("", {"learner.peer_timeout_seconds=0"}),
+              StatusIs(kInvalid, HasSubstr("learner.peer_timeout_seconds")));
+  EXPECT_THAT(LoadRunConfig("", {"learner.weight_check_every_updates=-1"}),
+              StatusIs(kInvalid, HasSubstr("learner.weight_check_every_updates")));
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig c, LoadRunConfig("", {"device=cuda"}));
+  EXPECT_EQ(c.device(), "cuda");
+  EXPECT_EQ(c.learner().weight_check_every_updates(), 10);
+}
+
 // ---------------------------------------------------------------------------
 // Text format.
 // ---------------------------------------------------------------------------
