@@ -45,3 +45,45 @@ target_compile_definitions(distributed_test PRIVATE
   "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
 # The programs under test are built with it.
 add_dependencies(distributed_test league_server learner actor league_ctl)
+
+# What the launchers across machines share in their tests: shared-
+# infrastructure checks, free ports, tools under a time limit, the learner's
+# files, killing a run's leftovers.
+luxrl_cc_library(
+  NAME luxrl_launch_testing
+  SRCS testing/launch_testing.cc
+  HDRS testing/launch_testing.h
+  DEPS luxrl_subprocess_testing GTest::gtest absl::strings
+)
+
+# deploy/launch.sh hosts over an sshd of the test's own (127.0.0.1 and
+# 127.0.0.2 as two hosts), its hosts file checks, and launch.sh local with two
+# learner ranks.
+luxrl_cc_test(
+  NAME ssh_launch_test
+  SRCS ssh_launch_test.cc
+  DEPS luxrl_launch_testing luxrl_subprocess_testing lux_gzip_testing
+       absl::strings
+  LABELS process
+  TIMEOUT 300
+)
+target_compile_definitions(ssh_launch_test PRIVATE
+  "LUXRL_REPO_DIR=\"${PROJECT_SOURCE_DIR}\""
+  "LUXRL_BUILD_DIR=\"${PROJECT_BINARY_DIR}\"")
+# The programs under test are built with it.
+add_dependencies(ssh_launch_test league_server learner actor league_ctl)
+
+# deploy/slurm/luxrl.sbatch as a heterogeneous job on a Slurm cluster of the
+# test's own (munged, slurmctld and two slurmd on this machine).
+luxrl_cc_test(
+  NAME slurm_test
+  SRCS slurm_test.cc
+  DEPS luxrl_launch_testing luxrl_subprocess_testing lux_gzip_testing
+       absl::strings
+  LABELS process
+  TIMEOUT 300
+)
+target_compile_definitions(slurm_test PRIVATE
+  "LUXRL_REPO_DIR=\"${PROJECT_SOURCE_DIR}\""
+  "LUXRL_BUILD_DIR=\"${PROJECT_BINARY_DIR}\"")
+add_dependencies(slurm_test league_server learner actor)
