@@ -30,6 +30,7 @@ namespace {
 using ::luxrl::lux::testing::ScopedTestFolder;
 using ::luxrl::testing::CsvRows;
 using ::luxrl::testing::FinalWeights;
+using ::luxrl::testing::FinalWeightsIn;
 using ::luxrl::testing::FinalWeightsOf;
 using ::luxrl::testing::FreePort;
 using ::luxrl::testing::MissingRootOrPrograms;
@@ -294,49 +295,107 @@ TEST(SshLaunchTest, HostsFileMistakesAreRefused) {
 
 // `launch.sh local --learners 2`: rank 0 picks the rendezvous port, rank 1
 // joins it, the actors connect to both, and stop ends both ranks together.
+// Two learner ranks through `launch.sh local --learners 2`: they train with
+// identical weights and stop together; `local` again resumes both ranks
+// from rank 0's checkpoint; kill -9 of rank 1 makes rank 0 exit 1 naming
+// it; `local` again continues from the last checkpoint.
 TEST(SshLaunchTest, LocalRunWithTwoLearnerRanks) {
   ScopedTestFolder scoped;
   const std::string run_dir = scoped.path() + "/run";
   RunCleanup cleanup(run_dir);
   const std::vector<std::string> env = {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR};
+  const std::string metrics = run_dir + "/learner/metrics.csv";
+  const std::string log = run_dir + "/logs/learner.log";
   // local returns once the run is up; the run stays in its process group,
   // killed when `local` goes away (RunCleanup kills the rest).
-  std::unique_ptr<Subprocess> local;
-  const ProcessResult start =
-      RunWithin(Concat({"bash", kScript, "local", run_dir, "--learners", "2",
-                        "--actors", "1"},
-                       SmallFastRun(LUXRL_REPO_DIR)),
-                kStartSeconds, env, &local);
-  ASSERT_EQ(start.exit_code, 0) << start;
-  EXPECT_THAT(start.out,
+  const auto start = [&](std::unique_ptr<Subprocess>* keep) {
+    return RunWithin(
+        Concat(Concat({"bash", kScript, "local", run_dir, "--learners", "2",
+                       "--actors", "1"},
+                      SmallFastRun(LUXRL_REPO_DIR)),
+               {"--set", "learner.peer_timeout_seconds=5"}),
+        kStartSeconds, env, keep);
+  };
+  const auto stop = [&] {
+    return RunWithin({"bash", kScript, "stop", run_dir}, kStopSeconds, env);
+  };
+
+  std::unique_ptr<Subprocess> first;
+  const ProcessResult started = start(&first);
+  ASSERT_EQ(started.exit_code, 0) << started;
+  EXPECT_THAT(started.out,
               HasSubstr("league_server, 2 learner ranks and 1 actor(s)"));
   EXPECT_THAT(ReadText(run_dir + "/learner/learner.rendezvous"),
               HasSubstr("master_port="));
   EXPECT_THAT(ReadText(run_dir + "/endpoints"),
               MatchesRegex("(.|\n)*segments=tcp://127\\.0\\.0\\.1:[1-9][0-9]*,"
                            "tcp://127\\.0\\.0\\.1:[1-9][0-9]*\n(.|\n)*"));
-  const std::string metrics = run_dir + "/learner/metrics.csv";
   ASSERT_TRUE(
       PollUntil([&] { return CsvRows(metrics) >= kUpdates; }, kTrainSeconds))
-      << TailOf(run_dir + "/logs/learner.log");
+      << TailOf(log);
   const ProcessResult status =
       RunWithin({"bash", kScript, "status", run_dir}, kToolSeconds, env);
   EXPECT_THAT(status.out, HasSubstr("learner-1: running (pid ")) << status;
-  const ProcessResult stop =
-      RunWithin({"bash", kScript, "stop", run_dir}, kStopSeconds, env);
-  EXPECT_EQ(stop.exit_code, 0) << stop;
+  const ProcessResult stopped = stop();
+  EXPECT_EQ(stopped.exit_code, 0) << stopped;
   for (const char* name :
        {"actor-0", "learner", "learner-1", "league_server"}) {
-    EXPECT_THAT(stop.out, HasSubstr(absl::StrCat(name, ": stopped (exit 0)")))
-        << stop;
+    EXPECT_THAT(stopped.out,
+                HasSubstr(absl::StrCat(name, ": stopped (exit 0)")))
+        << stopped;
   }
-  const FinalWeights rank0 =
-      FinalWeightsOf(run_dir + "/logs/learner.log", 1)[0];
+  const FinalWeights rank0 = FinalWeightsOf(log, 1)[0];
   const FinalWeights rank1 =
       FinalWeightsOf(run_dir + "/logs/learner-1.log", 1)[0];
   EXPECT_EQ(rank1.rank, 1);
   EXPECT_EQ(rank0.update, rank1.update);
   EXPECT_EQ(rank0.checksum, rank1.checksum);
+
+  // Resumed: both ranks continue rank 0's checkpoint of the stop.
+  std::unique_ptr<Subprocess> second;
+  const ProcessResult resumed = start(&second);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed;
+  EXPECT_THAT(resumed.out, HasSubstr("resuming the learner")) << resumed;
+  const int64_t rows = CsvRows(metrics);
+  EXPECT_EQ(rows, rank0.update);  // appended on resume, none lost
+  ASSERT_TRUE(
+      PollUntil([&] { return CsvRows(metrics) >= rows + 3; }, kTrainSeconds))
+      << TailOf(log);
+  EXPECT_THAT(ReadText(log),
+              HasSubstr(absl::StrCat("weights agree on 2 ranks at update ",
+                                     rank0.update, " ")));
+
+  // A lost rank: rank 0 stops with an error naming it, soon.
+  const std::string rank1_pid =
+      ReadText(run_dir + "/pids/learner-1.pid");
+  ASSERT_FALSE(rank1_pid.empty());
+  ASSERT_EQ(kill(std::stoi(rank1_pid), SIGKILL), 0);
+  ASSERT_TRUE(PollUntil(
+      [&] { return !ReadText(run_dir + "/pids/learner.exit").empty(); }, 60))
+      << "rank 0 still runs 60 s after rank 1 was killed\n"
+      << TailOf(log);
+  EXPECT_EQ(ReadText(run_dir + "/pids/learner.exit"), "1\n");
+  EXPECT_THAT(ReadText(log), HasSubstr("rank 1 sent no heartbeat"));
+  const int64_t before_kill = CsvRows(metrics);
+  stop();  // the rest of the run (its exit codes say what died)
+
+  // And resumed from the last checkpoint again.
+  std::unique_ptr<Subprocess> third;
+  const ProcessResult again = start(&third);
+  ASSERT_EQ(again.exit_code, 0) << again;
+  ASSERT_TRUE(PollUntil([&] { return CsvRows(metrics) >= before_kill + 2; },
+                        kTrainSeconds))
+      << TailOf(log);
+  const ProcessResult last = stop();
+  EXPECT_EQ(last.exit_code, 0) << last;
+  const std::vector<FinalWeights> ends0 = FinalWeightsIn(ReadText(log));
+  const std::vector<FinalWeights> ends1 =
+      FinalWeightsIn(ReadText(run_dir + "/logs/learner-1.log"));
+  ASSERT_FALSE(ends0.empty());
+  ASSERT_FALSE(ends1.empty());
+  EXPECT_EQ(ends0.back().update, ends1.back().update);
+  EXPECT_EQ(ends0.back().checksum, ends1.back().checksum);
+  EXPECT_GT(ends0.back().update, rank0.update);
 }
 
 }  // namespace
