@@ -395,7 +395,7 @@ start_local() {
 # Sets H_* (per line) and R_* (per rank) arrays, ACTOR_TOTAL and LEAGUE_HOST.
 parse_hosts() {
   local file="$1" line_no=0 line word host
-  H_HOST=() H_ACTORS=() H_BIND=() H_REPO=() H_BUILD=() H_GPU=() H_FIRST_ACTOR=() R_HOST=() R_LOCAL=() ACTOR_TOTAL=0 LEAGUE_HOST=""
+  H_HOST=() H_ACTORS=() H_BIND=() H_PUBLIC=() H_REPO=() H_BUILD=() H_GPU=() H_FIRST_ACTOR=() R_HOST=() R_LOCAL=() ACTOR_TOTAL=0 LEAGUE_HOST=""
   [[ -r "${file}" ]] || die "cannot read hosts file ${file}"
   while IFS= read -r line || [[ -n "${line}" ]]; do
     line_no=$((line_no + 1))
@@ -444,7 +444,7 @@ parse_hosts() {
     fi
     if [[ -z "${build}" && -n "${repo}" ]]; then build="${repo}/build"; fi
     [[ -n "${build}" ]] || build="${BUILD_DIR}"
-    H_HOST[i]="${host}" H_ACTORS[i]="${actors}" H_BIND[i]="${bind}"
+    H_HOST[i]="${host}" H_ACTORS[i]="${actors}" H_BIND[i]="${bind}" H_PUBLIC[i]="${public}"
     H_REPO[i]="${repo:-${REPO_DIR}}" H_BUILD[i]="${build}" H_GPU[i]="${gpu}"
     H_FIRST_ACTOR[i]="${ACTOR_TOTAL}"
     ACTOR_TOTAL=$((ACTOR_TOTAL + actors))
@@ -508,8 +508,10 @@ host_args() {
   HOST_ARGS=()
   [[ -n "${CONFIG}" ]] && HOST_ARGS+=(--config "$(host_dir "${i}")/config.textproto")
   HOST_ARGS+=("${SETS[@]+"${SETS[@]}"}")
-  # The binaries take only 127.0.0.1 as loopback; another 127.x address needs the flag.
-  [[ "${H_BIND[i]}" == 127.0.0.1 ]] || HOST_ARGS+=(--set cluster.allow_public_bind=true)
+  # The binaries bind 127.0.0.0/8 freely; another address was declared public.
+  if [[ "${H_PUBLIC[i]}" == 1 ]]; then
+    HOST_ARGS+=(--set cluster.allow_public_bind=true)
+  fi
 }
 
 # Runs the commands "$1 ARGS" for every host index (in parallel), then prints their
@@ -579,7 +581,7 @@ start_hosts() {
 
   local lh="${LEAGUE_HOST}" league public_flag=()
   host_args "${lh}"
-  [[ "${H_BIND[lh]}" == 127.0.0.1 ]] || public_flag=(--allow_public_bind)
+  if [[ "${H_PUBLIC[lh]}" == 1 ]]; then public_flag=(--allow_public_bind); fi
   league="$(launch_on "${lh}" _spawn league_server \
       --await "$(host_dir "${lh}")/league.endpoint" 20 -- \
       "${H_BUILD[lh]}/league/league_server" --league_dir "${run_dir}/league" \

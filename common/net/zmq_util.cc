@@ -8,6 +8,7 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_split.h"
 #include "absl/strings/str_cat.h"
 
 namespace luxrl::net {
@@ -93,8 +94,19 @@ absl::StatusOr<Endpoint> ParseEndpoint(std::string_view endpoint) {
 bool IsLoopback(const Endpoint& endpoint) {
   if (endpoint.transport != "tcp") return true;
   const std::string host = absl::AsciiStrToLower(endpoint.host);
-  return host == "127.0.0.1" || host == "localhost" || host == "[::1]" ||
-         host == "::1";
+  if (host == "localhost" || host == "[::1]" || host == "::1") return true;
+  // All of 127.0.0.0/8 is the loopback interface (several "hosts" of one
+  // machine in tests: 127.0.0.1, 127.0.0.2).
+  const std::vector<std::string> octets = absl::StrSplit(host, '.');
+  if (octets.size() != 4 || octets[0] != "127") return false;
+  for (const std::string& o : octets) {
+    int v = 0;
+    if (o.empty() || o.size() > 3 || !absl::SimpleAtoi(o, &v) || v < 0 ||
+        v > 255) {
+      return false;
+    }
+  }
+  return true;
 }
 
 absl::Status CheckBindEndpoint(std::string_view endpoint, bool allow_public) {

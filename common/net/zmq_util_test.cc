@@ -26,6 +26,15 @@ TEST(EndpointTest, ParsesTheThreeTransports) {
   EXPECT_EQ(tcp.host, "127.0.0.1");
   EXPECT_EQ(tcp.port, "5557");
   EXPECT_TRUE(IsLoopback(tcp));
+  for (const char* loopback : {"tcp://127.0.0.2:1", "tcp://127.1.2.3:1"}) {
+    EXPECT_TRUE(IsLoopback(*ParseEndpoint(loopback))) << loopback;
+  }
+  for (const char* other : {"tcp://128.0.0.1:1", "tcp://127.0.0.256:1",
+                            "tcp://127.0.0:1", "tcp://127.example.com:1"}) {
+    absl::StatusOr<Endpoint> e = ParseEndpoint(other);
+    ASSERT_TRUE(e.ok()) << other;
+    EXPECT_FALSE(IsLoopback(*e)) << other;
+  }
   ASSERT_OK_AND_ASSIGN(Endpoint any, ParseEndpoint("tcp://*:*"));
   EXPECT_FALSE(IsLoopback(any));
   ASSERT_OK_AND_ASSIGN(Endpoint inproc, ParseEndpoint("inproc://league"));
