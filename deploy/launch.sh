@@ -7,7 +7,10 @@
 #   deploy/launch.sh hosts HOSTS_FILE RUN_DIR [--config FILE] [--set F=V]...
 #   deploy/launch.sh status RUN_DIR     # which processes live, last lines, league stats
 #   deploy/launch.sh stop RUN_DIR       # SIGTERM actors, then all learner ranks, then the league
-#   deploy/launch.sh wait RUN_DIR       # wait for learner rank 0 to finish, then stop the rest
+#   deploy/launch.sh wait RUN_DIR [--restarts N]
+#                                       # wait for learner rank 0 to finish, then stop the rest;
+#                                       # local runs: a learner that fails (a rank died) is
+#                                       # restarted from its last checkpoint up to N times
 #   deploy/launch.sh collect RUN_DIR    # hosts runs: copy every host's logs to RUN_DIR/hosts/HOST/
 #
 # local: RUN_DIR gets league/ (the league server's pool), learner/ (the learner's run
@@ -19,7 +22,8 @@
 # checkpoint. Binaries come from $LUXRL_BUILD_DIR or <repo>/build (deploy/setup.sh).
 # hosts: the hosts file format, ssh settings and the layout are described below
 # (parse_hosts) and in README.md "Several machines (ssh)". status, stop, wait and collect
-# work the same way for both; a hosts run is recognised by RUN_DIR/hosts.conf.
+# work the same way for both (wait --restarts: local runs); a hosts run is recognised by
+# RUN_DIR/hosts.conf.
 # stop and status only act on pids that still run the program their pid file names.
 set -euo pipefail
 
@@ -41,7 +45,7 @@ STOP_SECONDS="${LUXRL_STOP_SECONDS:-30}"
 # "Performance"). A value set by the caller is kept.
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 
-usage() { sed -n '2,22p' "${SELF}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,27p' "${SELF}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 1; }
 
 case "${1:-}" in
@@ -198,6 +202,48 @@ reap_group() {
 # at), the league last.
 STOP_GROUPS=("actor-*" "learner learner-*" "league_server")
 
+# wait for a local run: until learner rank 0 ends; with --restarts N, a learner that
+# ended with an error while a checkpoint exists (a rank died, a collective failed) makes
+# the whole run stop and start again from RUN_DIR/launch.args (which resumes it), at most
+# N times. Then the rest is stopped.
+wait_local() {
+  local restarts=0 used=0 pid code i
+  while [[ $# -gt 0 ]]; do
+    case "$1" in
+      --restarts) [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || die "--restarts needs a number"
+        restarts="$2"; shift 2 ;;
+      --restarts=*) restarts="${1#*=}"
+        [[ "${restarts}" =~ ^[0-9]+$ ]] || die "--restarts needs a number"; shift ;;
+      *) die "unknown argument '$1' of wait" ;;
+    esac
+  done
+  while true; do
+    pid="$(live_pid "${run_dir}/pids/learner.pid")" || { echo "the learner is not running"; break; }
+    while kill -0 "${pid}" 2>/dev/null; do sleep 1; done
+    code="unknown"
+    for ((i = 0; i < 50; ++i)); do
+      if [[ -s "${run_dir}/pids/learner.exit" ]]; then
+        code="$(cat "${run_dir}/pids/learner.exit")"
+        break
+      fi
+      sleep 0.1
+    done
+    if [[ "${code}" != 0 && "${used}" -lt "${restarts}" &&
+          -f "${run_dir}/learner/checkpoints/LATEST" && -f "${run_dir}/launch.args" ]]; then
+      used=$((used + 1))
+      echo "[launch] the learner failed (exit ${code}); restart ${used} of ${restarts} from its last checkpoint"
+      stop_folder || true
+      local args=()
+      mapfile -d '' args <"${run_dir}/launch.args"
+      "${SELF}" local "${run_dir}" "${args[@]+"${args[@]}"}" || die "the restart failed"
+      continue
+    fi
+    echo "[launch] the learner finished (exit ${code})"
+    break
+  done
+  stop_folder
+}
+
 # Stops the folder's processes group by group (STOP_GROUPS).
 stop_folder() {
   local group patterns failed=0
@@ -291,6 +337,7 @@ rank_flags() {
 # local
 
 start_local() {
+  local launch_args=("$@")
   parse_run_args "--actors --learners" "$@"
   local actors="${ACTORS}" learners="${LEARNERS}"
   for binary in "${LEAGUE_SERVER}" "${LEARNER}" "${ACTOR}"; do
@@ -305,6 +352,18 @@ start_local() {
     die "${run_dir} is a hosts run (hosts.conf); start it with deploy/launch.sh hosts"
   any_live refuse || true
   rm -f "${run_dir}"/pids/*.pid "${run_dir}"/pids/*.exit
+  # For `wait --restarts`: the same start again, NUL-separated, with the config's
+  # absolute path.
+  local a saved=()
+  for ((a = 0; a < ${#launch_args[@]}; ++a)); do
+    case "${launch_args[a]}" in
+      --config) saved+=(--config "${CONFIG}"); a=$((a + 1)) ;;
+      --config=*) saved+=(--config "${CONFIG}") ;;
+      *) saved+=("${launch_args[a]}") ;;
+    esac
+  done
+  : >"${run_dir}/launch.args"
+  if [[ ${#saved[@]} -gt 0 ]]; then printf '%s\0' "${saved[@]}" >"${run_dir}/launch.args"; fi
   # Checked before anything starts: a bad --set fails here, once, clearly.
   "${LEARNER}" "${config_args[@]+"${config_args[@]}"}" "${sets[@]+"${sets[@]}"}" \
     --print_config >/dev/null || die "the run config does not load (above)"
@@ -790,10 +849,7 @@ case "${command}" in
       stop_hosts
       exit
     fi
-    pid="$(live_pid "${run_dir}/pids/learner.pid")" || { echo "the learner is not running"; stop_folder; exit 0; }
-    while kill -0 "${pid}" 2>/dev/null; do sleep 1; done
-    echo "[launch] the learner finished"
-    stop_folder
+    wait_local "$@"
     ;;
   collect)
     [[ -f "${run_dir}/hosts.conf" ]] || { echo "${run_dir} is a local run: its logs are in logs/"; exit 0; }

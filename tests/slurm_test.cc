@@ -6,8 +6,9 @@
 // job runs two learner ranks (on CPU) and two actors until the learner made
 // a few updates; then the time-limit warning (SIGUSR1 to the batch script)
 // stops it gracefully and requeues it, the requeued job resumes from the
-// checkpoint, and scancel ends it. Both ranks must end each start with the
-// same weights.
+// checkpoint; kill -9 of learner rank 1 fails the ranks, the script requeues
+// the job and it resumes again; scancel ends it. Both ranks must end each
+// start that stopped with the same weights.
 //
 // The daemons need root and slurmctld, slurmd, slurm-client and munge; without
 // them the test skips, or fails when LUXRL_REQUIRE_SHARED=1 (CI).
@@ -308,6 +309,9 @@ TEST(SlurmTest, HetJob) {
                                    LUXRL_REPO_DIR "/deploy/slurm/luxrl.sbatch",
                                    run_dir};
   for (const std::string& a : SmallFastRun(LUXRL_REPO_DIR)) args.push_back(a);
+  // A lost rank is noticed within seconds (see the kill below).
+  args.push_back("--set");
+  args.push_back("learner.peer_timeout_seconds=5");
   const int64_t job =
       cluster->Submit(args, {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR});
   ASSERT_GT(job, 0);
@@ -373,6 +377,47 @@ TEST(SlurmTest, HetJob) {
   EXPECT_THAT(ReadText(run_dir + "/logs/learner.log"),
               HasSubstr("learner: resuming from "));
 
+  // A lost rank: kill -9 of rank 1 fails the ranks (srun ends the step);
+  // the script requeues the job after the failure and it resumes from the
+  // last checkpoint.
+  const std::string rank1_pid = ReadText(run_dir + "/pids/learner-1.pid");
+  ASSERT_FALSE(rank1_pid.empty());
+  ASSERT_EQ(kill(std::stoi(rank1_pid), SIGKILL), 0) << rank1_pid;
+  const auto resumes = [&] {
+    const std::string log = ReadText(run_dir + "/logs/learner.log");
+    int n = 0;
+    for (size_t at = log.find("learner: resuming from "); at != std::string::npos;
+         at = log.find("learner: resuming from ", at + 1)) {
+      ++n;
+    }
+    return n;
+  };
+  polls = 0;
+  ASSERT_TRUE(PollUntil(
+      [&] {
+        if (++polls % 5 == 0 && cluster->JobStates() == "PENDING PENDING") {
+          RunWithin({"scontrol", "update", absl::StrCat("JobId=", job),
+                     absl::StrCat("Comment=poll", polls)},
+                    kToolSeconds, cluster->Env());
+        }
+        return resumes() >= 2;
+      },
+      kTrainSeconds, 1))
+      << "the job did not start again after rank 1 was killed (job: "
+      << cluster->JobStates() << ")\n"
+      << TailOf(job_out) << TailOf(run_dir + "/logs/learner.log");
+  const int64_t rows_after_kill = CsvRows(metrics);
+  // The resumed run adopts its own snapshot (its config hash ignores the
+  // new ports).
+  EXPECT_THAT(ReadText(run_dir + "/logs/learner.log"),
+              ::testing::Not(HasSubstr("already holds player")));
+  ASSERT_TRUE(PollUntil(
+      [&] { return CsvRows(metrics) >= rows_after_kill + 2; }, kTrainSeconds, 1))
+      << "the job requeued after the failure did not train\n"
+      << TailOf(job_out) << TailOf(run_dir + "/logs/learner.log");
+  EXPECT_THAT(ReadText(job_out), HasSubstr("after the failure (restart "))
+      << TailOf(job_out);
+
   // scancel: SIGTERM to every task.
   cluster->Cancel();
   ASSERT_TRUE(PollUntil([&] { return cluster->JobEnded(); }, kEndSeconds, 0.5))
@@ -382,7 +427,8 @@ TEST(SlurmTest, HetJob) {
       [&] { return SignalRunProcesses(run_dir + "/pids", 0) == 0; }, 30))
       << "processes of the job still run after it ended";
 
-  // Both starts: the ranks stopped at the same update with the same weights.
+  // The starts that stopped (the first, and the last after the kill of the
+  // second): the ranks stopped at the same update with the same weights.
   const std::vector<FinalWeights> rank0 =
       FinalWeightsOf(run_dir + "/logs/learner.log", 2);
   const std::vector<FinalWeights> rank1 =

@@ -298,7 +298,7 @@ TEST(SshLaunchTest, HostsFileMistakesAreRefused) {
 // Two learner ranks through `launch.sh local --learners 2`: they train with
 // identical weights and stop together; `local` again resumes both ranks
 // from rank 0's checkpoint; kill -9 of rank 1 makes rank 0 exit 1 naming
-// it; `local` again continues from the last checkpoint.
+// it, and `wait --restarts 1` restarts the run from the last checkpoint.
 TEST(SshLaunchTest, LocalRunWithTwoLearnerRanks) {
   ScopedTestFolder scoped;
   const std::string run_dir = scoped.path() + "/run";
@@ -365,29 +365,37 @@ TEST(SshLaunchTest, LocalRunWithTwoLearnerRanks) {
               HasSubstr(absl::StrCat("weights agree on 2 ranks at update ",
                                      rank0.update, " ")));
 
-  // A lost rank: rank 0 stops with an error naming it, soon.
-  const std::string rank1_pid =
-      ReadText(run_dir + "/pids/learner-1.pid");
+  // A lost rank: rank 0 stops with an error naming it, and `wait
+  // --restarts 1` starts the run again from the last checkpoint.
+  std::unique_ptr<Subprocess> waiter = Subprocess::Start(
+      {"timeout", "-k", "5", "400", "bash", kScript, "wait", run_dir,
+       "--restarts", "1"},
+      env);
+  ASSERT_NE(waiter, nullptr);
+  const std::string rank1_pid = ReadText(run_dir + "/pids/learner-1.pid");
   ASSERT_FALSE(rank1_pid.empty());
+  const int64_t before_kill = CsvRows(metrics);
   ASSERT_EQ(kill(std::stoi(rank1_pid), SIGKILL), 0);
   ASSERT_TRUE(PollUntil(
-      [&] { return !ReadText(run_dir + "/pids/learner.exit").empty(); }, 60))
-      << "rank 0 still runs 60 s after rank 1 was killed\n"
+      [&] {
+        return absl::StrContains(ReadText(log), "rank 1 sent no heartbeat");
+      },
+      60))
+      << "rank 0 did not name the lost rank within 60 s\n"
       << TailOf(log);
-  EXPECT_EQ(ReadText(run_dir + "/pids/learner.exit"), "1\n");
-  EXPECT_THAT(ReadText(log), HasSubstr("rank 1 sent no heartbeat"));
-  const int64_t before_kill = CsvRows(metrics);
-  stop();  // the rest of the run (its exit codes say what died)
-
-  // And resumed from the last checkpoint again.
-  std::unique_ptr<Subprocess> third;
-  const ProcessResult again = start(&third);
-  ASSERT_EQ(again.exit_code, 0) << again;
   ASSERT_TRUE(PollUntil([&] { return CsvRows(metrics) >= before_kill + 2; },
-                        kTrainSeconds))
+                        kStartSeconds + kTrainSeconds))
+      << "the run did not continue after the restart\n"
       << TailOf(log);
   const ProcessResult last = stop();
   EXPECT_EQ(last.exit_code, 0) << last;
+  const ProcessResult waited = waiter->Wait();
+  EXPECT_EQ(waited.exit_code, 0) << waited;
+  EXPECT_THAT(waited.out,
+              HasSubstr("the learner failed (exit 1); restart 1 of 1 from its "
+                        "last checkpoint"))
+      << waited;
+  EXPECT_THAT(waited.out, HasSubstr("the learner finished (exit 0)")) << waited;
   const std::vector<FinalWeights> ends0 = FinalWeightsIn(ReadText(log));
   const std::vector<FinalWeights> ends1 =
       FinalWeightsIn(ReadText(run_dir + "/logs/learner-1.log"));

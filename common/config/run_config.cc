@@ -365,6 +365,18 @@ std::string Fnv1a64Hex(std::string_view bytes) {
 
 std::string ConfigHash(const proto::RunConfig& config) {
   proto::RunConfig effective = config;
+  // Where the processes meet and log, the run's limits and the machine
+  // settings are not what was trained: a resumed run (new ports, a longer
+  // limit) keeps its hash, so it can adopt its own league snapshots. The
+  // cleared fields hash as their defaults.
+  effective.clear_cluster();
+  effective.clear_logging();
+  effective.mutable_league()->clear_endpoint();
+  effective.clear_total_env_steps();
+  effective.clear_max_updates();
+  effective.clear_max_minutes();
+  effective.clear_torch_threads();
+  effective.clear_device();
   config::MaterializeDefaults(effective);
   return Fnv1a64Hex(config::ToTextConfig(effective));
 }

@@ -61,10 +61,13 @@ absl::StatusOr<league::SamplerConfig> SamplerConfigOf(
 // checkpoints store it and refuse to load into another. A config
 // whose shape does not resolve gets "shape:invalid(<why>)" (validate first).
 std::string ModelFingerprint(const proto::RunConfig& config);
-// A short hex hash (FNV-1a 64, 16 lower-case hex digits) of the whole
+// A short hex hash (FNV-1a 64, 16 lower-case hex digits) of the training
 // config's text form with every default spelled out
 // (config::MaterializeDefaults), so a field set to its default hashes like
-// an unset one; stored as the league entries' config_hash.
+// an unset one; stored as the league entries' config_hash. Left out: where
+// the processes meet and log (cluster, league.endpoint, logging), the run's
+// limits (total_env_steps, max_updates, max_minutes), torch_threads and
+// device; a resumed run on new ports hashes like its first start.
 std::string ConfigHash(const proto::RunConfig& config);
 // FNV-1a 64 of `bytes` as 16 lower-case hex digits.
 std::string Fnv1a64Hex(std::string_view bytes);

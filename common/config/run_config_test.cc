@@ -832,11 +832,27 @@ TEST(RunConfigHash, IsFnv1a64) {
   EXPECT_EQ(Fnv1a64Hex(""), "cbf29ce484222325");
   EXPECT_EQ(Fnv1a64Hex("a"), "af63dc4c8601ec8c");
   EXPECT_EQ(Fnv1a64Hex("foobar"), "85944171f73967e8");
-  // A config hashes its text with every default spelled out.
+  // A config hashes its text with every default spelled out (the
+  // deployment fields, left out, come back as their defaults).
   proto::RunConfig c;
   proto::RunConfig effective = c;
   config::MaterializeDefaults(effective);
   EXPECT_EQ(ConfigHash(c), Fnv1a64Hex(config::ToTextConfig(effective)));
+}
+
+// Hardening: a resumed run gets new ports and often a longer limit; its
+// snapshots must keep the config hash to be adopted in the league.
+TEST(RunConfigHash, DeploymentFieldsDoNotCount) {
+  const std::string h = ConfigHash(proto::RunConfig());
+  for (const char* change :
+       {"cluster.segment_endpoint=tcp://127.0.0.1:0",
+        "league.endpoint=tcp://10.0.0.1:7000", "logging.run_dir=elsewhere",
+        "max_minutes=30", "max_updates=7", "total_env_steps=100",
+        "torch_threads=2", "device=cuda"}) {
+    proto::RunConfig c;
+    ASSERT_OK(Override(c, change));
+    EXPECT_EQ(ConfigHash(c), h) << change;
+  }
 }
 
 }  // namespace

@@ -27,7 +27,8 @@
 #                    sets cluster.allow_public_bind) or an IPv4 address
 #   LUXRL_REQUEUE    1 (default): at the --signal warning before the time limit, stop the
 #                    run (the learner writes its checkpoint) and requeue the job, which
-#                    then resumes; 0: just stop
+#                    then resumes; also when the learner ranks fail (a rank died), at most
+#                    LUXRL_MAX_RESTARTS (default 3) times; 0: just stop
 #   MASTER_PORT      rank 0's rendezvous port (default 20000 + job id % 10000)
 #   LUXRL_ENDPOINTS_SECONDS  how long the actors wait for the learner ranks (default 900)
 set -euo pipefail
@@ -213,4 +214,18 @@ wait "${learners_pid}" || code=$?
 log "the learner ranks finished (exit ${code})"
 learners_pid=""
 stop_all
+# A rank that died (or a failed collective) ends the ranks with an error: the job is
+# requeued and resumes from the last checkpoint, at most LUXRL_MAX_RESTARTS times
+# (Slurm counts them in SLURM_RESTART_COUNT).
+max_restarts="${LUXRL_MAX_RESTARTS:-3}"
+if [[ "${code}" != 0 && "${LUXRL_REQUEUE:-1}" == 1 &&
+      -f "${RUN_DIR}/learner/checkpoints/LATEST" ]]; then
+  if [[ "${SLURM_RESTART_COUNT:-0}" -lt "${max_restarts}" ]]; then
+    log "requeueing job ${SLURM_JOB_ID} after the failure (restart $(( ${SLURM_RESTART_COUNT:-0} + 1 )) of ${max_restarts}); it resumes from the last checkpoint"
+    scontrol requeue "${SLURM_JOB_ID}" && exit 0
+    log "scontrol requeue failed"
+  else
+    log "not requeued: ${max_restarts} restarts used (LUXRL_MAX_RESTARTS)"
+  fi
+fi
 exit "${code}"
