@@ -343,18 +343,21 @@ TEST(SlurmTest, HetJob) {
       RunWithin({"scancel", "--batch", "--signal=USR1", absl::StrCat(job)},
                 kToolSeconds, cluster->Env());
   ASSERT_EQ(warn.exit_code, 0) << warn;
+  // Polled once a second while a requeued job waits: it may start
+  // AuthInfo's cred_expire (10 s) later, but the backfill scheduler runs
+  // only after a change of state, and on this idle cluster none comes for
+  // minutes: an update of the job every 5 s is one.
   int polls = 0;
+  const auto nudge_pending = [&] {
+    if (++polls % 5 == 0 && cluster->JobStates() == "PENDING PENDING") {
+      RunWithin({"scontrol", "update", absl::StrCat("JobId=", job),
+                 absl::StrCat("Comment=poll", polls)},
+                kToolSeconds, cluster->Env());
+    }
+  };
   ASSERT_TRUE(PollUntil(
       [&] {
-        // The requeued job may start AuthInfo's cred_expire (10 s) later,
-        // but the backfill scheduler runs only after a change of state, and
-        // on this idle cluster none comes for minutes: an update of the job
-        // every 5 s is one.
-        if (++polls % 5 == 0 && cluster->JobStates() == "PENDING PENDING") {
-          RunWithin({"scontrol", "update", absl::StrCat("JobId=", job),
-                     absl::StrCat("Comment=poll", polls)},
-                    kToolSeconds, cluster->Env());
-        }
+        nudge_pending();
         return absl::StrContains(ReadText(job_out), "resuming from ");
       },
       kTrainSeconds, 1))
@@ -395,11 +398,7 @@ TEST(SlurmTest, HetJob) {
   polls = 0;
   ASSERT_TRUE(PollUntil(
       [&] {
-        if (++polls % 5 == 0 && cluster->JobStates() == "PENDING PENDING") {
-          RunWithin({"scontrol", "update", absl::StrCat("JobId=", job),
-                     absl::StrCat("Comment=poll", polls)},
-                    kToolSeconds, cluster->Env());
-        }
+        nudge_pending();
         return resumes() >= 2;
       },
       kTrainSeconds, 1))
