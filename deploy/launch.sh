@@ -218,8 +218,13 @@ wait_local() {
     esac
   done
   while true; do
-    pid="$(live_pid "${run_dir}/pids/learner.pid")" || { echo "the learner is not running"; break; }
-    while kill -0 "${pid}" 2>/dev/null; do sleep 1; done
+    # Rank 0 may have ended (and failed) before this wait began.
+    if pid="$(live_pid "${run_dir}/pids/learner.pid")"; then
+      while kill -0 "${pid}" 2>/dev/null; do sleep 1; done
+    elif [[ ! -s "${run_dir}/pids/learner.exit" ]]; then
+      echo "the learner is not running"
+      break
+    fi
     code="unknown"
     for ((i = 0; i < 50; ++i)); do
       if [[ -s "${run_dir}/pids/learner.exit" ]]; then
@@ -229,6 +234,7 @@ wait_local() {
       sleep 0.1
     done
     if [[ "${code}" != 0 && "${used}" -lt "${restarts}" &&
+          ! -e "${run_dir}/pids/stop_requested" &&
           -f "${run_dir}/learner/checkpoints/LATEST" && -f "${run_dir}/launch.args" ]]; then
       used=$((used + 1))
       echo "[launch] the learner failed (exit ${code}); restart ${used} of ${restarts} from its last checkpoint"
@@ -351,7 +357,7 @@ start_local() {
   [[ ! -e "${run_dir}/hosts.conf" ]] ||
     die "${run_dir} is a hosts run (hosts.conf); start it with deploy/launch.sh hosts"
   any_live refuse || true
-  rm -f "${run_dir}"/pids/*.pid "${run_dir}"/pids/*.exit
+  rm -f "${run_dir}"/pids/*.pid "${run_dir}"/pids/*.exit "${run_dir}/pids/stop_requested"
   # For `wait --restarts`: the same start again, NUL-separated, with the config's
   # absolute path.
   local a saved=()
@@ -839,6 +845,8 @@ case "${command}" in
     ;;
   stop)
     if [[ -f "${run_dir}/hosts.conf" ]]; then load_hosts_run; stop_hosts; exit; fi
+    # A `wait --restarts` must not take the learner's exit for a failure.
+    [[ -d "${run_dir}/pids" ]] && : >"${run_dir}/pids/stop_requested"
     stop_folder
     ;;
   wait)

@@ -225,7 +225,10 @@ struct DistributedLearner::Impl {
   std::atomic<bool> peer_stop{false};  // some rank asked to stop
   std::atomic<bool> peer_lost{false};
   std::string peer_lost_message;  // guarded by mu
-  bool replicas_consistent = true;  // false after a failed collective
+  // False when a collective failed part-way through an update (the weights
+  // may hold half of it): no checkpoint from them.
+  bool replicas_consistent = true;
+  bool watchdog_running = false;
   double deadline = std::numeric_limits<double>::infinity();
   torch::Device device{torch::kCPU};
 
@@ -511,6 +514,7 @@ absl::Status DistributedLearner::Impl::FinishInit() {
   }
   if (rank == 0) RETURN_IF_ERROR(Publish());
   if (collectives != nullptr) {
+    watchdog_running = true;
     collectives->StartWatchdog(
         /*interval_seconds=*/1.0, c.learner().peer_timeout_seconds(),
         [this](Collectives::WatchdogEvent event, const std::string& why) {
@@ -637,9 +641,11 @@ absl::Status DistributedLearner::Impl::CheckReplicas(bool report) {
 // A failed collective: the watchdog usually knows who is gone (a dead
 // peer's connections close at once, its heartbeat stops a little later).
 absl::Status DistributedLearner::Impl::PeerFailure(const absl::Status& status) {
-  replicas_consistent = false;
+  if (!watchdog_running) return status;  // at start-up: nobody to ask
   const double until =
-      util::MonotonicSeconds() + options.config.learner().peer_timeout_seconds() + 3;
+      // The verdict comes within the timeout plus two heartbeat intervals;
+      // a loaded machine gets a margin.
+      util::MonotonicSeconds() + options.config.learner().peer_timeout_seconds() + 10;
   std::unique_lock<std::mutex> lock(mu);
   while (!peer_lost.load() && util::MonotonicSeconds() < until) {
     queue_cv.wait_for(lock, std::chrono::milliseconds(200));
@@ -848,7 +854,6 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   while (true) {
     if (peer_lost.load()) {
       std::lock_guard<std::mutex> lock(mu);
-      replicas_consistent = false;
       return absl::UnavailableError(peer_lost_message);
     }
     if (stop.load() || peer_stop.load() ||
@@ -898,12 +903,19 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
       for (int p = 0; p < 2; ++p) {
         if ((s.learner_sides() & (1u << p)) == 0) continue;
         auto it = returns.find({s.actor_id(), s.game_id(), p});
-        // A game whose first segments were dropped has a partial return.
-        if (it != returns.end()) {
+        if (s.end().has_learner_return() &&
+            __builtin_popcount(s.learner_sides()) == 1) {
+          // The actor's sum over the whole game: this rank may have seen
+          // only some of its segments (the others went to other ranks).
+          return_sum += s.end().learner_return();
+          ++returns_n;
+        } else if (it != returns.end()) {
+          // Older actors: the replayed sum (partial when segments were
+          // dropped).
           return_sum += it->second;
           ++returns_n;
-          returns.erase(it);
         }
+        if (it != returns.end()) returns.erase(it);
         ++episodes;
         length_sum += s.end().length();
         win_sum += s.end().winner() == p    ? 1.0
@@ -919,8 +931,8 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
         }
       }
     }
-    // Games whose last segment never comes (an actor died) must not grow
-    // the map without bound.
+    // Games whose last segment never comes here (an actor died, or it went
+    // to another rank) must not grow the map without bound.
     while (returns.size() > 100000) returns.erase(returns.begin());
     {
       std::lock_guard<std::mutex> lock(mu);
@@ -956,6 +968,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
       generator, value_norm.get(), collectives.get());
   if (!learned.ok()) {
     if (collectives != nullptr && absl::IsUnavailable(learned.status())) {
+      replicas_consistent = false;
       return PeerFailure(learned.status());
     }
     return learned.status();
@@ -972,6 +985,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
     std::vector<torch::Tensor> t = {
         torch::tensor(sums, torch::TensorOptions(torch::kDouble))};
     if (absl::Status s = collectives->AllReduceMean(t); !s.ok()) {
+      replicas_consistent = false;  // updated weights, counters not yet
       return PeerFailure(s);
     }
     for (size_t i = 0; i < sums.size(); ++i) {
@@ -1083,6 +1097,8 @@ DistributedLearner::DistributedLearner(std::unique_ptr<Impl> impl)
     : impl_(std::move(impl)) {}
 
 DistributedLearner::~DistributedLearner() {
+  // First: its callback uses members declared after `collectives`.
+  if (impl_->collectives != nullptr) impl_->collectives->StopWatchdog();
   impl_->stop_intake.store(true);
   if (impl_->intake.joinable()) impl_->intake.join();
 }

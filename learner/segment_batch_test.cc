@@ -141,6 +141,28 @@ TEST_F(SegmentBatchTest, SegmentsOfARolloutGiveTrainLocalsUpdate) {
   expect.run_id = 5;
   expect.model_fingerprint = sink_options.model_fingerprint;
 
+  // Each finished game's end carries the learner side's whole return, the
+  // sum of what its segments replay to.
+  int games_checked = 0;
+  for (const auto& list : by_env) {
+    std::map<uint64_t, double> sums;
+    for (const proto::Segment& s : list) {
+      ASSERT_OK_AND_ASSIGN(
+          trajectory::ReplayedSegment r,
+          trajectory::ReplaySegment(s, spec, step_options, env_config_.env,
+                                    expect));
+      for (const trajectory::ReplayedStep& step : r.steps) {
+        sums[s.game_id()] += step.reward;
+      }
+      if (s.has_end()) {
+        ASSERT_TRUE(s.end().has_learner_return());
+        EXPECT_NEAR(s.end().learner_return(), sums[s.game_id()], 1e-9);
+        ++games_checked;
+      }
+    }
+  }
+  EXPECT_GT(games_checked, 0);
+
   auto batch_from_segments = [&](RolloutStorage& storage) {
     SegmentBatcher batcher(spec, options);
     for (const auto& list : by_env) {

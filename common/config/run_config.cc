@@ -201,6 +201,18 @@ void CheckLearner(const proto::LearnerConfig& l, Errors& errors) {
   errors.Positive("learner.peer_timeout_seconds", l.peer_timeout_seconds());
   errors.Positive("learner.collective_timeout_seconds",
                   l.collective_timeout_seconds());
+  // At most a day: they become milliseconds in 64 bits (and a longer wait
+  // is a hang by another name).
+  for (const auto& [field, value] :
+       {std::pair<const char*, double>{"learner.peer_timeout_seconds",
+                                       l.peer_timeout_seconds()},
+        {"learner.collective_timeout_seconds",
+         l.collective_timeout_seconds()}}) {
+    if (value > 86400) {
+      errors.Add(absl::StrCat(field, " must be at most 86400 (a day), got ",
+                              value));
+    }
+  }
 }
 
 void CheckCluster(const proto::ClusterConfig& c, Errors& errors) {

@@ -78,10 +78,20 @@ void SegmentSink::EmitSegment(int env, const lux::Game& end_state,
 void SegmentSink::Record(int64_t t, const StepRecord& step) {
   (void)t;
   LUXRL_CHECK(env_ != nullptr && step.step != nullptr);
+  if (step.reward.defined()) {
+    const torch::Tensor r =
+        step.reward.detach().to(torch::kCPU).to(torch::kDouble).contiguous();
+    LUXRL_CHECK(r.numel() == static_cast<int64_t>(open_.size()));
+    const double* rewards = r.data_ptr<double>();
+    for (size_t e = 0; e < open_.size(); ++e) open_[e].game_return += rewards[e];
+  }
   for (const rl::FinishedGame& f : step.step->finished) {
+    const double game_return = open_[f.env].game_return;
+    open_[f.env].game_return = 0;  // the env's next game starts now
     if (!open_[f.env].recorder.has_value()) continue;
     LUXRL_CHECK(f.last_state.has_value());
     proto::GameEnd end;
+    end.set_learner_return(game_return);
     end.set_winner(f.winner);
     for (int64_t r : f.final_rewards) end.add_final_rewards(r);
     end.set_length(f.length);

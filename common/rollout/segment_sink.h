@@ -61,6 +61,7 @@ class SegmentSink final : public StepSink {
     std::optional<trajectory::SegmentRecorder> recorder;
     uint64_t game_id = 0;
     uint32_t segment_index = 0;
+    double game_return = 0;  // the learner side's, since the game began
   };
   void EmitSegment(int env, const lux::Game& end_state, const proto::GameEnd* end);
 

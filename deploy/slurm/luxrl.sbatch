@@ -216,16 +216,19 @@ learners_pid=""
 stop_all
 # A rank that died (or a failed collective) ends the ranks with an error: the job is
 # requeued and resumes from the last checkpoint, at most LUXRL_MAX_RESTARTS times
-# (Slurm counts them in SLURM_RESTART_COUNT).
+# (counted in RUN_DIR/failure_restarts; requeues at the time limit do not count).
 max_restarts="${LUXRL_MAX_RESTARTS:-3}"
 if [[ "${code}" != 0 && "${LUXRL_REQUEUE:-1}" == 1 &&
       -f "${RUN_DIR}/learner/checkpoints/LATEST" ]]; then
-  if [[ "${SLURM_RESTART_COUNT:-0}" -lt "${max_restarts}" ]]; then
-    log "requeueing job ${SLURM_JOB_ID} after the failure (restart $(( ${SLURM_RESTART_COUNT:-0} + 1 )) of ${max_restarts}); it resumes from the last checkpoint"
+  used="$(cat "${RUN_DIR}/failure_restarts" 2>/dev/null || echo 0)"
+  [[ "${used}" =~ ^[0-9]+$ ]] || used=0
+  if [[ "${used}" -lt "${max_restarts}" ]]; then
+    echo "$((used + 1))" >"${RUN_DIR}/failure_restarts"
+    log "requeueing job ${SLURM_JOB_ID} after the failure (restart $((used + 1)) of ${max_restarts}); it resumes from the last checkpoint"
     scontrol requeue "${SLURM_JOB_ID}" && exit 0
     log "scontrol requeue failed"
   else
-    log "not requeued: ${max_restarts} restarts used (LUXRL_MAX_RESTARTS)"
+    log "not requeued: ${max_restarts} restarts after failures used (LUXRL_MAX_RESTARTS; RUN_DIR/failure_restarts)"
   fi
 fi
 exit "${code}"
