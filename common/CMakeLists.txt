@@ -1,6 +1,7 @@
 add_subdirectory(util)
 add_subdirectory(lux)
 add_subdirectory(rl)
+add_subdirectory(agents)
 add_subdirectory(net)
 add_subdirectory(nn)
 add_subdirectory(config)
