@@ -31,6 +31,7 @@ absl::StatusOr<GameOutcome> PlayGame(const lux::EnvConfig& config, int64_t seed,
   for (int p = 0; p < 2; ++p) {
     outcome.factories[p] = static_cast<int>(s.factories[p].size());
     const std::vector<int32_t>& strains = s.teams[p].factory_strains;
+    outcome.factories_placed[p] = static_cast<int>(strains.size());
     for (size_t i = 0; i < s.board.lichen.size(); ++i) {
       if (std::find(strains.begin(), strains.end(),
                     s.board.lichen_strains[i]) != strains.end()) {

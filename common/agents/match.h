@@ -18,6 +18,7 @@ struct GameOutcome {
   int turns = 0;                       // main-phase turns played
   std::array<int64_t, 2> lichen = {};  // lichen on the board at the end
   std::array<int, 2> factories = {};   // factories alive at the end
+  std::array<int, 2> factories_placed = {};
   // The engine's flag at the end: an invalid action, or no factory left.
   std::array<bool, 2> failed = {};
 };

@@ -52,5 +52,31 @@ TEST(PlayGameTest, RandomAgainstIdleEndsConsistently) {
   EXPECT_EQ(again.lichen, o.lichen);
 }
 
+// ice_miner feeds its factories: against idle it outlives idle's factories
+// (the game ends when a side has none, here about turn 150), and against
+// itself both sides keep every factory for all 1000 turns.
+TEST(IceMinerTest, KeepsItsFactoriesAlive) {
+  constexpr int kSeeds = 10;
+  int full_games = 0;
+  for (int seed = 0; seed < kSeeds; ++seed) {
+    SCOPED_TRACE(seed);
+    std::unique_ptr<Agent> miner = *MakeScriptedAgent("ice_miner", 1);
+    std::unique_ptr<Agent> idle = *MakeScriptedAgent("idle", 2);
+    ASSERT_OK_AND_ASSIGN(GameOutcome o,
+                         PlayGame(lux::EnvConfig(), seed, *miner, *idle));
+    EXPECT_EQ(o.winner, 0);
+    EXPECT_EQ(o.factories[0], o.factories_placed[0]);
+    EXPECT_EQ(o.factories[1], 0);
+
+    std::unique_ptr<Agent> other = *MakeScriptedAgent("ice_miner", 3);
+    ASSERT_OK_AND_ASSIGN(GameOutcome self,
+                         PlayGame(lux::EnvConfig(), seed, *miner, *other));
+    if (self.turns == 1000 && self.factories == self.factories_placed) {
+      ++full_games;
+    }
+  }
+  EXPECT_GE(full_games, 9) << "of " << kSeeds;
+}
+
 }  // namespace
 }  // namespace luxrl::agents

@@ -16,7 +16,7 @@ using ::testing::HasSubstr;
 TEST(ScriptedAgentTest, UnknownNamesListTheKnownOnes) {
   EXPECT_THAT(MakeScriptedAgent("genius", 1).status(),
               StatusIs(absl::StatusCode::kInvalidArgument,
-                       HasSubstr("known: random, idle")));
+                       HasSubstr("known: random, idle, ice_miner")));
   for (const std::string& name : ScriptedAgentNames()) {
     ASSERT_OK_AND_ASSIGN(std::unique_ptr<Agent> a, MakeScriptedAgent(name, 1));
     EXPECT_EQ(a->name(), name);
