@@ -1,5 +1,6 @@
 // lux_trace_check and lux_map --check run as processes on broken input: they
 // must exit with their error codes and a message, never abort (134) or pass.
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -84,6 +85,34 @@ TEST(LuxMapCheckProcessTest, CorpusCutAtALineBoundaryIsRefused) {
   EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_THAT(r.err, AllOf(HasSubstr(cut), HasSubstr("truncated"))) << r;
   EXPECT_THAT(r.out, IsEmpty()) << r;
+}
+
+// lux_match plays both side assignments per seed, counts and prints the
+// result with its interval, writes one CSV row per game, and refuses an
+// unknown agent with exit code 2.
+TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
+  ScopedTestFolder folder;
+  const std::string csv = folder.path() + "/games.csv";
+  ProcessResult r = RunProcess({LUX_MATCH_BIN, "--a", "ice_miner", "--b",
+                                "idle", "--games", "4", "--seeds", "3",
+                                "--threads", "2", "--csv", csv});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  EXPECT_THAT(r.out, HasSubstr("ice_miner vs idle: 4 games (seeds 3..4, both "
+                               "sides)"))
+      << r;
+  EXPECT_THAT(r.out, HasSubstr("wins 4  draws 0  losses 0")) << r;
+  EXPECT_THAT(r.out, HasSubstr("Wilson 95%: 0.510 - 1.000")) << r;
+  std::ifstream in(csv);
+  std::string line;
+  std::vector<std::string> rows;
+  while (std::getline(in, line)) rows.push_back(line);
+  ASSERT_EQ(rows.size(), 5u);
+  EXPECT_THAT(rows[1], ::testing::StartsWith("0,3,0,a,"));
+  EXPECT_THAT(rows[2], ::testing::StartsWith("1,3,1,a,"));
+
+  r = RunProcess({LUX_MATCH_BIN, "--a", "genius", "--b", "idle"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("unknown scripted agent \"genius\"")) << r;
 }
 
 }  // namespace

@@ -19,3 +19,9 @@ luxrl_cc_test(
   SRCS scripted_agent_test.cc match_test.cc
   DEPS agents_match agents_scripted luxrl_status_matchers
 )
+
+luxrl_cc_binary(
+  NAME lux_match
+  SRCS lux_match.cc
+  DEPS agents_match agents_scripted absl::strings absl::str_format
+)

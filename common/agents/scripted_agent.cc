@@ -157,7 +157,6 @@ class IceMinerAgent final : public Agent {
       return *a;
     }
     const lux::State& s = game.state();
-    const lux::Board& board = s.board;
     lux::PlayerAction action;
     occupied_.clear();
     for (int p = 0; p < lux::kNumPlayers; ++p) {
@@ -221,7 +220,6 @@ class IceMinerAgent final : public Agent {
             lux::MakeFactoryEntry(f.id, lux::FactoryAction::kWater));
       }
     }
-    (void)board;
     return action;
   }
 

@@ -1,0 +1,189 @@
+// lux_match: plays two agents against each other on a range of map seeds,
+// each seed with both side assignments, and prints the results with a
+// Wilson 95% interval.
+//
+//   lux_match --a NAME --b NAME [--games N] [--seeds FROM] [--threads T]
+//             [--csv FILE]
+//
+// NAME is a scripted agent (common/agents/scripted_agent.h). --games N
+// plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0 on even
+// games and as player_1 on odd ones. --csv writes one row per game.
+// Exit codes: 0 done, 1 a game could not be played, 2 bad arguments.
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "common/agents/match.h"
+#include "common/agents/scripted_agent.h"
+
+namespace luxrl::agents {
+namespace {
+
+struct Flags {
+  std::string a, b, csv;
+  int games = 20, threads = 1;
+  int64_t seeds = 0;
+};
+
+bool Parse(int argc, char** argv, Flags& f, std::string* error) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const size_t eq = arg.find('=');
+    const std::string name = arg.substr(0, eq);
+    std::string value;
+    if (eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+    } else if (i + 1 < argc) {
+      value = argv[++i];
+    } else {
+      *error = name + " needs a value";
+      return false;
+    }
+    if (name == "--a") {
+      f.a = value;
+    } else if (name == "--b") {
+      f.b = value;
+    } else if (name == "--csv") {
+      f.csv = value;
+    } else if (name == "--games") {
+      if (!absl::SimpleAtoi(value, &f.games) || f.games < 1) {
+        *error = "--games needs a number >= 1";
+        return false;
+      }
+    } else if (name == "--threads") {
+      if (!absl::SimpleAtoi(value, &f.threads) || f.threads < 1 ||
+          f.threads > 256) {
+        *error = "--threads needs a number in 1..256";
+        return false;
+      }
+    } else if (name == "--seeds") {
+      if (!absl::SimpleAtoi(value, &f.seeds) || f.seeds < 0) {
+        *error = "--seeds needs a number >= 0";
+        return false;
+      }
+    } else {
+      *error = "unknown argument " + arg;
+      return false;
+    }
+  }
+  if (f.a.empty() || f.b.empty()) {
+    *error = "--a and --b are required";
+    return false;
+  }
+  return true;
+}
+
+struct Played {
+  int64_t seed = 0;
+  bool a_first = true;
+  absl::StatusOr<GameOutcome> outcome;
+};
+
+int Main(int argc, char** argv) {
+  Flags flags;
+  std::string error;
+  if (!Parse(argc, argv, flags, &error)) {
+    std::fprintf(stderr,
+                 "lux_match: %s\nusage: lux_match --a NAME --b NAME [--games N] "
+                 "[--seeds FROM] [--threads T] [--csv FILE]\n",
+                 error.c_str());
+    return 2;
+  }
+  for (const std::string& name : {flags.a, flags.b}) {
+    absl::StatusOr<std::unique_ptr<Agent>> probe = MakeScriptedAgent(name, 0);
+    if (!probe.ok()) {
+      std::fprintf(stderr, "lux_match: %s\n",
+                   std::string(probe.status().message()).c_str());
+      return 2;
+    }
+  }
+  std::vector<Played> games(static_cast<size_t>(flags.games));
+  std::atomic<int> next{0};
+  auto worker = [&] {
+    for (int g = next++; g < flags.games; g = next++) {
+      Played& p = games[static_cast<size_t>(g)];
+      p.seed = flags.seeds + g / 2;
+      p.a_first = g % 2 == 0;
+      // Agents seeded by the game: reproducible whatever the threads.
+      std::unique_ptr<Agent> a = *MakeScriptedAgent(flags.a, 2 * g + 1);
+      std::unique_ptr<Agent> b = *MakeScriptedAgent(flags.b, 2 * g + 2);
+      p.outcome = p.a_first ? PlayGame(lux::EnvConfig(), p.seed, *a, *b)
+                            : PlayGame(lux::EnvConfig(), p.seed, *b, *a);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 0; t < std::min(flags.threads, flags.games); ++t) {
+    threads.emplace_back(worker);
+  }
+  for (std::thread& t : threads) t.join();
+
+  std::ofstream csv;
+  if (!flags.csv.empty()) {
+    csv.open(flags.csv);
+    if (!csv) {
+      std::fprintf(stderr, "lux_match: cannot write %s\n", flags.csv.c_str());
+      return 1;
+    }
+    csv << "game,seed,a_player,winner_agent,turns,a_lichen,b_lichen,"
+           "a_factories,b_factories\n";
+  }
+  int wins = 0, draws = 0, losses = 0;
+  double turns = 0, lichen[2] = {0, 0}, factories[2] = {0, 0};
+  for (size_t g = 0; g < games.size(); ++g) {
+    const Played& p = games[g];
+    if (!p.outcome.ok()) {
+      std::fprintf(stderr, "lux_match: seed %lld: %s\n",
+                   static_cast<long long>(p.seed),
+                   p.outcome.status().ToString().c_str());
+      return 1;
+    }
+    const GameOutcome& o = *p.outcome;
+    const int a = p.a_first ? 0 : 1, b = 1 - a;
+    const char* winner = o.winner == -1 ? "draw" : o.winner == a ? "a" : "b";
+    if (o.winner == -1) {
+      ++draws;
+    } else if (o.winner == a) {
+      ++wins;
+    } else {
+      ++losses;
+    }
+    turns += o.turns;
+    lichen[0] += static_cast<double>(o.lichen[a]);
+    lichen[1] += static_cast<double>(o.lichen[b]);
+    factories[0] += o.factories[a];
+    factories[1] += o.factories[b];
+    if (csv.is_open()) {
+      csv << g << "," << p.seed << "," << a << "," << winner << "," << o.turns
+          << "," << o.lichen[a] << "," << o.lichen[b] << "," << o.factories[a]
+          << "," << o.factories[b] << "\n";
+    }
+  }
+  const double n = static_cast<double>(games.size());
+  const double score = wins + 0.5 * draws;
+  const Interval ci = WilsonInterval(score, n);
+  std::printf("%s vs %s: %d games (seeds %lld..%lld, both sides)\n",
+              flags.a.c_str(), flags.b.c_str(), flags.games,
+              static_cast<long long>(flags.seeds),
+              static_cast<long long>(flags.seeds + (flags.games - 1) / 2));
+  std::printf("  wins %d  draws %d  losses %d\n", wins, draws, losses);
+  std::printf("  win rate %.3f  (Wilson 95%%: %.3f - %.3f; draws count half)\n",
+              score / n, ci.low, ci.high);
+  std::printf("  mean turns %.1f | final lichen %s %.1f, %s %.1f | factories "
+              "alive %s %.2f, %s %.2f\n",
+              turns / n, flags.a.c_str(), lichen[0] / n, flags.b.c_str(),
+              lichen[1] / n, flags.a.c_str(), factories[0] / n,
+              flags.b.c_str(), factories[1] / n);
+  return 0;
+}
+
+}  // namespace
+}  // namespace luxrl::agents
+
+int main(int argc, char** argv) { return luxrl::agents::Main(argc, argv); }
