@@ -112,7 +112,9 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
 
   r = RunProcess({LUX_MATCH_BIN, "--a", "genius", "--b", "idle"});
   EXPECT_EQ(r.exit_code, 2) << r;
-  EXPECT_THAT(r.err, HasSubstr("unknown scripted agent \"genius\"")) << r;
+  EXPECT_THAT(r.err, HasSubstr("\"genius\" is no scripted agent (random, "
+                               "idle, ice_miner) and no checkpoint"))
+      << r;
 }
 
 }  // namespace

@@ -20,8 +20,27 @@ luxrl_cc_test(
   DEPS agents_match agents_scripted luxrl_status_matchers
 )
 
+
+
+# A trained policy as an Agent (links torch).
+luxrl_cc_library(
+  NAME agents_policy
+  SRCS policy_agent.cc
+  HDRS policy_agent.h
+  DEPS agents_scripted config_run nn_policy rl_actions rl_batched_env
+       rl_features rl_placement rl_spec absl::strings
+)
+
+luxrl_cc_test(
+  NAME agents_policy_test
+  SRCS policy_agent_test.cc
+  DEPS agents_match agents_policy config_run config_text lux_gzip_testing
+       luxrl_status_matchers
+)
+
 luxrl_cc_binary(
   NAME lux_match
   SRCS lux_match.cc
-  DEPS agents_match agents_scripted absl::strings absl::str_format
+  DEPS agents_match agents_policy agents_scripted config_run absl::strings
+       absl::str_format
 )

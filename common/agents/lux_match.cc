@@ -2,10 +2,14 @@
 // each seed with both side assignments, and prints the results with a
 // Wilson 95% interval.
 //
-//   lux_match --a NAME --b NAME [--games N] [--seeds FROM] [--threads T]
-//             [--csv FILE]
+//   lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] [--threads T]
+//             [--csv FILE] [--a_config FILE] [--b_config FILE]
+//             [--deterministic]
 //
-// NAME is a scripted agent (common/agents/scripted_agent.h). --games N
+// SPEC is a scripted agent's name (common/agents/scripted_agent.h) or a
+// checkpoint (its folder or model.pt; the run config is found beside it, as
+// the learner leaves it, or given with --a_config / --b_config); networks
+// sample their actions (seeded per game) unless --deterministic. --games N
 // plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0 on even
 // games and as player_1 on odd ones. --csv writes one row per game.
 // Exit codes: 0 done, 1 a game could not be played, 2 bad arguments.
@@ -13,28 +17,73 @@
 #include <atomic>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <memory>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "common/agents/match.h"
+#include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
+#include "common/config/run_config.h"
+#include "torch/torch.h"
 
 namespace luxrl::agents {
 namespace {
 
 struct Flags {
-  std::string a, b, csv;
+  std::string a, b, csv, a_config, b_config;
   int games = 20, threads = 1;
   int64_t seeds = 0;
+  bool deterministic = false;
 };
+
+// A scripted agent by name, else a checkpoint with its run config (loaded
+// once: `config` caches it).
+absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
+    const std::string& spec, const std::string& config_path,
+    std::optional<proto::RunConfig>& config, bool deterministic,
+    uint64_t seed) {
+  const std::vector<std::string>& names = ScriptedAgentNames();
+  if (std::find(names.begin(), names.end(), spec) != names.end()) {
+    return MakeScriptedAgent(spec, seed);
+  }
+  if (!config.has_value()) {
+    std::string path = config_path;
+    if (path.empty()) {
+      absl::StatusOr<std::string> found = FindRunConfig(spec);
+      if (!found.ok()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "\"", spec, "\" is no scripted agent (",
+            absl::StrJoin(names, ", "), ") and no checkpoint with a config: ",
+            found.status().message()));
+      }
+      path = *found;
+    }
+    absl::StatusOr<proto::RunConfig> loaded = config::LoadRunConfig(path, {});
+    if (!loaded.ok()) return loaded.status();
+    config = *loaded;
+  }
+  PolicyAgentOptions o;
+  o.model_path = spec;
+  o.config = *config;
+  o.deterministic = deterministic;
+  o.seed = seed;
+  return MakePolicyAgent(o);
+}
 
 bool Parse(int argc, char** argv, Flags& f, std::string* error) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
+    if (arg == "--deterministic") {
+      f.deterministic = true;
+      continue;
+    }
     const size_t eq = arg.find('=');
     const std::string name = arg.substr(0, eq);
     std::string value;
@@ -52,6 +101,10 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
       f.b = value;
     } else if (name == "--csv") {
       f.csv = value;
+    } else if (name == "--a_config") {
+      f.a_config = value;
+    } else if (name == "--b_config") {
+      f.b_config = value;
     } else if (name == "--games") {
       if (!absl::SimpleAtoi(value, &f.games) || f.games < 1) {
         *error = "--games needs a number >= 1";
@@ -91,13 +144,20 @@ int Main(int argc, char** argv) {
   std::string error;
   if (!Parse(argc, argv, flags, &error)) {
     std::fprintf(stderr,
-                 "lux_match: %s\nusage: lux_match --a NAME --b NAME [--games N] "
-                 "[--seeds FROM] [--threads T] [--csv FILE]\n",
+                 "lux_match: %s\nusage: lux_match --a SPEC --b SPEC [--games N] "
+                 "[--seeds FROM] [--threads T] [--csv FILE] [--a_config F] "
+                 "[--b_config F] [--deterministic]\n",
                  error.c_str());
     return 2;
   }
-  for (const std::string& name : {flags.a, flags.b}) {
-    absl::StatusOr<std::unique_ptr<Agent>> probe = MakeScriptedAgent(name, 0);
+  // One torch thread per game thread.
+  at::set_num_threads(1);
+  std::optional<proto::RunConfig> configs[2];
+  for (int side = 0; side < 2; ++side) {
+    absl::StatusOr<std::unique_ptr<Agent>> probe =
+        MakeAgent(side == 0 ? flags.a : flags.b,
+                  side == 0 ? flags.a_config : flags.b_config, configs[side],
+                  flags.deterministic, 0);
     if (!probe.ok()) {
       std::fprintf(stderr, "lux_match: %s\n",
                    std::string(probe.status().message()).c_str());
@@ -111,9 +171,14 @@ int Main(int argc, char** argv) {
       Played& p = games[static_cast<size_t>(g)];
       p.seed = flags.seeds + g / 2;
       p.a_first = g % 2 == 0;
-      // Agents seeded by the game: reproducible whatever the threads.
-      std::unique_ptr<Agent> a = *MakeScriptedAgent(flags.a, 2 * g + 1);
-      std::unique_ptr<Agent> b = *MakeScriptedAgent(flags.b, 2 * g + 2);
+      // Agents seeded by the game: reproducible whatever the threads (the
+      // configs were loaded above; a second load of the model cannot fail
+      // differently).
+      std::optional<proto::RunConfig> ca = configs[0], cb = configs[1];
+      std::unique_ptr<Agent> a = *MakeAgent(flags.a, flags.a_config, ca,
+                                            flags.deterministic, 2 * g + 1);
+      std::unique_ptr<Agent> b = *MakeAgent(flags.b, flags.b_config, cb,
+                                            flags.deterministic, 2 * g + 2);
       p.outcome = p.a_first ? PlayGame(lux::EnvConfig(), p.seed, *a, *b)
                             : PlayGame(lux::EnvConfig(), p.seed, *b, *a);
     }

@@ -1,0 +1,42 @@
+// An Agent that plays a trained policy network (a checkpoint's model.pt with
+// its run config): observation planes and masks of common/rl, one forward
+// pass per turn, the per-cell choices decoded to engine actions; bid and
+// placement as in training (bid 0, the config's placement heuristic).
+// Sampling (seeded) by default, or the most likely action per cell.
+//
+// Links torch (agents_policy); the scripted agents stay torch-free.
+// Thread-safety: one agent per thread.
+#ifndef LUXRL_COMMON_AGENTS_POLICY_AGENT_H_
+#define LUXRL_COMMON_AGENTS_POLICY_AGENT_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "common/agents/scripted_agent.h"
+#include "proto/config.pb.h"
+
+namespace luxrl::agents {
+
+struct PolicyAgentOptions {
+  std::string model_path;     // model.pt (or a checkpoint folder holding it)
+  proto::RunConfig config;    // the run's config (shape, features, masks)
+  bool deterministic = false;  // argmax instead of sampling
+  uint64_t seed = 0;
+  std::string name;  // empty: the model path
+};
+
+// InvalidArgument for a config whose shape or features do not resolve,
+// NotFound / DataLoss for a missing or unreadable model (naming the path).
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
+    const PolicyAgentOptions& options);
+
+// The run config that belongs to a checkpoint: <run_dir>/config.textproto
+// for <run_dir>/checkpoints/ckpt-N[/model.pt] (the learner and train_local
+// write it there). NotFound when there is none.
+absl::StatusOr<std::string> FindRunConfig(const std::string& model_path);
+
+}  // namespace luxrl::agents
+
+#endif  // LUXRL_COMMON_AGENTS_POLICY_AGENT_H_
