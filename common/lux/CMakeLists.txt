@@ -61,8 +61,9 @@ luxrl_cc_library(
 luxrl_cc_test(
   NAME lux_json_test
   SRCS config_test.cc action_json_test.cc obs_json_test.cc trace_test.cc
-       map_corpus_test.cc
-  DEPS lux_conformance lux_map_corpus lux_gzip_testing luxrl_status_matchers
+       map_corpus_test.cc replay_test.cc
+  DEPS lux_conformance lux_map_corpus lux_mapgen lux_gzip_testing
+       luxrl_shared_data_testing luxrl_status_matchers
 )
 
 luxrl_cc_test(
