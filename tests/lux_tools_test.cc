@@ -1,6 +1,7 @@
 // lux_trace_check and lux_map --check run as processes on broken input: they
 // must exit with their error codes and a message, never abort (134) or pass.
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -93,9 +94,11 @@ TEST(LuxMapCheckProcessTest, CorpusCutAtALineBoundaryIsRefused) {
 TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
   ScopedTestFolder folder;
   const std::string csv = folder.path() + "/games.csv";
+  const std::string replays = folder.path() + "/replays";
   ProcessResult r = RunProcess({LUX_MATCH_BIN, "--a", "ice_miner", "--b",
                                 "idle", "--games", "4", "--seeds", "3",
-                                "--threads", "2", "--csv", csv});
+                                "--threads", "2", "--csv", csv, "--replay",
+                                replays});
   EXPECT_EQ(r.exit_code, 0) << r;
   EXPECT_THAT(r.out, HasSubstr("ice_miner vs idle: 4 games (seeds 3..4, both "
                                "sides)"))
@@ -109,6 +112,14 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
   ASSERT_EQ(rows.size(), 5u);
   EXPECT_THAT(rows[1], ::testing::StartsWith("0,3,0,a,"));
   EXPECT_THAT(rows[2], ::testing::StartsWith("1,3,1,a,"));
+  // One replay per game, in the runner's format (agents_test replays one).
+  for (const char* name : {"game-0-seed-3.json", "game-1-seed-3.json",
+                           "game-2-seed-4.json", "game-3-seed-4.json"}) {
+    std::ifstream replay(replays + "/" + name);
+    std::string text((std::istreambuf_iterator<char>(replay)), {});
+    EXPECT_THAT(text, ::testing::StartsWith("{\"observations\":[")) << name;
+    EXPECT_THAT(text, HasSubstr("\"metadata\":{\"seed\":")) << name;
+  }
 
   r = RunProcess({LUX_MATCH_BIN, "--a", "genius", "--b", "idle"});
   EXPECT_EQ(r.exit_code, 2) << r;

@@ -11,7 +11,8 @@ luxrl_cc_library(
   NAME agents_match
   SRCS match.cc
   HDRS match.h
-  DEPS agents_scripted lux_engine lux_mapgen absl::statusor
+  DEPS agents_scripted lux_engine lux_json lux_mapgen
+       nlohmann_json::nlohmann_json absl::statusor
 )
 
 luxrl_cc_test(

@@ -3,7 +3,7 @@
 // Wilson 95% interval.
 //
 //   lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] [--threads T]
-//             [--csv FILE] [--a_config FILE] [--b_config FILE]
+//             [--csv FILE] [--replay DIR] [--a_config FILE] [--b_config FILE]
 //             [--deterministic]
 //
 // SPEC is a scripted agent's name (common/agents/scripted_agent.h) or a
@@ -11,11 +11,14 @@
 // the learner leaves it, or given with --a_config / --b_config); networks
 // sample their actions (seeded per game) unless --deterministic. --games N
 // plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0 on even
-// games and as player_1 on odd ones. --csv writes one row per game.
+// games and as player_1 on odd ones. --csv writes one row per game;
+// --replay DIR writes each game as DIR/game-G-seed-S.json in the official
+// runner's replay format (the Lux Eye viewer opens it).
 // Exit codes: 0 done, 1 a game could not be played, 2 bad arguments.
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <optional>
 #include <memory>
@@ -37,7 +40,7 @@ namespace luxrl::agents {
 namespace {
 
 struct Flags {
-  std::string a, b, csv, a_config, b_config;
+  std::string a, b, csv, replay, a_config, b_config;
   int games = 20, threads = 1;
   int64_t seeds = 0;
   bool deterministic = false;
@@ -101,6 +104,8 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
       f.b = value;
     } else if (name == "--csv") {
       f.csv = value;
+    } else if (name == "--replay") {
+      f.replay = value;
     } else if (name == "--a_config") {
       f.a_config = value;
     } else if (name == "--b_config") {
@@ -137,6 +142,7 @@ struct Played {
   int64_t seed = 0;
   bool a_first = true;
   absl::StatusOr<GameOutcome> outcome;
+  std::string replay_error;
 };
 
 int Main(int argc, char** argv) {
@@ -146,7 +152,7 @@ int Main(int argc, char** argv) {
     std::fprintf(stderr,
                  "lux_match: %s\nusage: lux_match --a SPEC --b SPEC [--games N] "
                  "[--seeds FROM] [--threads T] [--csv FILE] [--a_config F] "
-                 "[--b_config F] [--deterministic]\n",
+                 "[--b_config F] [--replay DIR] [--deterministic]\n",
                  error.c_str());
     return 2;
   }
@@ -164,6 +170,15 @@ int Main(int argc, char** argv) {
       return 2;
     }
   }
+  if (!flags.replay.empty()) {
+    std::error_code made;
+    std::filesystem::create_directories(flags.replay, made);
+    if (made) {
+      std::fprintf(stderr, "lux_match: cannot create %s: %s\n",
+                   flags.replay.c_str(), made.message().c_str());
+      return 1;
+    }
+  }
   std::vector<Played> games(static_cast<size_t>(flags.games));
   std::atomic<int> next{0};
   auto worker = [&] {
@@ -179,8 +194,17 @@ int Main(int argc, char** argv) {
                                             flags.deterministic, 2 * g + 1);
       std::unique_ptr<Agent> b = *MakeAgent(flags.b, flags.b_config, cb,
                                             flags.deterministic, 2 * g + 2);
-      p.outcome = p.a_first ? PlayGame(lux::EnvConfig(), p.seed, *a, *b)
-                            : PlayGame(lux::EnvConfig(), p.seed, *b, *a);
+      nlohmann::ordered_json replay;
+      nlohmann::ordered_json* out = flags.replay.empty() ? nullptr : &replay;
+      p.outcome = p.a_first ? PlayGame(lux::EnvConfig(), p.seed, *a, *b, out)
+                            : PlayGame(lux::EnvConfig(), p.seed, *b, *a, out);
+      if (out != nullptr && p.outcome.ok()) {
+        const std::string path = absl::StrCat(flags.replay, "/game-", g,
+                                              "-seed-", p.seed, ".json");
+        std::ofstream file(path);
+        file << replay.dump() << "\n";
+        if (!file) p.replay_error = "cannot write " + path;
+      }
     }
   };
   std::vector<std::thread> threads;
@@ -207,6 +231,10 @@ int Main(int argc, char** argv) {
       std::fprintf(stderr, "lux_match: seed %lld: %s\n",
                    static_cast<long long>(p.seed),
                    p.outcome.status().ToString().c_str());
+      return 1;
+    }
+    if (!p.replay_error.empty()) {
+      std::fprintf(stderr, "lux_match: %s\n", p.replay_error.c_str());
       return 1;
     }
     const GameOutcome& o = *p.outcome;

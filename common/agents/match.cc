@@ -4,24 +4,53 @@
 #include <cmath>
 #include <utility>
 
+#include "common/lux/action_json.h"
 #include "common/lux/game.h"
 #include "common/lux/mapgen.h"
+#include "common/lux/obs_json.h"
 
 namespace luxrl::agents {
 
 absl::StatusOr<GameOutcome> PlayGame(const lux::EnvConfig& config, int64_t seed,
-                                     Agent& first, Agent& second) {
+                                     Agent& first, Agent& second,
+                                     nlohmann::ordered_json* replay) {
   absl::StatusOr<lux::Game> made = lux::ResetGame(config, seed);
   if (!made.ok()) return made.status();
   lux::Game game = *std::move(made);
   Agent* agents[2] = {&first, &second};
   GameOutcome outcome;
+  nlohmann::ordered_json observations = nlohmann::ordered_json::array();
+  nlohmann::ordered_json recorded = nlohmann::ordered_json::array();
+  nlohmann::ordered_json previous;
+  if (replay != nullptr) {
+    previous = lux::FullObservation(game.state());
+    observations.push_back(previous);
+  }
   while (!game.done()) {
     lux::JointAction actions;
     for (int p = 0; p < 2; ++p) actions[p] = agents[p]->Act(game, p);
+    if (replay != nullptr) {
+      recorded.push_back(
+          {{"player_0", lux::PlayerActionToJson(actions[0], game.phase())},
+           {"player_1", lux::PlayerActionToJson(actions[1], game.phase())}});
+    }
     const lux::StepResult r = game.Step(actions);
     outcome.rewards = r.rewards;
     outcome.failed = r.failed;
+    if (replay != nullptr) {
+      nlohmann::ordered_json full = lux::FullObservation(game.state());
+      observations.push_back(lux::ChangeObservation(game.state(), previous));
+      previous = std::move(full);
+    }
+  }
+  if (replay != nullptr) {
+    *replay = nlohmann::ordered_json::object();
+    (*replay)["observations"] = std::move(observations);
+    (*replay)["actions"] = std::move(recorded);
+    (*replay)["metadata"] = {
+        {"seed", seed},
+        {"players", {{"player_0", first.name()}, {"player_1", second.name()}}}};
+    (*replay)["default_seed"] = seed;
   }
   const lux::State& s = game.state();
   outcome.turns = std::max(0, s.real_env_steps());

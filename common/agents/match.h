@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "absl/status/statusor.h"
+#include "nlohmann/json.hpp"
 #include "common/agents/scripted_agent.h"
 #include "common/lux/config.h"
 
@@ -25,8 +26,14 @@ struct GameOutcome {
 
 // One game on the map of `seed` (lux::ResetGame), `first` as player_0 and
 // `second` as player_1, to the end. Errors only when the map cannot be made.
+// With `replay`, the game is also written there in the official runner's
+// replay format (docs/kit-protocol-and-replays.md §6: observations, the
+// first full and then deltas; actions as the kits send them; metadata with
+// the seed and the agents' names; default_seed), which the Lux Eye viewer
+// opens and the engine replays.
 absl::StatusOr<GameOutcome> PlayGame(const lux::EnvConfig& config, int64_t seed,
-                                     Agent& first, Agent& second);
+                                     Agent& first, Agent& second,
+                                     nlohmann::ordered_json* replay = nullptr);
 
 // The Wilson score interval of `wins` successes in `n` trials at `z`
 // standard deviations (1.96: 95%); {0, 1} for n = 0. Draws count as half a

@@ -2,6 +2,9 @@
 
 #include <memory>
 
+#include "common/lux/action_json.h"
+#include "common/lux/mapgen.h"
+#include "common/lux/obs_json.h"
 #include "common/util/status_matchers.h"
 #include "gtest/gtest.h"
 
@@ -76,6 +79,42 @@ TEST(IceMinerTest, KeepsItsFactoriesAlive) {
     }
   }
   EXPECT_GE(full_games, 9) << "of " << kSeeds;
+}
+
+// A game written as a replay replays in the engine to the same end: every
+// observation, the turn count and the rewards.
+TEST(PlayGameTest, ReplayRoundTrips) {
+  std::unique_ptr<Agent> a = *MakeScriptedAgent("ice_miner", 1);
+  std::unique_ptr<Agent> b = *MakeScriptedAgent("random", 2);
+  nlohmann::ordered_json replay;
+  ASSERT_OK_AND_ASSIGN(GameOutcome o,
+                       PlayGame(lux::EnvConfig(), 8, *a, *b, &replay));
+  EXPECT_EQ(replay["metadata"]["players"]["player_0"], "ice_miner");
+  const nlohmann::ordered_json loaded =
+      nlohmann::ordered_json::parse(replay.dump());
+  const auto& actions = loaded.at("actions");
+  const auto& observations = loaded.at("observations");
+  ASSERT_EQ(observations.size(), actions.size() + 1);
+  ASSERT_OK_AND_ASSIGN(
+      lux::Game game,
+      lux::ResetGame(lux::EnvConfig(), loaded["metadata"]["seed"].get<int64_t>()));
+  nlohmann::ordered_json previous = lux::FullObservation(game.state());
+  ASSERT_EQ(previous, observations[0]);
+  lux::StepResult r;
+  for (size_t k = 0; k < actions.size(); ++k) {
+    ASSERT_FALSE(game.done()) << k;
+    ASSERT_OK_AND_ASSIGN(lux::JointAction joint,
+                         lux::JointActionFromJson(actions[k], game.phase(),
+                                                  lux::EnvConfig()));
+    r = game.Step(joint);
+    ASSERT_EQ(lux::ChangeObservation(game.state(), previous),
+              observations[k + 1])
+        << "step " << k;
+    previous = lux::FullObservation(game.state());
+  }
+  EXPECT_TRUE(game.done());
+  EXPECT_EQ(r.rewards, o.rewards);
+  EXPECT_EQ(game.state().real_env_steps(), o.turns);
 }
 
 }  // namespace

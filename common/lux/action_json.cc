@@ -300,4 +300,36 @@ absl::StatusOr<JointAction> JointActionFromJson(const Json& actions,
   return joint;
 }
 
+nlohmann::ordered_json PlayerActionToJson(const PlayerAction& action,
+                                          Phase phase) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::object();
+  if (phase == Phase::kBid) {
+    j["faction"] = kFactionNames[static_cast<size_t>(action.bid.faction)];
+    j["bid"] = JsonNumberToJson(action.bid.bid);
+  } else if (phase == Phase::kPlacement) {
+    const PlacementAction& p = action.placement;
+    if (p.kind == PlacementAction::Kind::kPlace) {
+      j["spawn"] = {p.spawn_x, p.spawn_y};
+      j["metal"] = JsonNumberToJson(p.metal);
+      j["water"] = JsonNumberToJson(p.water);
+    }
+  } else {
+    for (const ActionEntry& e : action.main.entries) {
+      if (e.id < 0) continue;
+      if (e.target == ActionEntry::Target::kFactory && e.factory_action >= 0) {
+        j["factory_" + std::to_string(e.id)] = static_cast<int>(e.factory_action);
+      } else if (e.target == ActionEntry::Target::kUnit &&
+                 e.unit_value_is_list && !e.unit_format_raises) {
+        nlohmann::ordered_json queue = nlohmann::ordered_json::array();
+        for (const UnitAction& a : e.queue) {
+          queue.push_back({a.type, a.direction, a.resource, a.amount, a.repeat,
+                           a.n});
+        }
+        j["unit_" + std::to_string(e.id)] = std::move(queue);
+      }
+    }
+  }
+  return j;
+}
+
 }  // namespace luxrl::lux

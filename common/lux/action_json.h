@@ -31,6 +31,15 @@ absl::StatusOr<JointAction> JointActionFromJson(
     const nlohmann::ordered_json& actions, Phase phase,
     const EnvConfig& config);
 
+// A well-formed action (as agents build them: MakeBid, placements of kPlace
+// or kSkip, main entries of factories and units) as the JSON a kit sends for
+// `phase`: {"faction", "bid"}, {"spawn", "metal", "water"} or {} when
+// skipping, {"factory_<id>": a, "unit_<id>": [[6 ints]...]}. Entries that
+// cannot be written as a kit would (a kOther key, a malformed value) are
+// left out. JointActionFromJson of the result gives the action back.
+nlohmann::ordered_json PlayerActionToJson(const PlayerAction& action,
+                                          Phase phase);
+
 }  // namespace luxrl::lux
 
 #endif  // LUXRL_COMMON_LUX_ACTION_JSON_H_
