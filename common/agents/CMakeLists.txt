@@ -42,6 +42,6 @@ luxrl_cc_test(
 luxrl_cc_binary(
   NAME lux_match
   SRCS lux_match.cc
-  DEPS agents_match agents_policy agents_scripted config_run absl::strings
-       absl::str_format
+  DEPS agents_match agents_policy agents_scripted config_run config_run_args
+       absl::strings absl::str_format
 )

@@ -24,6 +24,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -33,6 +34,7 @@
 #include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
+#include "common/config/run_args.h"
 #include "common/config/run_config.h"
 #include "torch/torch.h"
 
@@ -82,54 +84,35 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
 
 bool Parse(int argc, char** argv, Flags& f, std::string* error) {
   for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "--deterministic") {
-      f.deterministic = true;
-      continue;
-    }
-    const size_t eq = arg.find('=');
-    const std::string name = arg.substr(0, eq);
     std::string value;
-    if (eq != std::string::npos) {
-      value = arg.substr(eq + 1);
-    } else if (i + 1 < argc) {
-      value = argv[++i];
+    const auto text = [&](const char* name, std::string* out) {
+      if (!config::ConsumeFlag(argc, argv, i, name, &value, error)) return false;
+      *out = value;
+      return true;
+    };
+    const auto number = [&](const char* name, auto* out, int64_t lo,
+                            int64_t hi) {
+      if (!config::ConsumeFlag(argc, argv, i, name, &value, error)) return false;
+      int64_t n = 0;
+      if (error->empty() && (!absl::SimpleAtoi(value, &n) || n < lo || n > hi)) {
+        *error = absl::StrCat(name, " needs a number in ", lo, "..", hi);
+      }
+      *out = static_cast<std::remove_pointer_t<decltype(out)>>(n);
+      return true;
+    };
+    if (std::string(argv[i]) == "--deterministic") {
+      f.deterministic = true;
+    } else if (text("--a", &f.a) || text("--b", &f.b) ||
+               text("--csv", &f.csv) || text("--replay", &f.replay) ||
+               text("--a_config", &f.a_config) ||
+               text("--b_config", &f.b_config) ||
+               number("--games", &f.games, 1, 1000000) ||
+               number("--threads", &f.threads, 1, 256) ||
+               number("--seeds", &f.seeds, 0, int64_t{1} << 40)) {
     } else {
-      *error = name + " needs a value";
-      return false;
+      *error = std::string("unknown argument ") + argv[i];
     }
-    if (name == "--a") {
-      f.a = value;
-    } else if (name == "--b") {
-      f.b = value;
-    } else if (name == "--csv") {
-      f.csv = value;
-    } else if (name == "--replay") {
-      f.replay = value;
-    } else if (name == "--a_config") {
-      f.a_config = value;
-    } else if (name == "--b_config") {
-      f.b_config = value;
-    } else if (name == "--games") {
-      if (!absl::SimpleAtoi(value, &f.games) || f.games < 1) {
-        *error = "--games needs a number >= 1";
-        return false;
-      }
-    } else if (name == "--threads") {
-      if (!absl::SimpleAtoi(value, &f.threads) || f.threads < 1 ||
-          f.threads > 256) {
-        *error = "--threads needs a number in 1..256";
-        return false;
-      }
-    } else if (name == "--seeds") {
-      if (!absl::SimpleAtoi(value, &f.seeds) || f.seeds < 0) {
-        *error = "--seeds needs a number >= 0";
-        return false;
-      }
-    } else {
-      *error = "unknown argument " + arg;
-      return false;
-    }
+    if (!error->empty()) return false;
   }
   if (f.a.empty() || f.b.empty()) {
     *error = "--a and --b are required";

@@ -41,10 +41,9 @@ class PolicyAgent final : public Agent {
   const std::string& name() const override { return name_; }
 
   lux::PlayerAction Act(const lux::Game& game, int player) override {
-    if (game.phase() == lux::Phase::kBid) return lux::MakeBid(0, 0);
-    if (game.phase() == lux::Phase::kPlacement) {
-      if (!game.IsPlacementTurn(player)) return lux::PlayerAction{};
-      return rl::ChoosePlacement(game, player, env_.placement);
+    if (std::optional<lux::PlayerAction> a =
+            BidOrPlacement(game, player, env_.placement)) {
+      return *a;
     }
     torch::NoGradGuard no_grad;
     const int cells = spec_.num_cells();

@@ -19,15 +19,9 @@
 namespace luxrl::agents {
 namespace {
 
-// Bid and placement shared by the simple agents: bid 0, the published
-// placement heuristic (what training games use).
+// The scripted agents place with the published heuristic.
 std::optional<lux::PlayerAction> EarlyPhase(const lux::Game& game, int player) {
-  if (game.phase() == lux::Phase::kBid) return lux::MakeBid(0, 0);
-  if (game.phase() == lux::Phase::kPlacement) {
-    if (!game.IsPlacementTurn(player)) return lux::PlayerAction{};
-    return rl::ChoosePlacement(game, player, rl::PlacementConfig{});
-  }
-  return std::nullopt;
+  return BidOrPlacement(game, player, rl::PlacementConfig{});
 }
 
 class IdleAgent final : public Agent {
@@ -344,6 +338,16 @@ class IceMinerAgent final : public Agent {
 };
 
 }  // namespace
+
+std::optional<lux::PlayerAction> BidOrPlacement(
+    const lux::Game& game, int player, const rl::PlacementConfig& placement) {
+  if (game.phase() == lux::Phase::kBid) return lux::MakeBid(0, 0);
+  if (game.phase() == lux::Phase::kPlacement) {
+    if (!game.IsPlacementTurn(player)) return lux::PlayerAction{};
+    return rl::ChoosePlacement(game, player, placement);
+  }
+  return std::nullopt;
+}
 
 const std::vector<std::string>& ScriptedAgentNames() {
   static const auto* names = new std::vector<std::string>{"random", "idle",

@@ -15,12 +15,14 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "common/lux/action.h"
 #include "common/lux/game.h"
+#include "common/rl/placement.h"
 
 namespace luxrl::agents {
 
@@ -31,6 +33,12 @@ class Agent {
   // `player`'s action for the game's current phase (Game::phase()).
   virtual lux::PlayerAction Act(const lux::Game& game, int player) = 0;
 };
+
+// Bid and placement as training games play them: bid 0, then `placement`'s
+// spawn on the player's placement turns ({} on the other's); nullopt in the
+// main phase.
+std::optional<lux::PlayerAction> BidOrPlacement(
+    const lux::Game& game, int player, const rl::PlacementConfig& placement);
 
 // The names MakeScriptedAgent knows, in a stable order.
 const std::vector<std::string>& ScriptedAgentNames();
