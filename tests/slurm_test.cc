@@ -38,6 +38,7 @@ namespace {
 using ::luxrl::lux::testing::ScopedTestFolder;
 using ::luxrl::testing::CsvRows;
 using ::luxrl::testing::FinalWeights;
+using ::luxrl::testing::FinalWeightsIn;
 using ::luxrl::testing::FinalWeightsOf;
 using ::luxrl::testing::FreePort;
 using ::luxrl::testing::MissingRootOrPrograms;
@@ -428,8 +429,18 @@ TEST(SlurmTest, HetJob) {
 
   // The starts that stopped (the first, and the last after the kill of the
   // second): the ranks stopped at the same update with the same weights.
-  const std::vector<FinalWeights> rank0 =
-      FinalWeightsOf(run_dir + "/logs/learner.log", 2);
+  // Rank 0 also ends the killed start with a final line when the kill came
+  // between updates (its weights whole), and without one when it came
+  // part-way through an update: 2 or 3 lines, the first and last compared.
+  std::vector<FinalWeights> rank0 =
+      FinalWeightsIn(ReadText(run_dir + "/logs/learner.log"));
+  ASSERT_GE(rank0.size(), 2u) << TailOf(run_dir + "/logs/learner.log");
+  ASSERT_LE(rank0.size(), 3u) << TailOf(run_dir + "/logs/learner.log");
+  if (rank0.size() == 3) {
+    EXPECT_EQ(rank0[1].rank, 0);
+    EXPECT_GE(rank0[1].update, rank0[0].update);
+    rank0.erase(rank0.begin() + 1);
+  }
   const std::vector<FinalWeights> rank1 =
       FinalWeightsOf(run_dir + "/logs/learner-1.log", 2);
   for (size_t start = 0; start < 2; ++start) {
