@@ -61,9 +61,9 @@ luxrl_cc_library(
 luxrl_cc_test(
   NAME lux_json_test
   SRCS config_test.cc action_json_test.cc obs_json_test.cc trace_test.cc
-       map_corpus_test.cc replay_test.cc
-  DEPS lux_conformance lux_map_corpus lux_mapgen lux_gzip_testing
-       luxrl_shared_data_testing luxrl_status_matchers
+       map_corpus_test.cc replay_test.cc render_test.cc
+  DEPS lux_conformance lux_map_corpus lux_mapgen lux_gzip_testing lux_render
+       lux_testing luxrl_shared_data_testing luxrl_status_matchers
 )
 
 luxrl_cc_test(
@@ -105,10 +105,18 @@ luxrl_cc_library(
        absl::status absl::statusor absl::strings
 )
 
+# Pictures of boards and game frames (lux_map --png, lux_match --png).
+luxrl_cc_library(
+  NAME lux_render
+  SRCS render.cc
+  HDRS render.h
+  DEPS lux_engine luxrl_png luxrl_check absl::status absl::strings
+)
+
 luxrl_cc_binary(
   NAME lux_map
   SRCS lux_map.cc
-  DEPS lux_mapgen lux_map_corpus luxrl_png
+  DEPS lux_mapgen lux_map_corpus lux_render
 )
 
 luxrl_cc_binary(

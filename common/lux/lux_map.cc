@@ -22,7 +22,7 @@
 #include "common/lux/config.h"
 #include "common/lux/map_corpus.h"
 #include "common/lux/mapgen.h"
-#include "common/util/png_writer.h"
+#include "common/lux/render.h"
 
 namespace luxrl::lux {
 namespace {
@@ -83,37 +83,6 @@ void PrintMap(const GeneratedMap& m) {
   }
 }
 
-std::vector<uint8_t> MapPixels(const Board& b, int scale) {
-  const int w = b.size * scale;
-  std::vector<uint8_t> rgb(static_cast<size_t>(w) * w * 3);
-  for (int x = 0; x < b.size; ++x) {
-    for (int y = 0; y < b.size; ++y) {
-      const int i = b.Index(x, y);
-      uint8_t c[3];
-      if (b.ice[i]) {
-        c[0] = 60, c[1] = 170, c[2] = 255;  // ice: light blue
-      } else if (b.ore[i]) {
-        c[0] = 230, c[1] = 190, c[2] = 40;  // ore: yellow
-      } else {
-        // Rubble: from sand (0) to dark brown (100).
-        const double t = b.rubble[i] / 100.0;
-        c[0] = static_cast<uint8_t>(235 - 160 * t);
-        c[1] = static_cast<uint8_t>(215 - 160 * t);
-        c[2] = static_cast<uint8_t>(185 - 150 * t);
-      }
-      for (int py = y * scale; py < (y + 1) * scale; ++py) {
-        for (int px = x * scale; px < (x + 1) * scale; ++px) {
-          uint8_t* p = &rgb[(static_cast<size_t>(py) * w + px) * 3];
-          p[0] = c[0];
-          p[1] = c[1];
-          p[2] = c[2];
-        }
-      }
-    }
-  }
-  return rgb;
-}
-
 int Check(const std::string& path) {
   absl::StatusOr<std::vector<MapRecord>> records = ReadMapCorpus(path);
   if (!records.ok()) {
@@ -171,7 +140,7 @@ int main(int argc, char** argv) {
     if (a == "--png" && i + 1 < argc) {
       png = argv[++i];
     } else if (a == "--scale" && i + 1 < argc && ParseInt(argv[i + 1], scale) &&
-               scale >= 1 && scale <= 64) {
+               scale >= 1 && scale <= kMaxRenderScale) {
       ++i;
     } else {
       return Usage();
@@ -185,9 +154,7 @@ int main(int argc, char** argv) {
   }
   PrintMap(*m);
   if (!png.empty()) {
-    const int s = static_cast<int>(scale);
-    absl::Status st = luxrl::WritePng(png, m->board.size * s, m->board.size * s,
-                                      MapPixels(m->board, s));
+    absl::Status st = WriteBoardPng(m->board, png, static_cast<int>(scale));
     if (!st.ok()) {
       std::fprintf(stderr, "lux_map: %s\n", std::string(st.message()).c_str());
       return 1;
