@@ -23,11 +23,13 @@ target_compile_definitions(process_test PRIVATE
   "LUX_MAP_BIN=\"$<TARGET_FILE:lux_map>\""
   "LUX_TRACE_CHECK_BIN=\"$<TARGET_FILE:lux_trace_check>\""
   "LUX_MATCH_BIN=\"$<TARGET_FILE:lux_match>\""
+  "LUX_AGENT_BIN=\"$<TARGET_FILE:lux_agent>\""
+  "TRAIN_LOCAL_BIN=\"$<TARGET_FILE:train_local>\""
   "LEAGUE_SERVER_BIN=\"$<TARGET_FILE:league_server>\""
   "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
 # The programs under test are built with it.
-add_dependencies(process_test lux_map lux_trace_check lux_match league_server
-                 league_ctl)
+add_dependencies(process_test lux_map lux_trace_check lux_match lux_agent
+                 train_local league_server league_ctl)
 
 # A distributed run (league_server, learner, actors) as processes on
 # loopback, and deploy/launch.sh starting one.

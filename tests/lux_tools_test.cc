@@ -1,9 +1,12 @@
 // lux_trace_check and lux_map --check run as processes on broken input: they
 // must exit with their error codes and a message, never abort (134) or pass.
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "common/lux/testing/gzip_files.h"
 #include "common/lux/trace.h"
@@ -23,6 +26,7 @@ using ::luxrl::testing::RunProcess;
 using ::testing::AllOf;
 using ::testing::HasSubstr;
 using ::testing::IsEmpty;
+using ::testing::Not;
 
 TEST(LuxTraceCheckProcessTest, WrongTypedHeaderIsAnErrorNotAnAbort) {
   ScopedTestFolder folder;
@@ -123,9 +127,107 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
 
   r = RunProcess({LUX_MATCH_BIN, "--a", "genius", "--b", "idle"});
   EXPECT_EQ(r.exit_code, 2) << r;
-  EXPECT_THAT(r.err, HasSubstr("\"genius\" is no scripted agent (random, "
-                               "idle, ice_miner) and no checkpoint"))
+  EXPECT_THAT(r.err, AllOf(HasSubstr("\"genius\" is no scripted agent "
+                                     "(random, idle, ice_miner"),
+                           HasSubstr("and no checkpoint")))
       << r;
+}
+
+nlohmann::json ReadJson(const std::string& path) {
+  std::ifstream in(path);
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  EXPECT_FALSE(j.is_discarded()) << path;
+  return j;
+}
+
+// A checkpoint as train_local leaves it: one update of a tiny network.
+std::string TrainTinyCheckpoint(const std::string& run_dir) {
+  std::vector<std::string> args = {TRAIN_LOCAL_BIN, "--config",
+                                   LUXRL_REPO_DIR
+                                   "/deploy/configs/small.textproto"};
+  for (const std::string& setting :
+       {std::string("max_updates=1"), std::string("env.num_envs=2"),
+        std::string("env.num_threads=1"), std::string("ppo.num_steps=8"),
+        std::string("ppo.minibatch_size=16"),
+        std::string("ppo.update_epochs=1"),
+        std::string("model.stage_channels=4"),
+        std::string("model.blocks_per_stage=1"),
+        std::string("model.head_hidden=8"), std::string("model.critic_hidden=8"),
+        std::string("torch_threads=1"), "logging.run_dir=" + run_dir}) {
+    args.push_back("--set");
+    args.push_back(setting);
+  }
+  const ProcessResult r = RunProcess(args);
+  EXPECT_EQ(r.exit_code, 0) << r;
+  return run_dir + "/checkpoints/ckpt-00000001";
+}
+
+// lux_agent behind lux_match's cmd: SPEC plays over the kits' protocol (a
+// process per game, JSON lines on its stdin and stdout) exactly the games
+// the same agent plays in process: every observation and every action of
+// the written replays are equal. For a scripted agent and a checkpoint
+// (the same seeds: {seed} passes lux_match's per-game seed).
+TEST(LuxAgentProcessTest, GamesThroughTheProtocolEqualGamesInProcess) {
+  ScopedTestFolder folder;
+  const std::string ckpt = TrainTinyCheckpoint(folder.path() + "/run");
+  const std::string agent = LUX_AGENT_BIN;
+  struct Pair {
+    std::string in_process, external, opponent;
+  };
+  for (const Pair& pair :
+       {Pair{"random", "cmd:" + agent + " --agent random --seed {seed}",
+             "ice_miner"},
+        Pair{ckpt, "cmd:" + agent + " --model " + ckpt + " --seed {seed}",
+             "random"}}) {
+    SCOPED_TRACE(pair.in_process);
+    const std::string mine = folder.path() + "/in_process";
+    const std::string theirs = folder.path() + "/external";
+    std::filesystem::remove_all(mine);
+    std::filesystem::remove_all(theirs);
+    ProcessResult r =
+        RunProcess({LUX_MATCH_BIN, "--a", pair.in_process, "--b",
+                    pair.opponent, "--games", "2", "--seeds", "5", "--replay",
+                    mine});
+    ASSERT_EQ(r.exit_code, 0) << r;
+    r = RunProcess({LUX_MATCH_BIN, "--a", pair.external, "--b", pair.opponent,
+                    "--games", "2", "--seeds", "5", "--replay", theirs});
+    ASSERT_EQ(r.exit_code, 0) << r;
+    EXPECT_THAT(r.err, Not(HasSubstr("lux_match: game"))) << r;
+    for (const char* name : {"game-0-seed-5.json", "game-1-seed-5.json"}) {
+      SCOPED_TRACE(name);
+      const nlohmann::json a = ReadJson(mine + "/" + name);
+      const nlohmann::json b = ReadJson(theirs + "/" + name);
+      ASSERT_TRUE(a.contains("actions") && b.contains("actions"));
+      EXPECT_GT(a["actions"].size(), 20u);
+      EXPECT_EQ(a["actions"], b["actions"]);
+      EXPECT_EQ(a["observations"], b["observations"]);
+    }
+  }
+}
+
+// lux_agent on input that is not the protocol: a clear line on stderr and
+// the no-op answer {}, one line per input line, and exit 0 at the end of
+// input; bad arguments exit 2.
+TEST(LuxAgentProcessTest, BadInputGetsAnswersAndBadArgumentsExit2) {
+  const std::string agent = LUX_AGENT_BIN;
+  ProcessResult r = RunProcess(
+      {"sh", "-c",
+       "printf 'garbage\\n{\"step\": 3, \"player\": \"player_0\", "
+       "\"obs\": {}}\\n' | " +
+           agent + " --agent idle"});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  EXPECT_EQ(r.out, "{}\n{}\n") << r;
+  EXPECT_THAT(r.err, HasSubstr("not a JSON object")) << r;
+  EXPECT_THAT(r.err, HasSubstr("before the full observation")) << r;
+  r = RunProcess({agent, "--agent", "genius"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("genius")) << r;
+  r = RunProcess({agent});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("usage: lux_agent")) << r;
+  r = RunProcess({agent, "--model", "/nonexistent/ckpt-1"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("/nonexistent/ckpt-1")) << r;
 }
 
 }  // namespace

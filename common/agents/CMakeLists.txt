@@ -15,10 +15,20 @@ luxrl_cc_library(
        nlohmann_json::nlohmann_json absl::statusor
 )
 
+# Both ends of the kits' stdin/stdout protocol (torch-free).
+luxrl_cc_library(
+  NAME agents_kit_protocol
+  SRCS kit_protocol.cc
+  HDRS kit_protocol.h
+  DEPS agents_scripted lux_engine lux_json nlohmann_json::nlohmann_json
+       absl::status absl::statusor absl::strings
+)
+
 luxrl_cc_test(
   NAME agents_test
-  SRCS scripted_agent_test.cc match_test.cc
-  DEPS agents_match agents_scripted luxrl_status_matchers
+  SRCS scripted_agent_test.cc match_test.cc kit_protocol_test.cc
+  DEPS agents_kit_protocol agents_match agents_scripted lux_json
+       luxrl_status_matchers
 )
 
 
@@ -42,6 +52,13 @@ luxrl_cc_test(
 luxrl_cc_binary(
   NAME lux_match
   SRCS lux_match.cc
-  DEPS agents_match agents_policy agents_scripted config_run config_run_args
-       absl::strings absl::str_format
+  DEPS agents_kit_protocol agents_match agents_policy agents_scripted
+       config_run config_run_args absl::strings absl::str_format
+)
+
+luxrl_cc_binary(
+  NAME lux_agent
+  SRCS lux_agent.cc
+  DEPS agents_kit_protocol agents_policy agents_scripted config_run
+       config_run_args absl::strings
 )

@@ -6,10 +6,14 @@
 //             [--csv FILE] [--replay DIR] [--a_config FILE] [--b_config FILE]
 //             [--deterministic]
 //
-// SPEC is a scripted agent's name (common/agents/scripted_agent.h) or a
+// SPEC is a scripted agent's name (common/agents/scripted_agent.h), a
 // checkpoint (its folder or model.pt; the run config is found beside it, as
-// the learner leaves it, or given with --a_config / --b_config); networks
-// sample their actions (seeded per game) unless --deterministic. --games N
+// the learner leaves it, or given with --a_config / --b_config), or
+// cmd:COMMAND, an agent process spoken to over the kits' stdin/stdout
+// protocol as the official runner does (a new process per game; "{seed}" in
+// COMMAND becomes the game's seed for that side, so
+// cmd:"lux_agent --agent random --seed {seed}" plays as --a random does).
+// Networks sample their actions (seeded per game) unless --deterministic. --games N
 // plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0 on even
 // games and as player_1 on odd ones. --csv writes one row per game;
 // --replay DIR writes each game as DIR/game-G-seed-S.json in the official
@@ -31,6 +35,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_replace.h"
+#include "absl/strings/match.h"
+#include "common/agents/kit_protocol.h"
 #include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
@@ -58,6 +65,16 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
   if (std::find(names.begin(), names.end(), spec) != names.end()) {
     return MakeScriptedAgent(spec, seed);
   }
+  if (absl::StartsWith(spec, "cmd:")) {
+    ExternalAgentOptions o;
+    o.command = absl::StrReplaceAll(spec.substr(4),
+                                    {{"{seed}", absl::StrCat(seed)}});
+    if (o.command.empty()) {
+      return absl::InvalidArgumentError("cmd: needs a command");
+    }
+    o.name = spec.substr(4);
+    return std::make_unique<ExternalAgent>(o);
+  }
   if (!config.has_value()) {
     std::string path = config_path;
     if (path.empty()) {
@@ -84,18 +101,14 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
 
 bool Parse(int argc, char** argv, Flags& f, std::string* error) {
   for (int i = 1; i < argc; ++i) {
-    std::string value;
     const auto text = [&](const char* name, std::string* out) {
-      if (!config::ConsumeFlag(argc, argv, i, name, &value, error)) return false;
-      *out = value;
-      return true;
+      return config::ConsumeFlag(argc, argv, i, name, out, error);
     };
     const auto number = [&](const char* name, auto* out, int64_t lo,
                             int64_t hi) {
-      if (!config::ConsumeFlag(argc, argv, i, name, &value, error)) return false;
       int64_t n = 0;
-      if (error->empty() && (!absl::SimpleAtoi(value, &n) || n < lo || n > hi)) {
-        *error = absl::StrCat(name, " needs a number in ", lo, "..", hi);
+      if (!config::ConsumeIntFlag(argc, argv, i, name, lo, hi, &n, error)) {
+        return false;
       }
       *out = static_cast<std::remove_pointer_t<decltype(out)>>(n);
       return true;
@@ -126,6 +139,7 @@ struct Played {
   bool a_first = true;
   absl::StatusOr<GameOutcome> outcome;
   std::string replay_error;
+  std::string agent_errors;  // why an external agent failed
 };
 
 int Main(int argc, char** argv) {
@@ -181,6 +195,12 @@ int Main(int argc, char** argv) {
       nlohmann::ordered_json* out = flags.replay.empty() ? nullptr : &replay;
       p.outcome = p.a_first ? PlayGame(lux::EnvConfig(), p.seed, *a, *b, out)
                             : PlayGame(lux::EnvConfig(), p.seed, *b, *a, out);
+      for (Agent* agent : {a.get(), b.get()}) {
+        const auto* external = dynamic_cast<const ExternalAgent*>(agent);
+        if (external != nullptr && !external->last_error().empty()) {
+          p.agent_errors += external->last_error() + "\n";
+        }
+      }
       if (out != nullptr && p.outcome.ok()) {
         const std::string path = absl::StrCat(flags.replay, "/game-", g,
                                               "-seed-", p.seed, ".json");
@@ -219,6 +239,10 @@ int Main(int argc, char** argv) {
     if (!p.replay_error.empty()) {
       std::fprintf(stderr, "lux_match: %s\n", p.replay_error.c_str());
       return 1;
+    }
+    if (!p.agent_errors.empty()) {
+      std::fprintf(stderr, "lux_match: game %zu (seed %lld): %s", g,
+                   static_cast<long long>(p.seed), p.agent_errors.c_str());
     }
     const GameOutcome& o = *p.outcome;
     const int a = p.a_first ? 0 : 1, b = 1 - a;

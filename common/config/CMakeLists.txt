@@ -21,6 +21,7 @@ luxrl_cc_library(
   NAME config_run_args
   SRCS run_args.cc
   HDRS run_args.h
+  DEPS absl::strings
 )
 
 # Learner ranks' rendezvous from torchrun's or Slurm's environment.

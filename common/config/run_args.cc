@@ -1,5 +1,8 @@
 #include "common/config/run_args.h"
 
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+
 namespace luxrl::config {
 
 bool ConsumeFlag(int argc, char** argv, int& i, const std::string& name,
@@ -18,6 +21,29 @@ bool ConsumeFlag(int argc, char** argv, int& i, const std::string& name,
     return true;
   }
   return false;
+}
+
+bool ConsumeIntFlag(int argc, char** argv, int& i, const std::string& name,
+                    int64_t lo, int64_t hi, int64_t* value, std::string* error) {
+  std::string text;
+  if (!ConsumeFlag(argc, argv, i, name, &text, error)) return false;
+  if (error->empty() && (!absl::SimpleAtoi(text, value) || *value < lo ||
+                         *value > hi)) {
+    *error = absl::StrCat(name, " needs a number in ", lo, "..", hi);
+  }
+  return true;
+}
+
+bool ConsumeDoubleFlag(int argc, char** argv, int& i, const std::string& name,
+                       double lo, double hi, double* value,
+                       std::string* error) {
+  std::string text;
+  if (!ConsumeFlag(argc, argv, i, name, &text, error)) return false;
+  if (error->empty() && (!absl::SimpleAtod(text, value) || !(*value >= lo) ||
+                         !(*value <= hi))) {
+    *error = absl::StrCat(name, " needs a number in ", lo, "..", hi);
+  }
+  return true;
 }
 
 bool ConsumeRunArg(int argc, char** argv, int& i, RunArgs& args,

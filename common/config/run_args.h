@@ -4,6 +4,7 @@
 #ifndef LUXRL_COMMON_CONFIG_RUN_ARGS_H_
 #define LUXRL_COMMON_CONFIG_RUN_ARGS_H_
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,13 @@ bool ConsumeRunArg(int argc, char** argv, int& i, RunArgs& args,
 // sets *error.
 bool ConsumeFlag(int argc, char** argv, int& i, const std::string& name,
                  std::string* value, std::string* error);
+
+// The same for a number in [lo, hi]; a value that is not one sets *error
+// ("NAME needs a number in LO..HI").
+bool ConsumeIntFlag(int argc, char** argv, int& i, const std::string& name,
+                    int64_t lo, int64_t hi, int64_t* value, std::string* error);
+bool ConsumeDoubleFlag(int argc, char** argv, int& i, const std::string& name,
+                       double lo, double hi, double* value, std::string* error);
 
 }  // namespace luxrl::config
 
