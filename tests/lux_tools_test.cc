@@ -1,5 +1,6 @@
 // lux_trace_check and lux_map --check run as processes on broken input: they
 // must exit with their error codes and a message, never abort (134) or pass.
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -8,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "common/lux/testing/gzip_files.h"
 #include "common/lux/trace.h"
 #include "common/util/status_matchers.h"
@@ -99,10 +101,12 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
   ScopedTestFolder folder;
   const std::string csv = folder.path() + "/games.csv";
   const std::string replays = folder.path() + "/replays";
+  const std::string frames = folder.path() + "/frames";
   ProcessResult r = RunProcess({LUX_MATCH_BIN, "--a", "ice_miner", "--b",
                                 "idle", "--games", "4", "--seeds", "3",
                                 "--threads", "2", "--csv", csv, "--replay",
-                                replays});
+                                replays, "--png", frames, "--every", "60",
+                                "--scale", "2"});
   EXPECT_EQ(r.exit_code, 0) << r;
   EXPECT_THAT(r.out, HasSubstr("ice_miner vs idle: 4 games (seeds 3..4, both "
                                "sides)"))
@@ -123,6 +127,23 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
     std::string text((std::istreambuf_iterator<char>(replay)), {});
     EXPECT_THAT(text, ::testing::StartsWith("{\"observations\":[")) << name;
     EXPECT_THAT(text, HasSubstr("\"metadata\":{\"seed\":")) << name;
+  }
+  // Frames of turns 0, 60, 120, ... and the last turn of every game.
+  for (int g = 0; g < 4; ++g) {
+    const std::string dir =
+        absl::StrCat(frames, "/game-", g, "-seed-", 3 + g / 2);
+    std::vector<std::string> names;
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+      names.push_back(entry.path().filename().string());
+    }
+    std::sort(names.begin(), names.end());
+    ASSERT_GE(names.size(), 3u) << dir;
+    EXPECT_EQ(names[0], "turn-0000.png");
+    EXPECT_EQ(names[1], "turn-0060.png");
+    std::ifstream png(dir + "/" + names[0], std::ios::binary);
+    std::string head(8, '\0');
+    png.read(head.data(), 8);
+    EXPECT_EQ(head, "\x89PNG\r\n\x1a\n");
   }
 
   r = RunProcess({LUX_MATCH_BIN, "--a", "genius", "--b", "idle"});

@@ -3,8 +3,8 @@
 // Wilson 95% interval.
 //
 //   lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] [--threads T]
-//             [--csv FILE] [--replay DIR] [--a_config FILE] [--b_config FILE]
-//             [--deterministic]
+//             [--csv FILE] [--replay DIR] [--png DIR [--every K] [--scale S]]
+//             [--a_config FILE] [--b_config FILE] [--deterministic]
 //
 // SPEC is a scripted agent's name (common/agents/scripted_agent.h), a
 // checkpoint (its folder or model.pt; the run config is found beside it, as
@@ -13,44 +13,52 @@
 // protocol as the official runner does (a new process per game; "{seed}" in
 // COMMAND becomes the game's seed for that side, so
 // cmd:"lux_agent --agent random --seed {seed}" plays as --a random does).
-// Networks sample their actions (seeded per game) unless --deterministic. --games N
-// plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0 on even
-// games and as player_1 on odd ones. --csv writes one row per game;
+// Networks sample their actions (seeded per game) unless --deterministic.
+// --games N plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0
+// on even games and as player_1 on odd ones. --csv writes one row per game;
 // --replay DIR writes each game as DIR/game-G-seed-S.json in the official
-// runner's replay format (the Lux Eye viewer opens it).
+// runner's replay format (the Lux Eye viewer opens it); --png DIR draws every
+// K-th main-phase turn (and the last) of each game as
+// DIR/game-G-seed-S/turn-TTTT.png (common/lux/render.h; S pixels a tile). A
+// progress bar goes to stderr when it is a terminal.
 // Exit codes: 0 done, 1 a game could not be played, 2 bad arguments.
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <optional>
+#include <functional>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <type_traits>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
-#include "absl/strings/match.h"
 #include "common/agents/kit_protocol.h"
 #include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
 #include "common/config/run_args.h"
 #include "common/config/run_config.h"
+#include "common/lux/render.h"
 #include "torch/torch.h"
 
 namespace luxrl::agents {
 namespace {
 
 struct Flags {
-  std::string a, b, csv, replay, a_config, b_config;
-  int games = 20, threads = 1;
+  std::string a, b, csv, replay, a_config, b_config, png;
+  int games = 20, threads = 1, every = 50, scale = 6;
   int64_t seeds = 0;
   bool deterministic = false;
 };
@@ -67,8 +75,8 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
   }
   if (absl::StartsWith(spec, "cmd:")) {
     ExternalAgentOptions o;
-    o.command = absl::StrReplaceAll(spec.substr(4),
-                                    {{"{seed}", absl::StrCat(seed)}});
+    o.command =
+        absl::StrReplaceAll(spec.substr(4), {{"{seed}", absl::StrCat(seed)}});
     if (o.command.empty()) {
       return absl::InvalidArgumentError("cmd: needs a command");
     }
@@ -81,9 +89,8 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
       absl::StatusOr<std::string> found = FindRunConfig(spec);
       if (!found.ok()) {
         return absl::InvalidArgumentError(absl::StrCat(
-            "\"", spec, "\" is no scripted agent (",
-            absl::StrJoin(names, ", "), ") and no checkpoint with a config: ",
-            found.status().message()));
+            "\"", spec, "\" is no scripted agent (", absl::StrJoin(names, ", "),
+            ") and no checkpoint with a config: ", found.status().message()));
       }
       path = *found;
     }
@@ -118,7 +125,9 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
     } else if (text("--a", &f.a) || text("--b", &f.b) ||
                text("--csv", &f.csv) || text("--replay", &f.replay) ||
                text("--a_config", &f.a_config) ||
-               text("--b_config", &f.b_config) ||
+               text("--b_config", &f.b_config) || text("--png", &f.png) ||
+               number("--every", &f.every, 1, 1000) ||
+               number("--scale", &f.scale, 1, lux::kMaxRenderScale) ||
                number("--games", &f.games, 1, 1000000) ||
                number("--threads", &f.threads, 1, 256) ||
                number("--seeds", &f.seeds, 0, int64_t{1} << 40)) {
@@ -138,7 +147,7 @@ struct Played {
   int64_t seed = 0;
   bool a_first = true;
   absl::StatusOr<GameOutcome> outcome;
-  std::string replay_error;
+  std::string write_error;
   std::string agent_errors;  // why an external agent failed
 };
 
@@ -146,11 +155,13 @@ int Main(int argc, char** argv) {
   Flags flags;
   std::string error;
   if (!Parse(argc, argv, flags, &error)) {
-    std::fprintf(stderr,
-                 "lux_match: %s\nusage: lux_match --a SPEC --b SPEC [--games N] "
-                 "[--seeds FROM] [--threads T] [--csv FILE] [--a_config F] "
-                 "[--b_config F] [--replay DIR] [--deterministic]\n",
-                 error.c_str());
+    std::fprintf(
+        stderr,
+        "lux_match: %s\nusage: lux_match --a SPEC --b SPEC [--games N] "
+        "[--seeds FROM] [--threads T] [--csv FILE] [--a_config F] "
+        "[--b_config F] [--replay DIR] [--png DIR [--every K] "
+        "[--scale S]] [--deterministic]\n",
+        error.c_str());
     return 2;
   }
   // One torch thread per game thread.
@@ -167,15 +178,20 @@ int Main(int argc, char** argv) {
       return 2;
     }
   }
-  if (!flags.replay.empty()) {
+  for (const std::string& dir : {flags.replay, flags.png}) {
+    if (dir.empty()) continue;
     std::error_code made;
-    std::filesystem::create_directories(flags.replay, made);
+    std::filesystem::create_directories(dir, made);
     if (made) {
-      std::fprintf(stderr, "lux_match: cannot create %s: %s\n",
-                   flags.replay.c_str(), made.message().c_str());
+      std::fprintf(stderr, "lux_match: cannot create %s: %s\n", dir.c_str(),
+                   made.message().c_str());
       return 1;
     }
   }
+  // A progress bar only for a person watching.
+  const bool progress = isatty(STDERR_FILENO) != 0;
+  std::mutex progress_mutex;
+  int finished = 0;
   std::vector<Played> games(static_cast<size_t>(flags.games));
   std::atomic<int> next{0};
   auto worker = [&] {
@@ -193,8 +209,26 @@ int Main(int argc, char** argv) {
                                             flags.deterministic, 2 * g + 2);
       nlohmann::ordered_json replay;
       nlohmann::ordered_json* out = flags.replay.empty() ? nullptr : &replay;
-      p.outcome = p.a_first ? PlayGame(lux::EnvConfig(), p.seed, *a, *b, out)
-                            : PlayGame(lux::EnvConfig(), p.seed, *b, *a, out);
+      std::function<void(const lux::Game&)> draw;
+      if (!flags.png.empty()) {
+        const std::string frames =
+            absl::StrCat(flags.png, "/game-", g, "-seed-", p.seed);
+        std::error_code ignored;
+        std::filesystem::create_directories(frames, ignored);
+        draw = [&, frames](const lux::Game& game) {
+          const int turn = game.state().real_env_steps();
+          if (turn < 0 || (turn % flags.every != 0 && !game.done())) return;
+          absl::Status written = lux::WriteStatePng(
+              game.state(), absl::StrFormat("%s/turn-%04d.png", frames, turn),
+              flags.scale);
+          if (!written.ok() && p.write_error.empty()) {
+            p.write_error = std::string(written.message());
+          }
+        };
+      }
+      p.outcome = p.a_first
+                      ? PlayGame(lux::EnvConfig(), p.seed, *a, *b, out, draw)
+                      : PlayGame(lux::EnvConfig(), p.seed, *b, *a, out, draw);
       for (Agent* agent : {a.get(), b.get()}) {
         const auto* external = dynamic_cast<const ExternalAgent*>(agent);
         if (external != nullptr && !external->last_error().empty()) {
@@ -202,11 +236,21 @@ int Main(int argc, char** argv) {
         }
       }
       if (out != nullptr && p.outcome.ok()) {
-        const std::string path = absl::StrCat(flags.replay, "/game-", g,
-                                              "-seed-", p.seed, ".json");
+        const std::string path =
+            absl::StrCat(flags.replay, "/game-", g, "-seed-", p.seed, ".json");
         std::ofstream file(path);
         file << replay.dump() << "\n";
-        if (!file) p.replay_error = "cannot write " + path;
+        if (!file) p.write_error = "cannot write " + path;
+      }
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        ++finished;
+        const int width = 30;
+        const int filled = finished * width / flags.games;
+        std::fprintf(
+            stderr, "\r[%s%s] %d/%d games", std::string(filled, '#').c_str(),
+            std::string(width - filled, '.').c_str(), finished, flags.games);
+        if (finished == flags.games) std::fputc('\n', stderr);
       }
     }
   };
@@ -236,8 +280,8 @@ int Main(int argc, char** argv) {
                    p.outcome.status().ToString().c_str());
       return 1;
     }
-    if (!p.replay_error.empty()) {
-      std::fprintf(stderr, "lux_match: %s\n", p.replay_error.c_str());
+    if (!p.write_error.empty()) {
+      std::fprintf(stderr, "lux_match: %s\n", p.write_error.c_str());
       return 1;
     }
     if (!p.agent_errors.empty()) {
@@ -275,11 +319,11 @@ int Main(int argc, char** argv) {
   std::printf("  wins %d  draws %d  losses %d\n", wins, draws, losses);
   std::printf("  win rate %.3f  (Wilson 95%%: %.3f - %.3f; draws count half)\n",
               score / n, ci.low, ci.high);
-  std::printf("  mean turns %.1f | final lichen %s %.1f, %s %.1f | factories "
-              "alive %s %.2f, %s %.2f\n",
-              turns / n, flags.a.c_str(), lichen[0] / n, flags.b.c_str(),
-              lichen[1] / n, flags.a.c_str(), factories[0] / n,
-              flags.b.c_str(), factories[1] / n);
+  std::printf(
+      "  mean turns %.1f | final lichen %s %.1f, %s %.1f | factories "
+      "alive %s %.2f, %s %.2f\n",
+      turns / n, flags.a.c_str(), lichen[0] / n, flags.b.c_str(), lichen[1] / n,
+      flags.a.c_str(), factories[0] / n, flags.b.c_str(), factories[1] / n);
   return 0;
 }
 

@@ -11,9 +11,10 @@
 
 namespace luxrl::agents {
 
-absl::StatusOr<GameOutcome> PlayGame(const lux::EnvConfig& config, int64_t seed,
-                                     Agent& first, Agent& second,
-                                     nlohmann::ordered_json* replay) {
+absl::StatusOr<GameOutcome> PlayGame(
+    const lux::EnvConfig& config, int64_t seed, Agent& first, Agent& second,
+    nlohmann::ordered_json* replay,
+    const std::function<void(const lux::Game&)>& after_step) {
   absl::StatusOr<lux::Game> made = lux::ResetGame(config, seed);
   if (!made.ok()) return made.status();
   lux::Game game = *std::move(made);
@@ -37,6 +38,7 @@ absl::StatusOr<GameOutcome> PlayGame(const lux::EnvConfig& config, int64_t seed,
     const lux::StepResult r = game.Step(actions);
     outcome.rewards = r.rewards;
     outcome.failed = r.failed;
+    if (after_step) after_step(game);
     if (replay != nullptr) {
       nlohmann::ordered_json full = lux::FullObservation(game.state());
       observations.push_back(lux::ChangeObservation(game.state(), previous));

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 
 #include "absl/status/statusor.h"
 #include "nlohmann/json.hpp"
@@ -31,9 +32,12 @@ struct GameOutcome {
 // first full and then deltas; actions as the kits send them; metadata with
 // the seed and the agents' names; default_seed), which the Lux Eye viewer
 // opens and the engine replays.
-absl::StatusOr<GameOutcome> PlayGame(const lux::EnvConfig& config, int64_t seed,
-                                     Agent& first, Agent& second,
-                                     nlohmann::ordered_json* replay = nullptr);
+// With `after_step`, it is called with the game after every engine step
+// (e.g. to draw frames).
+absl::StatusOr<GameOutcome> PlayGame(
+    const lux::EnvConfig& config, int64_t seed, Agent& first, Agent& second,
+    nlohmann::ordered_json* replay = nullptr,
+    const std::function<void(const lux::Game&)>& after_step = nullptr);
 
 // The Wilson score interval of `wins` successes in `n` trials at `z`
 // standard deviations (1.96: 95%); {0, 1} for n = 0. Draws count as half a
