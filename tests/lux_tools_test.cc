@@ -9,7 +9,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "common/lux/testing/gzip_files.h"
 #include "common/lux/trace.h"
 #include "common/util/status_matchers.h"
@@ -249,6 +251,93 @@ TEST(LuxAgentProcessTest, BadInputGetsAnswersAndBadArgumentsExit2) {
   r = RunProcess({agent, "--model", "/nonexistent/ckpt-1"});
   EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_THAT(r.err, HasSubstr("/nonexistent/ckpt-1")) << r;
+}
+
+// deploy/package_agent.sh packs a checkpoint with lux_agent and every
+// library it loads; the unpacked submission plays as the runner starts it
+// (`python main.py` in its folder) and as Kaggle does (main.agent_fn called
+// per step), the same game as the checkpoint in process (deterministic).
+TEST(PackageAgentTest, PackedCheckpointPlaysAsTheRunnerAndKaggleStartIt) {
+  ScopedTestFolder folder;
+  const std::string ckpt = TrainTinyCheckpoint(folder.path() + "/run");
+  const std::string archive = folder.path() + "/submission.tar.gz";
+  const std::string script = LUXRL_REPO_DIR "/deploy/package_agent.sh";
+  const std::vector<std::string> env = {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR};
+  ProcessResult r =
+      RunProcess({"env", env[0], "bash", script, ckpt, archive,
+                  "--deterministic"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_THAT(r.out, HasSubstr("libraries")) << r;
+  const std::string unpacked = folder.path() + "/submission";
+  std::filesystem::create_directories(unpacked);
+  r = RunProcess({"tar", "-xzf", archive, "-C", unpacked});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  for (const char* file : {"main.py", "agent.out", "lux_agent", "model.pt",
+                           "config.textproto"}) {
+    EXPECT_TRUE(std::filesystem::exists(unpacked + "/" + file)) << file;
+  }
+  // Every library but the C library's own resolves inside lib/.
+  r = RunProcess({"env", "LD_LIBRARY_PATH=" + unpacked + "/lib", "ldd",
+                  unpacked + "/lux_agent"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  int bundled = 0;
+  for (absl::string_view line : absl::StrSplit(r.out, '\n')) {
+    const size_t arrow = line.find("=> /");
+    if (arrow == absl::string_view::npos) continue;
+    const std::string path(line.substr(arrow + 3));
+    if (absl::StrContains(path, "/libc.so") ||
+        absl::StrContains(path, "/libm.so") ||
+        absl::StrContains(path, "/libpthread.so") ||
+        absl::StrContains(path, "/libdl.so") ||
+        absl::StrContains(path, "/librt.so") ||
+        absl::StrContains(path, "/libresolv.so")) {
+      continue;
+    }
+    EXPECT_TRUE(absl::StartsWith(path, unpacked + "/lib/")) << line;
+    ++bundled;
+  }
+  EXPECT_GT(bundled, 10);
+
+  const auto replay_of = [&](const std::string& spec, const std::string& dir) {
+    const ProcessResult m =
+        RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", "ice_miner", "--games",
+                    "1", "--seeds", "9", "--deterministic", "--replay", dir});
+    EXPECT_EQ(m.exit_code, 0) << m;
+    EXPECT_THAT(m.err, Not(HasSubstr("lux_match: game"))) << m;
+    return ReadJson(dir + "/game-0-seed-9.json");
+  };
+  const nlohmann::json in_process = replay_of(ckpt, folder.path() + "/r0");
+  ASSERT_TRUE(in_process.contains("actions"));
+  const std::string kaggle_driver =
+      "import json, sys, types; sys.path.insert(0, '.'); import main\n"
+      "for line in sys.stdin:\n"
+      "  d = json.loads(line)\n"
+      "  o = types.SimpleNamespace(obs=json.dumps(d['obs']), step=d['step'], "
+      "remainingOverageTime=d['remainingOverageTime'], player=d['player'], "
+      "reward=d['reward'])\n"
+      "  c = {'env_cfg': d['info'].get('env_cfg')}\n"
+      "  print(json.dumps(main.agent_fn(o, c)), flush=True)\n";
+  std::ofstream(folder.path() + "/kaggle_driver.py") << kaggle_driver;
+  int run = 1;
+  for (const std::string& command :
+       {"cd " + unpacked + " && exec python3 main.py",
+        "cd " + unpacked + " && exec python3 " + folder.path() +
+            "/kaggle_driver.py"}) {
+    SCOPED_TRACE(command);
+    const std::string dir = folder.path() + "/r" + std::to_string(run++);
+    const nlohmann::json packed = replay_of("cmd:" + command, dir);
+    ASSERT_TRUE(packed.contains("actions"));
+    EXPECT_EQ(packed["actions"], in_process["actions"]);
+    EXPECT_EQ(packed["observations"], in_process["observations"]);
+  }
+
+  // An agent that does not start, or an archive of another kind, is refused.
+  r = RunProcess({"env", env[0], "bash", script, "genius",
+                  folder.path() + "/x.tar.gz"});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_THAT(r.err, HasSubstr("does not start")) << r;
+  r = RunProcess({"env", env[0], "bash", script, ckpt, "x.zip"});
+  EXPECT_EQ(r.exit_code, 2) << r;
 }
 
 }  // namespace
