@@ -340,19 +340,27 @@ class IceMinerAgent final : public Agent {
 
 
 // lichen_grower: grows lichen on an economy of ice, ore and cleared rubble.
-// Every decision is derived from the state of the turn (no memory), so an
-// agent rebuilt from the observations each turn plays the same game:
+// Every decision is derived from the state of the turn (no memory; the
+// lichen sets are recomputed from the board, since observations lack the
+// engine's caches), so an agent rebuilt from the observations each turn
+// plays the same game:
+//   * placement: the improved heuristic (rubble and enemy distance count);
 //   * a robot's home is its nearest own factory (centre, Manhattan; ties to
-//     the older factory), and a factory mines only the resource tiles whose
-//     nearest own factory it is, so a robot on its way to or at its target
-//     keeps its home;
-//   * heavies mine (the first one ore until the factory can pay for a second
-//     heavy, then ice; the second ice; the third ore), lights clear the
-//     rubble on the edge of the area lichen can reach from the factory, so
-//     that the lichen can spread;
-//   * factories build heavies, then lights, from the metal;
-//   * a factory waters while its water stays above a buffer (the upkeep of
-//     the remaining turns when no heavy brings it ice).
+//     the older factory); a factory mines its own resource tiles (those
+//     nearest to it) within reach, else the nearest ones;
+//   * heavies: the first opens on ore when ore is near (for a second heavy),
+//     then mines ice, or ore while the water is plentiful; the second mines
+//     ore; the third ice. Another heavy is built only on spare power (power,
+//     not metal, limits how many can dig) and leaves the first its refill;
+//   * lights (built from the metal while there is rubble to clear, as many
+//     as the base power and the lichen's power keep busy): one mines ore when
+//     no heavy does, the others dig away the rubble on the edge of the area
+//     the factory's lichen can reach, so that it can spread; with nothing
+//     left to clear they mine; idle, they keep off the factory tiles, which
+//     the miners need;
+//   * a factory waters while its water stays above a buffer (kWaterBuffer
+//     turns of upkeep, the remaining turns' upkeep near the end, or always
+//     all of it when no heavy mines ice for it).
 class LichenGrowerAgent final : public Agent {
  public:
   const std::string& name() const override { return name_; }
@@ -417,10 +425,13 @@ class LichenGrowerAgent final : public Agent {
   static constexpr int kMaxLights = 8;
   static constexpr int kOreMaxDistance = 12;    // from the factory footprint
   static constexpr int kClearMaxDistance = 8;   // from the factory footprint
-  static constexpr int kWaterBuffer = 60;       // turns of upkeep kept
+  static constexpr int kWaterBuffer = 100;       // turns of upkeep kept
   static constexpr int kLightPowerKeep = 400;   // factory power lights leave
   static constexpr int kOpeningOreDistance = 6;  // from the footprint
   static constexpr int kLightOreMaxDistance = 8;
+  // A factory mines its own resource tiles (those nearest to it) up to this
+  // far, else the nearest ones.
+  static constexpr int kOwnResourceDistance = 10;
   // A lone heavy mines ore above the high water mark, and keeps at it down
   // to the low one.
   static constexpr int kOreWaterHigh = 300;
@@ -578,6 +589,14 @@ class LichenGrowerAgent final : public Agent {
         frontier_[t] = 0;
       }
     }
+    // The factories' lichen sets, from the board: the engine's caches are
+    // not in observations (a game rebuilt from them has them empty).
+    min_spread_ = s.config.min_lichen_to_spread;
+    grow_.assign(s.factories[player].size(), 0);
+    connected_.assign(s.factories[player].size(), 0);
+    for (size_t i = 0; i < s.factories[player].size(); ++i) {
+      LichenSets(b, s.factories[player][i], grow_[i], connected_[i]);
+    }
     // Robots by home, in id order.
     heavies_.assign(s.factories[player].size(), {});
     lights_.assign(s.factories[player].size(), {});
@@ -585,6 +604,59 @@ class LichenGrowerAgent final : public Agent {
       const int h = home_tile_[b.Index(u.pos)];
       if (h < 0) continue;
       (u.type == lux::UnitType::kHeavy ? heavies_ : lights_)[h].push_back(&u);
+    }
+  }
+
+  // The sizes of the factory's grow and connected lichen sets as the engine
+  // computes them (docs/lux-s2-rules.md §2.5).
+  void LichenSets(const lux::Board& b, const lux::Factory& f, int& grow,
+                  int& connected) {
+    const int own = f.id;
+    auto forbidden = [&](int t) {
+      return b.rubble[t] > 0 || b.factory_occupancy[t] >= 0 || b.ice[t] != 0 ||
+             b.ore[t] != 0;
+    };
+    seen_.assign(static_cast<size_t>(b.NumCells()), 0);
+    std::vector<int>& queue = lichen_queue_;
+    queue.clear();
+    for (int d = -1; d <= 1; ++d) {
+      const lux::Pos seeds[4] = {{f.pos.x - 2, f.pos.y + d},
+                                 {f.pos.x + 2, f.pos.y + d},
+                                 {f.pos.x + d, f.pos.y - 2},
+                                 {f.pos.x + d, f.pos.y + 2}};
+      for (const lux::Pos& q : seeds) {
+        if (!b.OnMap(q.x, q.y)) continue;
+        const int t = b.Index(q);
+        if (seen_[t] == 0) {
+          seen_[t] = 1;
+          queue.push_back(t);
+        }
+      }
+    }
+    grow = connected = 0;
+    for (size_t head = 0; head < queue.size(); ++head) {
+      const int t = queue[head];
+      if (forbidden(t)) continue;
+      const int lichen = b.lichen[t], strain = b.lichen_strains[t];
+      const lux::Pos p = PosOf(t);
+      bool can_grow = true;
+      for (int dir = 1; dir <= 4; ++dir) {
+        const int nx = p.x + lux::kDeltaX[dir], ny = p.y + lux::kDeltaY[dir];
+        if (!b.OnMap(nx, ny)) continue;
+        const int n = b.Index(nx, ny);
+        const int ns = b.lichen_strains[n];
+        if ((ns != -1 && ns != own) ||
+            (b.factory_occupancy[n] >= 0 && b.factory_occupancy[n] != own)) {
+          can_grow = false;
+        }
+        if (seen_[n] == 0 &&
+            ((ns == -1 && lichen >= min_spread_) || (ns == own && strain == own))) {
+          seen_[n] = 1;
+          queue.push_back(n);
+        }
+      }
+      if (can_grow || strain == own) ++grow;
+      if (strain == own) ++connected;
     }
   }
 
@@ -600,9 +672,20 @@ class LichenGrowerAgent final : public Agent {
       if (resource[t] == 0 || claimed_[t] != 0 || blocked_[t] != 0) continue;
       if (home_tile_[t] != home) continue;
       const int d = DistToFactory(PosOf(t), f);
-      if (d <= max_d && d < best_d) {
+      if (d <= std::min(max_d, kOwnResourceDistance) && d < best_d) {
         best_d = d;
         best = t;
+      }
+    }
+    if (!best.has_value()) {
+      // None of its own in reach: the nearest one of another factory's.
+      for (int t = 0; t < static_cast<int>(resource.size()); ++t) {
+        if (resource[t] == 0 || claimed_[t] != 0 || blocked_[t] != 0) continue;
+        const int d = DistToFactory(PosOf(t), f);
+        if (d <= max_d && d < best_d) {
+          best_d = d;
+          best = t;
+        }
       }
     }
     if (best.has_value()) claimed_[*best] = 1;
@@ -777,9 +860,6 @@ class LichenGrowerAgent final : public Agent {
     // Heavy roles: the first opens with ore until the factory's metal (with
     // the ore on hand and on the way) pays for a second heavy; the second
     // mines ice; the third ore; any more ice.
-    int ore_pipeline = f.cargo.ore;
-    for (const lux::Unit* u : heavies_[home]) ore_pipeline += u->cargo.ore;
-    for (const lux::Unit* u : lights_[home]) ore_pipeline += u->cargo.ore;
     // Heavy roles: the first opens with ore (see OpensWithOre), else mines
     // ice, turning to ore while the factory has water to spare and no other
     // heavy mines ore; the second mines ore; any more ice.
@@ -896,7 +976,6 @@ class LichenGrowerAgent final : public Agent {
     const lux::UnitConfig& cfg = s.config.Robot(u.type);
     const int reserve = Reserve(s, u, f);
     const int carried = u.cargo.ice + u.cargo.ore;
-    const int resource = role == Role::kIce ? 0 : 1;
     if (OnFactory(u.pos, f)) {
       if (u.cargo.ice > 0) return lux::MakeTransfer(0, 0, u.cargo.ice);
       if (u.cargo.ore > 0) return lux::MakeTransfer(0, 1, u.cargo.ore);
@@ -937,7 +1016,6 @@ class LichenGrowerAgent final : public Agent {
     if (u.pos == tp) {
       if (u.power < cfg.dig_cost + cfg.action_queue_power_cost) return std::nullopt;
       const int digs = std::max(1, (u.power - reserve) / cfg.dig_cost);
-      (void)resource;
       return lux::MakeDig(0, std::min(digs, 50));
     }
     stationary_ = false;
@@ -1024,7 +1102,7 @@ class LichenGrowerAgent final : public Agent {
                             ? kSecondHeavyPower
                             : kSecondHeavyPower +
                                   std::max(0, 40 - static_cast<int>(
-                                                       f.connected_lichen_positions.size())) *
+                                                       connected_[i])) *
                                       100;
       if (heavies < kMaxHeavies && f.cargo.metal >= heavy.metal_cost &&
           f.power >= heavy.power_cost + spare) {
@@ -1041,7 +1119,7 @@ class LichenGrowerAgent final : public Agent {
       const int keep_metal = OpensWithOre(s, player, i) ? heavy.metal_cost : 0;
       const int light_cap = std::min(
           {kMaxLights, frontier,
-           2 + static_cast<int>(f.connected_lichen_positions.size()) / 10});
+           2 + connected_[i] / 10});
       if (heavies >= 1 && lights < light_cap &&
           f.cargo.metal >= light.metal_cost + keep_metal &&
           f.power >= light.power_cost + (heavies > 0 ? kLightPowerKeep : 0)) {
@@ -1056,7 +1134,7 @@ class LichenGrowerAgent final : public Agent {
         heavies >= 2 || (heavies == 1 && !OpensWithOre(s, player, i));
     const int factor = s.config.lichen_watering_cost_factor;
     const int cost =
-        (static_cast<int>(f.grow_lichen_positions.size()) + factor - 1) / factor;
+        (grow_[i] + factor - 1) / factor;
     const int buffer = ice_income ? std::min(remaining + 1, kWaterBuffer)
                                   : remaining + 1;
     if (f.cargo.water - cost >= buffer * s.config.factory_water_consumption + 1) {
@@ -1069,7 +1147,9 @@ class LichenGrowerAgent final : public Agent {
   int size_ = 0;
   bool stationary_ = true;
   std::vector<uint8_t> occupied_, blocked_, claimed_, reach_, frontier_;
-  std::vector<int> home_tile_;
+  std::vector<int> home_tile_, grow_, connected_, lichen_queue_;
+  std::vector<uint8_t> seen_;
+  int min_spread_ = 20;
   std::vector<std::vector<const lux::Unit*>> heavies_, lights_;
 };
 

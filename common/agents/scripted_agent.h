@@ -7,6 +7,12 @@
 //           joint actions it has, as the training's uniform policy), bid 0,
 //           factories placed by the published heuristic
 //   idle    bid 0, factories placed by the published heuristic, nothing else
+//   ice_miner  one heavy per factory brings ice home; waters only when the
+//           water covers every remaining turn's upkeep
+//   lichen_grower  heavies mine ice and ore, lights from the metal clear the
+//           rubble next to the factories so that the lichen spreads, and the
+//           factories water above a buffer (see scripted_agent.cc); a
+//           function of the state of the turn
 //
 // Thread-safety: one agent per thread (agents hold their own RNG). Agents
 // are deterministic given their seed and the games they see.
