@@ -9,10 +9,20 @@ luxrl_cc_library(
 
 luxrl_cc_test(
   NAME actor_test
-  SRCS league_opponents_test.cc
-  DEPS actor_league_opponents league_server_lib league_test_util
-       luxrl_status_matchers
+  SRCS league_opponents_test.cc evaluator_test.cc
+  DEPS actor_evaluator actor_league_opponents league_server_lib
+       league_test_util config_run luxrl_status_matchers
   TIMEOUT 300
+)
+
+# Evaluation games against scripted anchors, on a thread of an actor.
+luxrl_cc_library(
+  NAME actor_evaluator
+  SRCS evaluator.cc
+  HDRS evaluator.h
+  DEPS agents_match agents_policy agents_scripted config_run nn_policy
+       trajectory_segment luxrl_trajectory_proto luxrl_seed absl::statusor
+       absl::strings
 )
 
 # The actor process: games, inference, segments to the learner.
@@ -20,7 +30,7 @@ luxrl_cc_library(
   NAME actor_lib
   SRCS actor.cc
   HDRS actor.h
-  DEPS actor_league_opponents rollout_segment_sink rollout_worker
+  DEPS actor_evaluator actor_league_opponents rollout_segment_sink rollout_worker
        trajectory_parameters trajectory_segment config_run league_client
        luxrl_net luxrl_clock luxrl_seed absl::str_format absl::strings
 )

@@ -13,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "actor/evaluator.h"
 #include "actor/league_opponents.h"
 #include "common/config/run_config.h"
 #include "common/net/zmq_util.h"
@@ -75,6 +76,12 @@ struct Actor::Impl {
   std::optional<net::Socket> push, sub, dealer;
   std::unique_ptr<league::LeagueClient> league_client;
   std::unique_ptr<LeagueOpponentSource> opponents;
+  // Evaluation games (RunConfig.evaluation): their results go to learner
+  // rank 0 alone (its own PUSH), which logs them.
+  std::unique_ptr<Evaluator> evaluator;
+  std::optional<net::Socket> eval_push;
+  std::deque<std::string> eval_outbox;
+  int64_t last_eval_round = -1;
 
   nn::ModelShape shape;
   nn::PolicyNet net{nullptr};
@@ -117,6 +124,8 @@ struct Actor::Impl {
   // the deadline.
   void SendOutbox(const std::atomic<bool>& stop, double deadline);
   void MaybeStatus(double now, bool force);
+  // Queues finished evaluation games and sends what rank 0 takes at once.
+  void SendEvaluations();
 };
 
 absl::Status Actor::Impl::Init() {
@@ -188,6 +197,22 @@ absl::Status Actor::Impl::Init() {
   ASSIGN_OR_RETURN(opponents,
                    LeagueOpponentSource::Create(std::move(o), learner.get()));
 
+  if (!config::EvaluationAnchors(c).empty()) {
+    EvaluatorOptions eo;
+    eo.config = c;
+    eo.actor_id = options.actor_id;
+    eo.seed = c.env().seed();
+    ASSIGN_OR_RETURN(evaluator, Evaluator::Create(std::move(eo)));
+    net::SocketOptions eval_options;
+    eval_options.send_high_water_mark = 1000;
+    eval_options.linger_ms = 0;
+    ASSIGN_OR_RETURN(net::Socket ep, net::Socket::Create(
+                                         context, zmq::socket_type::push,
+                                         eval_options));
+    RETURN_IF_ERROR(ep.Connect(segment_endpoints.front()));
+    eval_push.emplace(std::move(ep));
+  }
+
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env_config, config::BatchedEnvConfigOf(c));
   // A restarted actor (same id) must not replay its predecessor's maps nor
   // reuse its game ids (the learner keys running returns by them).
@@ -254,6 +279,17 @@ absl::Status Actor::Impl::Adopt(trajectory::DecodedParameters decoded) {
     const std::vector<torch::Tensor> src_b = loaded->buffers();
     std::vector<torch::Tensor> dst_b = net->buffers();
     for (size_t i = 0; i < dst_b.size(); ++i) dst_b[i].copy_(src_b[i]);
+  }
+  if (new_run) last_eval_round = -1;
+  if (evaluator != nullptr && info.eval_every_updates > 0) {
+    const int64_t round = info.version / info.eval_every_updates;
+    if (round > last_eval_round) {
+      last_eval_round = round;
+      // `loaded` is the version's own copy of the weights.
+      evaluator->Schedule({info.run_id, info.version, loaded});
+      Say(absl::StrCat("evaluating version ", info.version, " against ",
+                       options.config.evaluation().anchors()));
+    }
   }
   params = info;
   have_params = true;
@@ -377,6 +413,21 @@ void Actor::Impl::SendOutbox(const std::atomic<bool>& stop, double deadline) {
   if (said) waiting_for.clear();
 }
 
+void Actor::Impl::SendEvaluations() {
+  if (evaluator == nullptr) return;
+  for (proto::Segment& s : evaluator->TakeResults()) {
+    if (eval_outbox.size() >= 1000) eval_outbox.pop_front();  // bounded
+    eval_outbox.push_back(s.SerializeAsString());
+  }
+  while (!eval_outbox.empty()) {
+    net::Frames frames;
+    frames.emplace_back(eval_outbox.front().data(), eval_outbox.front().size());
+    if (!eval_push->Send(frames, 0).ok()) return;  // later
+    ++counters.evaluation_games;
+    eval_outbox.pop_front();
+  }
+}
+
 void Actor::Impl::MaybeStatus(double now, bool force) {
   const double every = options.config.actor().status_every_seconds();
   if (!force && now - last_status < every) return;
@@ -386,15 +437,20 @@ void Actor::Impl::MaybeStatus(double now, bool force) {
   const int64_t batches = learner->batches() - status_act_batches;
   const LeagueOpponentSource::Counters& lc = opponents->counters();
   const int num_envs = worker->env().num_envs();
+  const std::string evaluation =
+      evaluator == nullptr
+          ? std::string()
+          : absl::StrCat(" | evaluation games ", counters.evaluation_games);
   Say(absl::StrFormat(
       "games %d | %.0f env-steps/s | learner inference %.1f ms/batch (%.0f%%) "
       "| segments %d (%.1f MB) | version %d | blocked %.1fs | league: %d "
-      "fetched, %d reported, %d rejected, %d self%s%s",
+      "fetched, %d reported, %d rejected, %d self%s%s%s",
       counters.games, steps * num_envs / dt,
       batches > 0 ? 1e3 * act_s / batches : 0.0, 100.0 * act_s / dt,
       counters.segments_sent, counters.bytes_sent / 1e6, counters.policy_version,
       counters.blocked_seconds, lc.fetches, lc.reported, lc.rejected,
       lc.self_fallbacks,
+      evaluation.c_str(),
       waiting_for.empty() ? "" : " | waiting for ",
       waiting_for.empty() ? "" : waiting_for.c_str()));
   if (!opponents->last_error().empty() && lc.transport_errors > 0) {
@@ -455,6 +511,7 @@ absl::Status Actor::Run(int64_t max_steps) {
     const size_t max_outbox = 2 * static_cast<size_t>(m.worker->env().num_envs());
     do {
       m.SendOutbox(stop_, util::MonotonicSeconds() + 1.0);
+      m.SendEvaluations();
       m.opponents->MaybeFlush();
       m.MaybeStatus(util::MonotonicSeconds(), false);
     } while (!stop_.load() && m.outbox.size() > max_outbox);
@@ -467,6 +524,9 @@ absl::Status Actor::Run(int64_t max_steps) {
     m.Say(absl::StrCat(m.outbox.size(), " segment(s) not sent: the learner "
                        "did not take them"));
   }
+  // The evaluation game in progress is dropped; the finished ones go out.
+  m.evaluator.reset();
+  m.SendEvaluations();
   if (absl::Status flushed = m.opponents->Flush(); !flushed.ok()) {
     m.Say(absl::StrCat("results not reported: ", flushed.message()));
   }

@@ -53,6 +53,7 @@ struct ActorCounters {
   int64_t bad_parameters = 0;  // parameter messages refused
   int64_t run_changes = 0;
   double blocked_seconds = 0;  // waiting for the learner to take segments
+  int64_t evaluation_games = 0;  // results sent to the learner
   int64_t policy_version = -1;
 };
 

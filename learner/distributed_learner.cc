@@ -19,6 +19,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "common/agents/match.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
 #include "common/net/zmq_util.h"
@@ -69,6 +70,8 @@ net::Frames FramesOf(const std::vector<std::string>& parts) {
   return frames;
 }
 
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
 // One update's figures.
 struct LearnerLog {
   int64_t update = 0, env_steps = 0;
@@ -86,6 +89,15 @@ struct LearnerLog {
   int64_t learner_entry = -1;
   double wait_seconds = 0, replay_seconds = 0, replay_us_per_step = 0,
          update_seconds = 0;
+  // Evaluation against the scripted anchors (their names fix the columns):
+  // the newest round with results.
+  struct Eval {
+    std::string anchor;
+    int64_t games = 0;
+    double win_rate = kNaN, low = kNaN, high = kNaN;
+  };
+  std::vector<Eval> eval;
+  double eval_version = kNaN;  // the round's first version
 };
 
 std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
@@ -128,8 +140,33 @@ std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
       {"replay_us_per_step", l.replay_us_per_step},
       {"update_seconds", l.update_seconds}};
   m.insert(m.end(), rest.begin(), rest.end());
+  if (!l.eval.empty()) m.push_back({"eval_version", l.eval_version});
+  for (const LearnerLog::Eval& e : l.eval) {
+    const std::string prefix = absl::StrCat("eval_", e.anchor, "_");
+    m.push_back({prefix + "games", static_cast<double>(e.games)});
+    m.push_back({prefix + "win_rate", e.win_rate});
+    m.push_back({prefix + "low", e.low});
+    m.push_back({prefix + "high", e.high});
+  }
   return m;
 }
+
+// " | eval@V anchor 0.62 [0.45 0.77] n=24 ..." (nothing before results).
+std::string EvalText(const LearnerLog& l) {
+  if (std::isnan(l.eval_version)) return "";
+  std::string text = absl::StrFormat(" | eval@%.0f", l.eval_version);
+  for (const LearnerLog::Eval& e : l.eval) {
+    if (e.games == 0) continue;
+    absl::StrAppendFormat(&text, " %s %.2f [%.2f %.2f] n=%d", e.anchor,
+                          e.win_rate, e.low, e.high, e.games);
+  }
+  return text;
+}
+
+// Evaluation games against one anchor in one round.
+struct EvalTally {
+  int64_t games = 0, wins = 0, draws = 0;
+};
 
 struct Incoming {
   proto::Segment segment;
@@ -250,6 +287,11 @@ struct DistributedLearner::Impl {
   bool snapshot_pending = false;
   double last_update_end = 0;
 
+  // Evaluation results by round (version / every_updates) and anchor, the
+  // newest few rounds (rank 0; shared with the intake thread, under mu).
+  std::vector<std::string> eval_anchors;
+  std::map<int64_t, std::map<std::string, EvalTally>> eval_rounds;
+
   // Episodes in progress: (actor, game, player) -> the learner's return.
   std::map<std::tuple<uint64_t, uint64_t, int>, double> returns;
 
@@ -286,6 +328,8 @@ struct DistributedLearner::Impl {
   absl::Status InitRunDir(bool* has_checkpoint);
   void IntakeLoop();
   void HandleSegment(const net::Frames& frames);
+  void HandleEvaluation(const proto::Segment& s);
+  void FillEvaluation(LearnerLog& log);
   void HandleRequest(net::Frames& frames);
   absl::Status Publish();
   absl::Status RegisterSnapshot();
@@ -489,7 +533,10 @@ absl::Status DistributedLearner::Impl::Init() {
 absl::Status DistributedLearner::Impl::FinishInit() {
   const proto::RunConfig& c = options.config;
   std::vector<std::string> columns;
-  for (auto& [name, value] : Metrics(LearnerLog{})) columns.push_back(name);
+  if (rank == 0) eval_anchors = config::EvaluationAnchors(c);
+  LearnerLog header;
+  FillEvaluation(header);
+  for (auto& [name, value] : Metrics(header)) columns.push_back(name);
   const std::string csv_path = run_dir + "/metrics.csv";
   absl::StatusOr<std::unique_ptr<util::CsvLog>> opened =
       util::CsvLog::Open(csv_path, columns, /*append=*/options.resume);
@@ -718,6 +765,7 @@ void DistributedLearner::Impl::HandleSegment(const net::Frames& frames) {
   if (s.model_fingerprint() != state.model_fingerprint) {
     return Drop("fingerprint");
   }
+  if (s.has_evaluation()) return HandleEvaluation(s);
   const int64_t current = version.load();
   if (s.policy_version() > current) return Drop("future_version");
   if (current - s.policy_version() >
@@ -729,6 +777,49 @@ void DistributedLearner::Impl::HandleSegment(const net::Frames& frames) {
     queue.push_back(std::move(in));
   }
   queue_cv.notify_one();
+}
+
+void DistributedLearner::Impl::HandleEvaluation(const proto::Segment& s) {
+  const proto::EvaluationGame& e = s.evaluation();
+  const int every = options.config.evaluation().every_updates();
+  const bool known =
+      std::find(eval_anchors.begin(), eval_anchors.end(), e.anchor()) !=
+      eval_anchors.end();
+  if (!known || every <= 0 || s.num_steps() != 0 || e.winner() < -1 ||
+      e.winner() > 1 || (s.learner_sides() != 1 && s.learner_sides() != 2) ||
+      s.policy_version() < 0 || s.policy_version() > version.load()) {
+    return Drop("malformed");
+  }
+  const int learner = s.learner_sides() == 1 ? 0 : 1;
+  std::lock_guard<std::mutex> lock(mu);
+  ++counters.evaluation_games;
+  EvalTally& t = eval_rounds[s.policy_version() / every][e.anchor()];
+  ++t.games;
+  if (e.winner() == learner) ++t.wins;
+  if (e.winner() == -1) ++t.draws;
+  while (eval_rounds.size() > 8) eval_rounds.erase(eval_rounds.begin());
+}
+
+void DistributedLearner::Impl::FillEvaluation(LearnerLog& log) {
+  if (eval_anchors.empty()) return;
+  for (const std::string& a : eval_anchors) log.eval.push_back({a});
+  std::lock_guard<std::mutex> lock(mu);
+  if (eval_rounds.empty()) return;
+  const auto& [round, tallies] = *eval_rounds.rbegin();
+  log.eval_version = static_cast<double>(
+      round * options.config.evaluation().every_updates());
+  for (LearnerLog::Eval& e : log.eval) {
+    auto it = tallies.find(e.anchor);
+    if (it == tallies.end()) continue;
+    const EvalTally& t = it->second;
+    const double score = t.wins + 0.5 * t.draws;
+    const agents::Interval ci =
+        agents::WilsonInterval(score, static_cast<double>(t.games));
+    e.games = t.games;
+    e.win_rate = score / static_cast<double>(t.games);
+    e.low = ci.low;
+    e.high = ci.high;
+  }
 }
 
 void DistributedLearner::Impl::HandleRequest(net::Frames& frames) {
@@ -772,6 +863,7 @@ absl::Status DistributedLearner::Impl::Publish() {
   }
   info.env_steps = state.env_steps;
   info.learner_entry_id = state.latest_snapshot_id;
+  info.eval_every_updates = options.config.evaluation().every_updates();
   auto frames = std::make_shared<const std::vector<std::string>>(
       trajectory::EncodeParameters(info, nn::SerializeWeights(net),
                                    options.config.learner().parameter_chunk_bytes()));
@@ -1062,6 +1154,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   log.replay_seconds = replay;
   log.replay_us_per_step =
       segment_steps > 0 ? 1e6 * replay / static_cast<double>(segment_steps) : 0;
+  FillEvaluation(log);
   WriteLog(log);
   std::vector<double> values;
   for (auto& [name, value] : Metrics(log)) values.push_back(value);
@@ -1083,13 +1176,13 @@ void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
       "p50 %.0f p95 %.0f max %.0f | queue %2d drop %d | episodes %2d ret "
       "%6.2f len %5.1f win %.2f ice %5.0f water %4.0f | pi %+.4f v %.4f ent "
       "%6.2f kl %.4f clip %.3f ev %+.2f | wait %.1fs replay %.1fs update "
-      "%.1fs | from actors %s\n",
+      "%.1fs | from actors %s%s\n",
       l.update, l.env_steps, l.sps, l.segments_per_s, l.bytes_per_step,
       l.lag_p50, l.lag_p95, l.lag_max, l.queue_depth, dropped, l.episodes,
       l.episode_return, l.episode_length, l.win_rate, l.ice_dug, l.water_made,
       l.ppo.policy_loss, l.ppo.value_loss, l.ppo.entropy, l.ppo.approx_kl,
       l.ppo.clip_fraction, l.ppo.explained_variance, l.wait_seconds,
-      l.replay_seconds, l.update_seconds, actors);
+      l.replay_seconds, l.update_seconds, actors, EvalText(l));
   options.console->flush();
 }
 

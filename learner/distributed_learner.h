@@ -88,6 +88,7 @@ struct IntakeCounters {
   std::map<std::string, int64_t> dropped;  // by reason
   int64_t parameter_requests = 0;
   int64_t bad_requests = 0;
+  int64_t evaluation_games = 0;  // evaluation results taken (rank 0)
 };
 
 class DistributedLearner {

@@ -26,6 +26,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -477,11 +478,13 @@ std::unique_ptr<Child> StartLeague(const std::string& dir,
 // does not write them.
 std::unique_ptr<Child> StartLearner(const std::string& run_dir,
                                     const std::string& league,
-                                    std::string* endpoints) {
+                                    std::string* endpoints,
+                                    const std::vector<std::string>& extra = {}) {
   std::unique_ptr<Child> learner = Child::Start(
       "learner",
       Concat({{LEARNER_BIN},
               TinyRun(),
+              extra,
               {"--set", "logging.run_dir=" + run_dir, "--set",
                "league.endpoint=" + league, "--set",
                "cluster.segment_endpoint=tcp://127.0.0.1:0", "--set",
@@ -1108,6 +1111,82 @@ TEST(DistributedTest, TwoLearnerRanksTrainAsOneStopTogetherAndResume) {
     ExpectStopsOnSigterm(*actor);
   }
   ExpectStopsOnSigterm(*league);
+}
+
+// Evaluation during training: every 3 updates the actor plays the
+// published version against each scripted anchor on its evaluation thread
+// (not trained on); the learner logs the win rates with their intervals in
+// metrics.csv and on the progress line.
+TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
+  ScopedTestFolder scoped;
+  const std::string dir = scoped.path();
+  const std::vector<std::string> evaluation = {
+      "--set", "evaluation.every_updates=3", "--set",
+      "evaluation.anchors=idle,ice_miner", "--set",
+      "evaluation.games_per_actor=2"};
+  std::string league_endpoint, endpoints_file;
+  std::unique_ptr<Child> league = StartLeague(dir, &league_endpoint);
+  ASSERT_NE(league, nullptr);
+  const std::string run_dir = dir + "/learner";
+  std::unique_ptr<Child> learner =
+      StartLearner(run_dir, league_endpoint, &endpoints_file, evaluation);
+  ASSERT_NE(learner, nullptr);
+  std::map<std::string, std::string> endpoints = KeyValues(endpoints_file);
+  std::unique_ptr<Child> actor = Child::Start(
+      "actor 0",
+      Concat({{ACTOR_BIN},
+              TinyRun(),
+              evaluation,
+              {"--actor_id", "0", "--set", "league.endpoint=" + league_endpoint,
+               "--set", "cluster.segment_endpoint=" + endpoints["segments"],
+               "--set", "cluster.parameter_endpoint=" + endpoints["parameters"],
+               "--set",
+               "cluster.parameter_request_endpoint=" +
+                   endpoints["parameter_requests"]}}));
+  ASSERT_NE(actor, nullptr);
+  // A progress line with both anchors' results of one round.
+  const std::optional<size_t> line = learner->WaitForLine(
+      [](const std::string& text) {
+        static const std::regex* const kBoth = new std::regex(
+            " \\| eval@[0-9]+ idle [0-9.]+ \\[[0-9. ]+\\] n=2 ice_miner "
+            "[0-9.]+ \\[[0-9. ]+\\] n=2");
+        return std::regex_search(text, *kBoth);
+      },
+      0, In(kPhaseSeconds));
+  ASSERT_TRUE(line.has_value()) << "no evaluation results on the progress line";
+  EXPECT_TRUE(actor->WaitForLineWith(": evaluating version ", 0, In(1))
+                  .has_value());
+  ExpectStopsOnSigterm(*actor);
+  ExpectStopsOnSigterm(*learner);
+  ExpectStopsOnSigterm(*league);
+
+  std::map<std::string, std::vector<double>> metrics =
+      ReadCsv(run_dir + "/metrics.csv");
+  for (const char* column :
+       {"eval_version", "eval_idle_games", "eval_idle_win_rate",
+        "eval_idle_low", "eval_idle_high", "eval_ice_miner_games",
+        "eval_ice_miner_win_rate", "eval_ice_miner_low",
+        "eval_ice_miner_high"}) {
+    ASSERT_EQ(metrics.count(column), 1u) << column;
+  }
+  const std::vector<double>& games = metrics["eval_ice_miner_games"];
+  ASSERT_FALSE(games.empty());
+  size_t row = games.size() - 1;
+  while (row > 0 && games[row] < 2) --row;
+  ASSERT_GE(games[row], 2) << "no round with two games against ice_miner";
+  EXPECT_EQ(std::fmod(metrics["eval_version"][row], 3.0), 0.0);
+  for (const char* anchor : {"idle", "ice_miner"}) {
+    SCOPED_TRACE(anchor);
+    const double rate = metrics[absl::StrCat("eval_", anchor, "_win_rate")][row];
+    const double low = metrics[absl::StrCat("eval_", anchor, "_low")][row];
+    const double high = metrics[absl::StrCat("eval_", anchor, "_high")][row];
+    EXPECT_LE(0.0, low);
+    EXPECT_LE(low, rate);
+    EXPECT_LE(rate, high);
+    EXPECT_LE(high, 1.0);
+  }
+  // An untrained policy starves its factories: ice_miner wins.
+  EXPECT_EQ(metrics["eval_ice_miner_win_rate"][row], 0.0);
 }
 
 }  // namespace

@@ -100,16 +100,28 @@ std::string ModelFile(const std::string& path) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
-    const PolicyAgentOptions& options) {
-  absl::StatusOr<nn::ModelShape> shape = config::ModelShapeOf(options.config);
-  if (!shape.ok()) return shape.status();
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
+    nn::PolicyNet net, const PolicyAgentOptions& options) {
   absl::StatusOr<rl::BatchedEnvConfig> env =
       config::BatchedEnvConfigOf(options.config);
   if (!env.ok()) return env.status();
   absl::StatusOr<rl::Spec> spec =
       rl::Spec::Create(env->env.map_size, env->features);
   if (!spec.ok()) return spec.status();
+  if (net->shape().in_channels != spec->num_planes()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "the network reads ", net->shape().in_channels,
+        " planes but the config's features are ", spec->num_planes()));
+  }
+  return std::unique_ptr<Agent>(new PolicyAgent(
+      options.name.empty() ? options.model_path : options.name, std::move(net),
+      *std::move(spec), *std::move(env), options.deterministic, options.seed));
+}
+
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
+    const PolicyAgentOptions& options) {
+  absl::StatusOr<nn::ModelShape> shape = config::ModelShapeOf(options.config);
+  if (!shape.ok()) return shape.status();
   const std::string file = ModelFile(options.model_path);
   std::ifstream in(file, std::ios::binary);
   if (!in) {
@@ -120,9 +132,7 @@ absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
   if (absl::Status s = nn::DeserializeWeights(net, bytes); !s.ok()) {
     return absl::DataLossError(absl::StrCat(file, ": ", s.message()));
   }
-  return std::unique_ptr<Agent>(new PolicyAgent(
-      options.name.empty() ? options.model_path : options.name, std::move(net),
-      *std::move(spec), *std::move(env), options.deterministic, options.seed));
+  return MakePolicyAgentOfNet(std::move(net), options);
 }
 
 absl::StatusOr<std::string> FindRunConfig(const std::string& model_path) {

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "common/nn/policy_net.h"
 #include "common/agents/scripted_agent.h"
 #include "proto/config.pb.h"
 
@@ -31,6 +32,14 @@ struct PolicyAgentOptions {
 // NotFound / DataLoss for a missing or unreadable model (naming the path).
 absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
     const PolicyAgentOptions& options);
+
+// The same for a network in memory (e.g. an actor's copy of the learner's
+// weights), which the agent then owns (model_path unused; name defaults to
+// it). Callers hand over a copy they no longer change: a PolicyNet is a
+// handle. InvalidArgument when the net's input planes do not match the
+// config's features.
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
+    nn::PolicyNet net, const PolicyAgentOptions& options);
 
 // The run config that belongs to a checkpoint: <run_dir>/config.textproto
 // for <run_dir>/checkpoints/ckpt-N[/model.pt] (the learner and train_local

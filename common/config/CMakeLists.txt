@@ -13,8 +13,8 @@ luxrl_cc_library(
   NAME config_run
   SRCS run_config.cc
   HDRS run_config.h
-  DEPS config_text luxrl_config_proto nn_shape rl_batched_env league_config
-       league_pfsp league_run_settings luxrl_fnv luxrl_status
+  DEPS agents_scripted config_text luxrl_config_proto nn_shape rl_batched_env
+       league_config league_pfsp league_run_settings luxrl_fnv luxrl_status
 )
 
 luxrl_cc_library(

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <algorithm>
+#include <set>
 #include <string_view>
 #include <utility>
 #include <string>
@@ -15,6 +16,8 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "common/agents/scripted_agent.h"
 #include "common/config/text_config.h"
 #include "common/rl/spec.h"
 #include "common/util/fnv.h"
@@ -190,6 +193,29 @@ void CheckActor(const proto::ActorConfig& a, Errors& errors) {
                     std::max(1, a.retry_initial_ms()));
 }
 
+void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
+  errors.IntAtLeast("evaluation.every_updates", e.every_updates(), 0);
+  errors.IntAtLeast("evaluation.games_per_actor", e.games_per_actor(), 1);
+  if (e.games_per_actor() > 1000) {
+    errors.Add(absl::StrCat("evaluation.games_per_actor must be at most 1000, "
+                            "got ",
+                            e.games_per_actor()));
+  }
+  const std::vector<std::string>& known = agents::ScriptedAgentNames();
+  std::vector<std::string> anchors = absl::StrSplit(e.anchors(), ',');
+  std::set<std::string> seen;
+  for (const std::string& name : anchors) {
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      errors.Add(absl::StrCat("evaluation.anchors: \"", name,
+                              "\" is no scripted agent (",
+                              absl::StrJoin(known, ", "), ")"));
+    } else if (!seen.insert(name).second) {
+      errors.Add(absl::StrCat("evaluation.anchors names \"", name,
+                              "\" twice"));
+    }
+  }
+}
+
 void CheckLearner(const proto::LearnerConfig& l, Errors& errors) {
   errors.IntAtLeast("learner.max_policy_lag", l.max_policy_lag(), 0);
   errors.IntAtLeast("learner.queue_segments", l.queue_segments(), 1);
@@ -277,10 +303,16 @@ absl::Status ValidateRunConfig(const proto::RunConfig& config) {
   }
   CheckLogging(config.logging(), errors);
   CheckActor(config.actor(), errors);
+  CheckEvaluation(config.evaluation(), errors);
   CheckLearner(config.learner(), errors);
   CheckCluster(config.cluster(), errors);
   CheckLimits(config, errors);
   return errors.ToStatus();
+}
+
+std::vector<std::string> EvaluationAnchors(const proto::RunConfig& config) {
+  if (config.evaluation().every_updates() <= 0) return {};
+  return absl::StrSplit(config.evaluation().anchors(), ',');
 }
 
 std::vector<std::string> FeatureNames(const proto::RunConfig& config) {

@@ -33,6 +33,10 @@ absl::StatusOr<proto::RunConfig> LoadRunConfig(
 // "<field path> ...", e.g. "ppo.gamma must be in [0, 1], got 1.5".
 absl::Status ValidateRunConfig(const proto::RunConfig& config);
 
+// The scripted anchors evaluated during training (evaluation.anchors), or
+// none when evaluation is off. Valid for a validated config.
+std::vector<std::string> EvaluationAnchors(const proto::RunConfig& config);
+
 // The feature plane names (the paper's 17 when the list is empty).
 std::vector<std::string> FeatureNames(const proto::RunConfig& config);
 

@@ -35,6 +35,7 @@ std::vector<std::string> EncodeParameters(const ParameterInfo& info,
     p.set_value_norm_std(info.value_norm_std);
     p.set_env_steps(info.env_steps);
     p.set_learner_entry_id(info.learner_entry_id);
+    p.set_eval_every_updates(info.eval_every_updates);
     frames.push_back(p.SerializeAsString());
   }
   return frames;
@@ -101,6 +102,7 @@ absl::StatusOr<DecodedParameters> DecodeParameters(
   out.info.value_norm_std = first.value_norm_std();
   out.info.env_steps = first.env_steps();
   out.info.learner_entry_id = first.learner_entry_id();
+  out.info.eval_every_updates = first.eval_every_updates();
   return out;
 }
 

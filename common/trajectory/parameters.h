@@ -25,6 +25,7 @@ struct ParameterInfo {
   double value_norm_mean = 0, value_norm_std = 1;
   int64_t env_steps = 0;
   int64_t learner_entry_id = -1;
+  int32_t eval_every_updates = 0;  // the learner's evaluation schedule
 };
 
 struct DecodedParameters {
