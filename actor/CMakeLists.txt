@@ -30,7 +30,8 @@ luxrl_cc_library(
   NAME actor_lib
   SRCS actor.cc
   HDRS actor.h
-  DEPS actor_evaluator actor_league_opponents rollout_segment_sink rollout_worker
+  DEPS actor_evaluator actor_league_opponents league_anchors rollout_segment_sink
+       rollout_worker
        trajectory_parameters trajectory_segment config_run league_client
        luxrl_net luxrl_clock luxrl_seed absl::str_format absl::strings
 )

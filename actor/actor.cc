@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <deque>
+#include <map>
 #include <optional>
 #include <random>
 #include <string>
@@ -26,6 +27,7 @@
 #include "common/util/clock.h"
 #include "common/util/seed.h"
 #include "common/util/status_macros.h"
+#include "league/anchors.h"
 #include "league/client.h"
 #include "proto/trajectory.pb.h"
 
@@ -82,6 +84,12 @@ struct Actor::Impl {
   std::optional<net::Socket> eval_push;
   std::deque<std::string> eval_outbox;
   int64_t last_eval_round = -1;
+  // Evaluation games rated in the league against the anchors' entries
+  // (found by player id; looked up again at most every 10 s while one is
+  // missing).
+  std::map<std::string, int64_t> anchor_entries;
+  double anchors_looked_up = -1e9;
+  std::deque<league::Report> eval_reports;
 
   nn::ModelShape shape;
   nn::PolicyNet net{nullptr};
@@ -126,6 +134,9 @@ struct Actor::Impl {
   void MaybeStatus(double now, bool force);
   // Queues finished evaluation games and sends what rank 0 takes at once.
   void SendEvaluations();
+  // Reports them to the league as games of the learner's entry against the
+  // anchor's.
+  void RateEvaluations(const std::vector<proto::Segment>& games);
 };
 
 absl::Status Actor::Impl::Init() {
@@ -286,7 +297,8 @@ absl::Status Actor::Impl::Adopt(trajectory::DecodedParameters decoded) {
     if (round > last_eval_round) {
       last_eval_round = round;
       // `loaded` is the version's own copy of the weights.
-      evaluator->Schedule({info.run_id, info.version, loaded});
+      evaluator->Schedule(
+          {info.run_id, info.version, info.learner_entry_id, loaded});
       Say(absl::StrCat("evaluating version ", info.version, " against ",
                        options.config.evaluation().anchors()));
     }
@@ -415,16 +427,60 @@ void Actor::Impl::SendOutbox(const std::atomic<bool>& stop, double deadline) {
 
 void Actor::Impl::SendEvaluations() {
   if (evaluator == nullptr) return;
-  for (proto::Segment& s : evaluator->TakeResults()) {
+  std::vector<proto::Segment> results = evaluator->TakeResults();
+  for (proto::Segment& s : results) {
     if (eval_outbox.size() >= 1000) eval_outbox.pop_front();  // bounded
     eval_outbox.push_back(s.SerializeAsString());
   }
+  RateEvaluations(results);
   while (!eval_outbox.empty()) {
     net::Frames frames;
     frames.emplace_back(eval_outbox.front().data(), eval_outbox.front().size());
     if (!eval_push->Send(frames, 0).ok()) return;  // later
     ++counters.evaluation_games;
     eval_outbox.pop_front();
+  }
+}
+
+void Actor::Impl::RateEvaluations(const std::vector<proto::Segment>& games) {
+  const double now = util::MonotonicSeconds();
+  for (const proto::Segment& s : games) {
+    const proto::EvaluationGame& e = s.evaluation();
+    if (e.learner_entry_id() < 0) continue;  // no snapshot to rate yet
+    if (!anchor_entries.count(e.anchor()) && now - anchors_looked_up > 10) {
+      anchors_looked_up = now;
+      absl::StatusOr<std::vector<proto::EntryMsg>> pool =
+          league_client->ListPool();
+      if (pool.ok()) {
+        for (const proto::EntryMsg& entry : *pool) {
+          std::optional<std::string> agent =
+              league::ScriptedAgentOfPlayerId(entry.player_id());
+          if (entry.anchor() && agent.has_value()) {
+            anchor_entries[*agent] = entry.id();
+          }
+        }
+      }
+    }
+    auto it = anchor_entries.find(e.anchor());
+    if (it == anchor_entries.end()) continue;  // not registered: unrated
+    const int learner = s.learner_sides() == 1 ? 0 : 1;
+    league::Report r;
+    r.a = e.learner_entry_id();
+    r.b = it->second;
+    r.outcome = e.winner() == -1        ? league::Outcome::kDraw
+                : e.winner() == learner ? league::Outcome::kWin
+                                        : league::Outcome::kLoss;
+    if (eval_reports.size() >= 1000) eval_reports.pop_front();
+    eval_reports.push_back(r);
+  }
+  if (eval_reports.empty()) return;
+  const std::vector<league::Report> batch(eval_reports.begin(),
+                                          eval_reports.end());
+  absl::StatusOr<std::vector<absl::Status>> sent = league_client->Report(batch);
+  if (!sent.ok()) return;  // kept for the next results
+  eval_reports.clear();
+  for (const absl::Status& one : *sent) {
+    if (one.ok()) ++counters.evaluation_rated;
   }
 }
 
@@ -440,7 +496,8 @@ void Actor::Impl::MaybeStatus(double now, bool force) {
   const std::string evaluation =
       evaluator == nullptr
           ? std::string()
-          : absl::StrCat(" | evaluation games ", counters.evaluation_games);
+          : absl::StrCat(" | evaluation games ", counters.evaluation_games,
+                         " (", counters.evaluation_rated, " rated)");
   Say(absl::StrFormat(
       "games %d | %.0f env-steps/s | learner inference %.1f ms/batch (%.0f%%) "
       "| segments %d (%.1f MB) | version %d | blocked %.1fs | league: %d "

@@ -54,6 +54,7 @@ struct ActorCounters {
   int64_t run_changes = 0;
   double blocked_seconds = 0;  // waiting for the learner to take segments
   int64_t evaluation_games = 0;  // results sent to the learner
+  int64_t evaluation_rated = 0;  // of those, rated in the league
   int64_t policy_version = -1;
 };
 

@@ -162,6 +162,7 @@ void Evaluator::Play(const EvaluationJob& job) {
         eval->add_lichen(outcome->lichen[p]);
       }
       eval->set_turns(outcome->turns);
+      eval->set_learner_entry_id(job.learner_entry_id);
       ++games_played_;
       std::lock_guard<std::mutex> lock(mu_);
       results_.push_back(std::move(s));

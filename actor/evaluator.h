@@ -38,6 +38,7 @@ struct EvaluatorOptions {
 struct EvaluationJob {
   uint64_t run_id = 0;
   int64_t policy_version = 0;
+  int64_t learner_entry_id = -1;  // the league entry standing for it
   nn::PolicyNet net{nullptr};  // a copy of the weights, owned from now on
 };
 

@@ -26,7 +26,8 @@ proto::RunConfig EvalConfig(const std::string& anchors) {
 
 EvaluationJob JobOf(const proto::RunConfig& c, int64_t version) {
   torch::manual_seed(7);
-  return {0xabcdULL, version, nn::PolicyNet(*config::ModelShapeOf(c))};
+  return {0xabcdULL, version, /*learner_entry_id=*/7,
+          nn::PolicyNet(*config::ModelShapeOf(c))};
 }
 
 std::vector<proto::Segment> Evaluate(const proto::RunConfig& c,
@@ -68,6 +69,7 @@ TEST(EvaluatorTest, PlaysEachAnchorOnBothSidesReproducibly) {
     const int64_t r1 = s.evaluation().final_rewards(1);
     EXPECT_EQ(s.evaluation().winner(), r0 > r1 ? 0 : r1 > r0 ? 1 : -1);
     EXPECT_GT(s.evaluation().turns(), 0);
+    EXPECT_EQ(s.evaluation().learner_entry_id(), 7);
     maps.insert(s.map_seed());
   }
   EXPECT_EQ(maps.size(), 4u);

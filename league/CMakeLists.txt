@@ -22,8 +22,16 @@ luxrl_cc_test(
 
 luxrl_cc_test(
   NAME league_pfsp_test
-  SRCS payoff_test.cc sampling_test.cc
-  DEPS league_pfsp luxrl_status_matchers
+  SRCS anchors_test.cc payoff_test.cc sampling_test.cc
+  DEPS league_anchors league_pfsp luxrl_status_matchers
+)
+
+# Scripted agents as anchor entries (player ids, fixed ratings).
+luxrl_cc_library(
+  NAME league_anchors
+  SRCS anchors.cc
+  HDRS anchors.h
+  DEPS league_trueskill
 )
 
 # The plain record types (checkpoint info, entry, report) shared by pool,

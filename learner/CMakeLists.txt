@@ -51,7 +51,7 @@ luxrl_cc_library(
   NAME learner_distributed
   SRCS distributed_learner.cc
   HDRS distributed_learner.h
-  DEPS agents_match learner_checkpoint learner_collectives learner_ppo
+  DEPS agents_match league_anchors learner_checkpoint learner_collectives learner_ppo
        learner_segment_batch learner_trainer rollout_worker trajectory_parameters trajectory_segment config_run
        config_text league_client luxrl_net luxrl_clock luxrl_csv_log luxrl_seed
        luxrl_file_system absl::str_format absl::strings

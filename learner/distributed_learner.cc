@@ -31,6 +31,7 @@
 #include "common/util/fnv.h"
 #include "common/util/seed.h"
 #include "common/util/status_macros.h"
+#include "league/anchors.h"
 #include "league/client.h"
 #include "learner/collectives.h"
 #include "learner/ppo.h"
@@ -334,6 +335,9 @@ struct DistributedLearner::Impl {
   absl::Status Publish();
   absl::Status RegisterSnapshot();
   absl::Status AdoptSnapshot();
+  // Registers the evaluation anchors missing from the league.
+  absl::Status EnsureAnchors();
+  bool anchors_pending = false;
   absl::Status SaveCheckpoint();
   absl::Status Update(const std::atomic<bool>& stop);
   void WriteLog(const LearnerLog& log);
@@ -557,6 +561,13 @@ absl::Status DistributedLearner::Impl::FinishInit() {
       Say(absl::StrCat("league not reachable yet (", s.message(),
                        "); the snapshot is registered when it is"));
       snapshot_pending = true;
+    }
+  }
+  if (rank == 0 && !eval_anchors.empty()) {
+    if (absl::Status s = EnsureAnchors(); !s.ok()) {
+      Say(absl::StrCat("evaluation anchors not registered yet (", s.message(),
+                       "); retried after each update"));
+      anchors_pending = true;
     }
   }
   if (rank == 0) RETURN_IF_ERROR(Publish());
@@ -919,6 +930,28 @@ absl::Status DistributedLearner::Impl::AdoptSnapshot() {
   return RegisterSnapshot();
 }
 
+absl::Status DistributedLearner::Impl::EnsureAnchors() {
+  ASSIGN_OR_RETURN(std::vector<proto::EntryMsg> pool, league->ListPool());
+  for (const std::string& name : eval_anchors) {
+    const std::string player = league::ScriptedAnchorPlayerId(name);
+    const bool present =
+        std::any_of(pool.begin(), pool.end(), [&](const proto::EntryMsg& e) {
+          return e.anchor() && e.player_id() == player;
+        });
+    if (present) continue;
+    league::CheckpointInfo info;
+    info.player_id = player;
+    info.config_hash = "scripted";
+    ASSIGN_OR_RETURN(proto::EntryMsg entry,
+                     league->AddAnchor(info, "",
+                                       league::ScriptedAnchorRating(name)));
+    Say(absl::StrFormat("league anchor %d: %s (mu %.0f)", entry.id(), player,
+                        entry.rating().mu()));
+  }
+  anchors_pending = false;
+  return absl::OkStatus();
+}
+
 absl::Status DistributedLearner::Impl::SaveCheckpoint() {
   if (value_norm != nullptr) state.value_norm = value_norm->moments();
   RETURN_IF_ERROR(WriteCheckpoint(run_dir + "/checkpoints", net, *optimizer,
@@ -1110,6 +1143,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
                        s.message()));
     }
   }
+  if (anchors_pending) EnsureAnchors().IgnoreError();  // said at start-up
   if (rank == 0) {
     RETURN_IF_ERROR(Publish());
   } else {

@@ -1156,6 +1156,20 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
   ASSERT_TRUE(line.has_value()) << "no evaluation results on the progress line";
   EXPECT_TRUE(actor->WaitForLineWith(": evaluating version ", 0, In(1))
                   .has_value());
+  // The learner registered both anchors with the league, and the actor
+  // rated its evaluation games there (the learner's snapshot vs the anchor).
+  EXPECT_TRUE(learner->WaitForLineWith("scripted:idle (mu 10)", 0, In(1))
+                  .has_value());
+  EXPECT_TRUE(learner->WaitForLineWith("scripted:ice_miner (mu 25)", 0, In(1))
+                  .has_value());
+  const std::optional<size_t> rated = actor->WaitForLine(
+      [](const std::string& text) {
+        static const std::regex* const kRated =
+            new std::regex("evaluation games [0-9]+ \\([1-9][0-9]* rated\\)");
+        return std::regex_search(text, *kRated);
+      },
+      0, In(kPhaseSeconds));
+  EXPECT_TRUE(rated.has_value()) << "no evaluation game rated in the league";
   ExpectStopsOnSigterm(*actor);
   ExpectStopsOnSigterm(*learner);
   ExpectStopsOnSigterm(*league);
