@@ -1,6 +1,8 @@
-// lux_trace_check and lux_map --check run as processes on broken input: they
-// must exit with their error codes and a message, never abort (134) or pass.
+// The command-line tools as processes: lux_trace_check and lux_map --check on
+// broken input exit with their error codes and a message (never abort (134)
+// or pass); lux_match, lux_agent and deploy/package_agent.sh play games.
 #include <algorithm>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -9,8 +11,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
 #include "absl/strings/str_split.h"
 #include "common/lux/testing/gzip_files.h"
 #include "common/lux/trace.h"
@@ -27,6 +31,7 @@ using ::luxrl::lux::testing::GzipLines;
 using ::luxrl::lux::testing::ScopedTestFolder;
 using ::luxrl::testing::ProcessResult;
 using ::luxrl::testing::RunProcess;
+using ::luxrl::testing::Subprocess;
 using ::testing::AllOf;
 using ::testing::HasSubstr;
 using ::testing::IsEmpty;
@@ -251,6 +256,74 @@ TEST(LuxAgentProcessTest, BadInputGetsAnswersAndBadArgumentsExit2) {
   r = RunProcess({agent, "--model", "/nonexistent/ckpt-1"});
   EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_THAT(r.err, HasSubstr("/nonexistent/ckpt-1")) << r;
+}
+
+// lux_match plays league entries (league:ID with --league): a scripted
+// anchor as its agent, a checkpoint entry with the run config given beside
+// it (the same games as the checkpoint file); bad entries exit 2.
+TEST(LuxMatchProcessTest, PlaysLeagueEntries) {
+  ScopedTestFolder folder;
+  const std::string ckpt = TrainTinyCheckpoint(folder.path() + "/run");
+  std::unique_ptr<Subprocess> server = Subprocess::Start(
+      {LEAGUE_SERVER_BIN, "--league_dir", folder.path() + "/league",
+       "--endpoint", "tcp://127.0.0.1:0"});
+  ASSERT_NE(server, nullptr);
+  const std::optional<std::string> serving =
+      server->ReadStdoutUntil("league_server: serving");
+  ASSERT_TRUE(serving.has_value());
+  const size_t on = serving->find(" on ") + 4;
+  const std::string endpoint = serving->substr(on, serving->find(' ', on) - on);
+  const auto registered = [&](const std::vector<std::string>& args) {
+    std::vector<std::string> argv = {LEAGUE_CTL_BIN, "--endpoint", endpoint,
+                                     "register"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    const ProcessResult r = RunProcess(argv);
+    EXPECT_EQ(r.exit_code, 0) << r;
+    return std::string(absl::StripAsciiWhitespace(r.out));
+  };
+  const std::string net_id = registered(
+      {"--player", "main", "--version", "1", "--blob", ckpt + "/model.pt"});
+  const std::string anchor_id =
+      registered({"--player", "scripted:ice_miner", "--version", "0",
+                  "--anchor", "--mu", "25", "--sigma", "1"});
+  const auto summary = [](const std::string& out) {
+    return out.substr(out.find('\n'));  // without the names line
+  };
+  ProcessResult by_name = RunProcess(
+      {LUX_MATCH_BIN, "--a", "ice_miner", "--b", "idle", "--games", "2"});
+  ProcessResult by_entry =
+      RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a",
+                  "league:" + anchor_id, "--b", "idle", "--games", "2"});
+  ASSERT_EQ(by_entry.exit_code, 0) << by_entry;
+  EXPECT_EQ(summary(absl::StrReplaceAll(by_entry.out,
+                                        {{"league:" + anchor_id, "ice_miner"}})),
+            summary(by_name.out));
+  const std::string config = folder.path() + "/run/config.textproto";
+  ASSERT_EQ(RunProcess({LUX_MATCH_BIN, "--a", ckpt, "--b", "random", "--games",
+                        "1", "--replay", folder.path() + "/r0"})
+                .exit_code,
+            0);
+  by_entry = RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a",
+                         "league:" + net_id, "--a_config", config, "--b",
+                         "random", "--games", "1", "--replay",
+                         folder.path() + "/r1"});
+  ASSERT_EQ(by_entry.exit_code, 0) << by_entry;
+  EXPECT_EQ(ReadJson(folder.path() + "/r1/game-0-seed-0.json")["actions"],
+            ReadJson(folder.path() + "/r0/game-0-seed-0.json")["actions"]);
+
+  ProcessResult r = RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a",
+                                "league:" + net_id, "--b", "idle"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("needs its run's config")) << r;
+  r = RunProcess(
+      {LUX_MATCH_BIN, "--league", endpoint, "--a", "league:999", "--b", "idle"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("league entry 999")) << r;
+  r = RunProcess({LUX_MATCH_BIN, "--a", "league:1", "--b", "idle"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("needs --league ENDPOINT")) << r;
+  server->Signal(SIGTERM);
+  EXPECT_EQ(server->Wait().exit_code, 0);
 }
 
 // deploy/package_agent.sh packs a checkpoint with lux_agent and every

@@ -53,7 +53,8 @@ luxrl_cc_binary(
   NAME lux_match
   SRCS lux_match.cc
   DEPS agents_kit_protocol agents_match agents_policy agents_scripted
-       config_run config_run_args lux_render absl::strings absl::str_format
+       config_run config_run_args league_anchors league_client lux_render
+       nn_policy absl::strings absl::str_format
 )
 
 luxrl_cc_binary(

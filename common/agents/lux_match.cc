@@ -4,7 +4,8 @@
 //
 //   lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] [--threads T]
 //             [--csv FILE] [--replay DIR] [--png DIR [--every K] [--scale S]]
-//             [--a_config FILE] [--b_config FILE] [--deterministic]
+//             [--a_config FILE] [--b_config FILE] [--league ENDPOINT]
+//             [--deterministic]
 //
 // SPEC is a scripted agent's name (common/agents/scripted_agent.h), a
 // checkpoint (its folder or model.pt; the run config is found beside it, as
@@ -13,6 +14,9 @@
 // protocol as the official runner does (a new process per game; "{seed}" in
 // COMMAND becomes the game's seed for that side, so
 // cmd:"lux_agent --agent random --seed {seed}" plays as --a random does).
+// league:ID is a league entry (with --league ENDPOINT): a scripted anchor
+// plays as that agent, a checkpoint with the run config given by --a_config
+// / --b_config (the league keeps only the config's hash).
 // Networks sample their actions (seeded per game) unless --deterministic.
 // --games N plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0
 // on even games and as player_1 on odd ones. --csv writes one row per game;
@@ -51,59 +55,150 @@
 #include "common/config/run_args.h"
 #include "common/config/run_config.h"
 #include "common/lux/render.h"
+#include "common/nn/policy_net.h"
+#include "league/anchors.h"
+#include "league/client.h"
 #include "torch/torch.h"
 
 namespace luxrl::agents {
 namespace {
 
 struct Flags {
-  std::string a, b, csv, replay, a_config, b_config, png;
+  std::string a, b, csv, replay, a_config, b_config, png, league;
   int games = 20, threads = 1, every = 50, scale = 6;
   int64_t seeds = 0;
   bool deterministic = false;
 };
 
-// A scripted agent by name, else a checkpoint with its run config (loaded
-// once: `config` caches it).
-absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(
-    const std::string& spec, const std::string& config_path,
-    std::optional<proto::RunConfig>& config, bool deterministic,
-    uint64_t seed) {
+// What one side's SPEC names, resolved once (files read, league entry
+// fetched); agents are then made per game from it.
+struct Side {
+  std::string spec;
+  std::string scripted;    // a scripted agent (also a league anchor)
+  std::string command;     // cmd:COMMAND
+  std::string model_path;  // a checkpoint
+  std::string weights;     // a league entry's checkpoint bytes
+  std::optional<proto::RunConfig> config;
+};
+
+absl::StatusOr<proto::RunConfig> LoadConfig(const std::string& path) {
+  return config::LoadRunConfig(path, {});
+}
+
+absl::StatusOr<Side> Resolve(const std::string& spec,
+                             const std::string& config_path,
+                             const std::string& league_endpoint) {
+  Side side;
+  side.spec = spec;
   const std::vector<std::string>& names = ScriptedAgentNames();
   if (std::find(names.begin(), names.end(), spec) != names.end()) {
-    return MakeScriptedAgent(spec, seed);
+    side.scripted = spec;
+    return side;
   }
   if (absl::StartsWith(spec, "cmd:")) {
-    ExternalAgentOptions o;
-    o.command =
-        absl::StrReplaceAll(spec.substr(4), {{"{seed}", absl::StrCat(seed)}});
-    if (o.command.empty()) {
+    side.command = spec.substr(4);
+    if (side.command.empty()) {
       return absl::InvalidArgumentError("cmd: needs a command");
     }
-    o.name = spec.substr(4);
+    return side;
+  }
+  if (absl::StartsWith(spec, "league:")) {
+    int64_t id = 0;
+    if (!absl::SimpleAtoi(spec.substr(7), &id) || id < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("\"", spec, "\": league:ID needs an entry id"));
+    }
+    if (league_endpoint.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("\"", spec, "\" needs --league ENDPOINT"));
+    }
+    zmq::context_t context(1);
+    league::ClientOptions o;
+    o.endpoint = league_endpoint;
+    absl::StatusOr<std::unique_ptr<league::LeagueClient>> client =
+        league::LeagueClient::Connect(context, o);
+    if (!client.ok()) return client.status();
+    proto::EntryMsg entry;
+    absl::StatusOr<std::string> blob = (*client)->GetCheckpoint(id, &entry);
+    if (!blob.ok()) {
+      return absl::Status(blob.status().code(),
+                          absl::StrCat("league entry ", id, " at ",
+                                       league_endpoint, ": ",
+                                       blob.status().message()));
+    }
+    std::optional<std::string> agent =
+        league::ScriptedAgentOfPlayerId(entry.player_id());
+    if (entry.anchor() && agent.has_value()) {
+      if (std::find(names.begin(), names.end(), *agent) == names.end()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "league entry ", id, " is the anchor of an unknown scripted agent \"",
+            *agent, "\""));
+      }
+      side.scripted = *agent;
+      return side;
+    }
+    if (blob->empty()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "league entry ", id, " (", entry.player_id(),
+          ") has no checkpoint to play"));
+    }
+    if (config_path.empty()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "league entry ", id, " needs its run's config (--a_config or "
+          "--b_config; the league keeps only its hash)"));
+    }
+    absl::StatusOr<proto::RunConfig> config = LoadConfig(config_path);
+    if (!config.ok()) return config.status();
+    side.config = *config;
+    side.weights = *std::move(blob);
+    return side;
+  }
+  std::string path = config_path;
+  if (path.empty()) {
+    absl::StatusOr<std::string> found = FindRunConfig(spec);
+    if (!found.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "\"", spec, "\" is no scripted agent (", absl::StrJoin(names, ", "),
+          ") and no checkpoint with a config: ", found.status().message()));
+    }
+    path = *found;
+  }
+  absl::StatusOr<proto::RunConfig> config = LoadConfig(path);
+  if (!config.ok()) return config.status();
+  side.config = *config;
+  side.model_path = spec;
+  return side;
+}
+
+// One game's agent of a resolved side, seeded for that game ("{seed}" in a
+// command becomes the seed).
+absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(const Side& side,
+                                                 bool deterministic,
+                                                 uint64_t seed) {
+  if (!side.scripted.empty()) return MakeScriptedAgent(side.scripted, seed);
+  if (!side.command.empty()) {
+    ExternalAgentOptions o;
+    o.command =
+        absl::StrReplaceAll(side.command, {{"{seed}", absl::StrCat(seed)}});
+    o.name = side.command;
     return std::make_unique<ExternalAgent>(o);
   }
-  if (!config.has_value()) {
-    std::string path = config_path;
-    if (path.empty()) {
-      absl::StatusOr<std::string> found = FindRunConfig(spec);
-      if (!found.ok()) {
-        return absl::InvalidArgumentError(absl::StrCat(
-            "\"", spec, "\" is no scripted agent (", absl::StrJoin(names, ", "),
-            ") and no checkpoint with a config: ", found.status().message()));
-      }
-      path = *found;
-    }
-    absl::StatusOr<proto::RunConfig> loaded = config::LoadRunConfig(path, {});
-    if (!loaded.ok()) return loaded.status();
-    config = *loaded;
-  }
   PolicyAgentOptions o;
-  o.model_path = spec;
-  o.config = *config;
+  o.model_path = side.model_path;
+  o.config = *side.config;
   o.deterministic = deterministic;
   o.seed = seed;
-  return MakePolicyAgent(o);
+  if (side.weights.empty()) return MakePolicyAgent(o);
+  absl::StatusOr<nn::ModelShape> shape = config::ModelShapeOf(*side.config);
+  if (!shape.ok()) return shape.status();
+  nn::PolicyNet net(*shape);
+  if (absl::Status s = nn::DeserializeWeights(net, side.weights); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        side.spec, ": its checkpoint does not fit the config's model: ",
+        s.message()));
+  }
+  o.name = side.spec;
+  return MakePolicyAgentOfNet(std::move(net), o);
 }
 
 bool Parse(int argc, char** argv, Flags& f, std::string* error) {
@@ -126,6 +221,7 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
                text("--csv", &f.csv) || text("--replay", &f.replay) ||
                text("--a_config", &f.a_config) ||
                text("--b_config", &f.b_config) || text("--png", &f.png) ||
+               text("--league", &f.league) ||
                number("--every", &f.every, 1, 1000) ||
                number("--scale", &f.scale, 1, lux::kMaxRenderScale) ||
                number("--games", &f.games, 1, 1000000) ||
@@ -166,17 +262,20 @@ int Main(int argc, char** argv) {
   }
   // One torch thread per game thread.
   at::set_num_threads(1);
-  std::optional<proto::RunConfig> configs[2];
+  Side sides[2];
   for (int side = 0; side < 2; ++side) {
+    absl::StatusOr<Side> resolved =
+        Resolve(side == 0 ? flags.a : flags.b,
+                side == 0 ? flags.a_config : flags.b_config, flags.league);
     absl::StatusOr<std::unique_ptr<Agent>> probe =
-        MakeAgent(side == 0 ? flags.a : flags.b,
-                  side == 0 ? flags.a_config : flags.b_config, configs[side],
-                  flags.deterministic, 0);
+        resolved.ok() ? MakeAgent(*resolved, flags.deterministic, 0)
+                      : absl::StatusOr<std::unique_ptr<Agent>>(resolved.status());
     if (!probe.ok()) {
       std::fprintf(stderr, "lux_match: %s\n",
                    std::string(probe.status().message()).c_str());
       return 2;
     }
+    sides[side] = *std::move(resolved);
   }
   for (const std::string& dir : {flags.replay, flags.png}) {
     if (dir.empty()) continue;
@@ -199,14 +298,12 @@ int Main(int argc, char** argv) {
       Played& p = games[static_cast<size_t>(g)];
       p.seed = flags.seeds + g / 2;
       p.a_first = g % 2 == 0;
-      // Agents seeded by the game: reproducible whatever the threads (the
-      // configs were loaded above; a second load of the model cannot fail
-      // differently).
-      std::optional<proto::RunConfig> ca = configs[0], cb = configs[1];
-      std::unique_ptr<Agent> a = *MakeAgent(flags.a, flags.a_config, ca,
-                                            flags.deterministic, 2 * g + 1);
-      std::unique_ptr<Agent> b = *MakeAgent(flags.b, flags.b_config, cb,
-                                            flags.deterministic, 2 * g + 2);
+      // Agents seeded by the game: reproducible whatever the threads (made
+      // once above; a second load of the model cannot fail differently).
+      std::unique_ptr<Agent> a =
+          *MakeAgent(sides[0], flags.deterministic, 2 * g + 1);
+      std::unique_ptr<Agent> b =
+          *MakeAgent(sides[1], flags.deterministic, 2 * g + 2);
       nlohmann::ordered_json replay;
       nlohmann::ordered_json* out = flags.replay.empty() ? nullptr : &replay;
       std::function<void(const lux::Game&)> draw;
