@@ -26,7 +26,7 @@ luxrl_cc_library(
 
 luxrl_cc_test(
   NAME agents_test
-  SRCS scripted_agent_test.cc match_test.cc kit_protocol_test.cc
+  SRCS scripted_agent_test.cc match_test.cc kit_protocol_test.cc encoded_agent_test.cc
   DEPS agents_kit_protocol agents_match agents_scripted lux_json
        luxrl_status_matchers
 )

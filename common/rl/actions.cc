@@ -20,6 +20,9 @@
 //   factory         build light -> 0, build heavy -> 1, water -> 2,
 //                   NOOP -> no entry
 // Out-of-range component values decode as NOOP (never an out-of-space action).
+// EncodeActions goes the other way (engine actions, e.g. a scripted agent's,
+// to the nearest choices); it inverts DecodeActions where the table is
+// one-to-one (actions.h lists what it loses).
 // With skip_unchanged_queue, a robot whose queue front already equals the
 // decoded action gets no entry (it runs that front; no queue cost).
 //
@@ -186,6 +189,17 @@ uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u,
 
 int CeilDiv(int a, int b) { return (a + b - 1) / b; }
 
+// What a transfer choice of resource `r` and amount bucket `k` moves for
+// `unit` (the decoding table's amount).
+int64_t TransferAmount(const lux::Unit& unit, int r, int k,
+                       const lux::EnvConfig& config) {
+  const int res = kLuxTransferResource[r];
+  const int64_t held = res == 0   ? unit.cargo.ice
+                       : res == 1 ? unit.cargo.ore
+                                  : unit.power;
+  return ClampAmount(held * kAmountPercent[k] / 100, config);
+}
+
 }  // namespace
 
 void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
@@ -280,13 +294,9 @@ std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
           choice.resource < 0 || choice.resource >= kTransferResources) {
         break;
       }
-      const int res = kLuxTransferResource[choice.resource];
-      const int64_t held = res == 0   ? unit.cargo.ice
-                           : res == 1 ? unit.cargo.ore
-                                      : unit.power;
-      const int64_t amount = held * kAmountPercent[choice.amount] / 100;
-      return lux::MakeTransfer(choice.transfer_direction, res,
-                               ClampAmount(amount, config));
+      return lux::MakeTransfer(
+          choice.transfer_direction, kLuxTransferResource[choice.resource],
+          TransferAmount(unit, choice.resource, choice.amount, config));
     }
     case kRobotPickup: {
       const int64_t amount =
@@ -342,6 +352,99 @@ lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
     }
   }
   return out;
+}
+
+RobotChoice EncodeRobotAction(const lux::Game& game, const lux::Unit& unit,
+                              const lux::UnitAction& action) {
+  RobotChoice c;  // NOOP, unused components 0
+  switch (action.type) {
+    case static_cast<int64_t>(lux::ActionType::kMove):
+      if (action.direction >= 1 && action.direction < lux::kNumDirections) {
+        c.type = kRobotMove;
+        c.move_direction = static_cast<int8_t>(action.direction - 1);
+      }
+      break;
+    case static_cast<int64_t>(lux::ActionType::kTransfer): {
+      if (action.direction < 0 || action.direction >= kTransferDirections) {
+        break;
+      }
+      int r = -1;
+      for (int i = 0; i < kTransferResources; ++i) {
+        if (kLuxTransferResource[i] == action.resource) r = i;
+      }
+      if (r < 0) break;  // water / metal: robots never carry them
+      c.type = kRobotTransfer;
+      c.transfer_direction = static_cast<int8_t>(action.direction);
+      c.resource = static_cast<int8_t>(r);
+      // The smallest bucket that moves at least what was asked: a scripted
+      // "all of it" becomes 95 %, the engine moves no more than is held.
+      c.amount = kTransferAmounts - 1;
+      for (int k = 0; k < kTransferAmounts; ++k) {
+        if (TransferAmount(unit, r, k, game.config()) >= action.amount) {
+          c.amount = static_cast<int8_t>(k);
+          break;
+        }
+      }
+      break;
+    }
+    case static_cast<int64_t>(lux::ActionType::kPickup):
+      if (action.resource == 4) c.type = kRobotPickup;
+      break;
+    case static_cast<int64_t>(lux::ActionType::kDig):
+      c.type = kRobotDig;
+      break;
+    case static_cast<int64_t>(lux::ActionType::kSelfDestruct):
+      c.type = kRobotSelfDestruct;
+      break;
+    default:  // recharge (waiting), or outside the action space
+      break;
+  }
+  return c;
+}
+
+void EncodeActions(const Spec& spec, const lux::Game& game, int player,
+                   const lux::PlayerAction& action, RobotChoice* robot,
+                   int8_t* factory) {
+  const lux::State& s = game.state();
+  LUXRL_CHECK(spec.map_size() == s.board.size);
+  LUXRL_CHECK(player >= 0 && player < lux::kNumPlayers);
+  std::fill(robot, robot + spec.num_cells(), RobotChoice{});
+  std::fill(factory, factory + spec.num_cells(), int8_t{kFactoryNoop});
+  // Without an entry a robot runs its current queue's front.
+  for (const lux::Unit& u : s.units[player]) {
+    if (u.action_queue.empty()) continue;
+    robot[spec.Cell(u.pos.x, u.pos.y)] =
+        EncodeRobotAction(game, u, u.action_queue.front());
+  }
+  if (action.main.kind != lux::MainAction::Kind::kObject) return;
+  for (const lux::ActionEntry& e : action.main.entries) {
+    if (e.target == lux::ActionEntry::Target::kUnit) {
+      if (!e.unit_value_is_list || e.unit_format_raises) continue;
+      const lux::Unit* u = game.FindUnit(player, e.id);
+      if (u == nullptr) continue;
+      robot[spec.Cell(u->pos.x, u->pos.y)] =
+          e.queue.empty() ? RobotChoice{}
+                          : EncodeRobotAction(game, *u, e.queue.front());
+    } else if (e.target == lux::ActionEntry::Target::kFactory) {
+      const lux::Factory* f = game.FindFactory(player, e.id);
+      if (f == nullptr) continue;
+      int8_t choice = kFactoryNoop;
+      switch (e.factory_action) {
+        case static_cast<int8_t>(lux::FactoryAction::kBuildLight):
+          choice = kFactoryBuildLight;
+          break;
+        case static_cast<int8_t>(lux::FactoryAction::kBuildHeavy):
+          choice = kFactoryBuildHeavy;
+          break;
+        case static_cast<int8_t>(lux::FactoryAction::kWater):
+          choice = kFactoryWater;
+          break;
+        default:
+          break;
+      }
+      factory[spec.Cell(f->pos.x, f->pos.y)] = choice;
+    }
+  }
 }
 
 }  // namespace luxrl::rl

@@ -72,6 +72,40 @@ std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
                                                  const lux::Unit& unit,
                                                  const RobotChoice& choice);
 
+// Encodes `player`'s main-phase engine action (as a scripted agent makes it:
+// unit queues, factory actions) as the per-cell choices (arrays of
+// spec.num_cells(), indexed y * W + x, every cell written) closest to what it
+// makes each own robot and factory do this turn. A robot's action this turn
+// is the first of its new queue when `action` has an entry for it (an empty
+// queue: NOOP), else the front of its current queue (none: NOOP); it maps to
+// a choice as EncodeRobotAction says. A factory's entry gives its choice (no
+// entry: NOOP); cells without an own robot / factory centre get NOOP. For
+// several entries of one actor the last counts; entries of other players'
+// or unknown actors, and malformed ones, are ignored.
+//
+// Lossy: only the first action of a queue is kept (DecodeActions sends it as
+// a one-action queue: n, repeat and the rest are dropped, so a multi-turn
+// queue is re-sent, and its queue cost paid, every turn it stays the plan);
+// an empty queue (cancel) becomes NOOP, which keeps the current queue;
+// transfer amounts snap to a 25/50/75/95 % bucket (never all of the cargo:
+// the last unit of ice or ore cannot be handed over); pickups other than
+// power, transfers of water or metal, recharge and move-centre become NOOP;
+// a power pickup fills the battery (as much as the factory has) whatever
+// amount was asked for; the queue-update power check is not modelled.
+void EncodeActions(const Spec& spec, const lux::Game& game, int player,
+                   const lux::PlayerAction& action, RobotChoice* robot,
+                   int8_t* factory);
+
+// The choice nearest to `action` run by `unit` this turn (NOOP where the
+// action space has none): move d -> move d - 1 (centre: NOOP); transfer of
+// ice / ore / power -> transfer in its direction, with the smallest amount
+// bucket whose decoded amount (DecodeRobotChoice, from the unit's cargo now)
+// is at least the requested amount, else the largest; water / metal: NOOP;
+// pickup of power -> pickup, others NOOP; dig; self-destruct; recharge and
+// anything else -> NOOP. Components the type does not use are 0.
+RobotChoice EncodeRobotAction(const lux::Game& game, const lux::Unit& unit,
+                              const lux::UnitAction& action);
+
 }  // namespace luxrl::rl
 
 #endif  // LUXRL_COMMON_RL_ACTIONS_H_

@@ -3,10 +3,12 @@
 //  (a) every mask rule on small hand-built states, for either player;
 //  (b) decoding: every choice decodes to the documented Lux vector (and
 //      back), DecodeActions per player, skip_unchanged_queue;
+//  (b') encoding engine actions back to choices: every mapping of
+//      EncodeRobotAction, EncodeActions' entries and queue fronts;
 //  (c) property tests on random main-phase states from random games: every
 //      allowed action, decoded and stepped (both players at once), is
 //      accepted and executed; every forbidden action is invalid or pointless
-//      as the rules say.
+//      as the rules say; encoding the decoded choices gives them back.
 // Hand-built states are 12x12 at main-phase turn 30 (night: no solar charge).
 
 #include "common/rl/actions.h"
@@ -970,6 +972,145 @@ TEST(DecodeActionsTest, SkipUnchangedQueue) {
 }
 
 // ---------------------------------------------------------------------------
+// (b') Encoding engine actions (EncodeRobotAction, EncodeActions).
+
+RobotChoice MoveChoice(int d) { return {kRobotMove, static_cast<int8_t>(d)}; }
+RobotChoice TransferChoice(int dir, int amount, int resource) {
+  return {kRobotTransfer, 0, static_cast<int8_t>(dir),
+          static_cast<int8_t>(amount), static_cast<int8_t>(resource)};
+}
+RobotChoice TypeChoice(int8_t type) { return {type}; }
+
+TEST(EncodeTest, EveryEngineActionMapsToTheNearestChoice) {
+  StateBuilder w(kSize, kNight);
+  const int id = w.AddUnit(0, kLight, 5, 5, 150, {}, MakeCargo(100, 7, 0, 0));
+  const int one = w.AddUnit(0, kHeavy, 7, 7, 1000, {}, MakeCargo(1, 0, 0, 0));
+  const Game g = w.Build();
+  const Unit& u = *g.FindUnit(0, id);
+  auto enc = [&](const UnitAction& a) { return EncodeRobotAction(g, u, a); };
+  const RobotChoice noop;
+
+  EXPECT_EQ(enc(lux::MakeMove(0)), noop);  // move centre: stays
+  for (int d = 1; d <= 4; ++d) {
+    EXPECT_EQ(enc(lux::MakeMove(d)), MoveChoice(d - 1));
+  }
+  // n and repeat do not matter: only this turn's action is encoded.
+  EXPECT_EQ(enc(lux::MakeMove(3, /*repeat=*/1, /*n=*/7)), MoveChoice(kMDown));
+
+  // Amounts: the smallest bucket that moves at least the request, else the
+  // largest. 100 ice: 25 / 50 / 75 / 95.
+  const std::vector<std::pair<int, int>> ice = {
+      {0, 0},  {25, 0}, {26, 1}, {50, 1},  {51, 2},
+      {75, 2}, {76, 3}, {95, 3}, {100, 3}, {1000, 3}};
+  for (auto [amount, bucket] : ice) {
+    EXPECT_EQ(enc(lux::MakeTransfer(kTRight, 0, amount)),
+              TransferChoice(kTRight, bucket, kRIce))
+        << amount;
+  }
+  // 7 ore: 1 / 3 / 5 / 6.
+  EXPECT_EQ(enc(lux::MakeTransfer(kTCenter, 1, 1)),
+            TransferChoice(kTCenter, 0, kROre));
+  EXPECT_EQ(enc(lux::MakeTransfer(kTCenter, 1, 2)),
+            TransferChoice(kTCenter, 1, kROre));
+  EXPECT_EQ(enc(lux::MakeTransfer(kTCenter, 1, 7)),
+            TransferChoice(kTCenter, 3, kROre));
+  // 150 power: 37 / 75 / 112 / 142.
+  EXPECT_EQ(enc(lux::MakeTransfer(kTLeft, 4, 100)),
+            TransferChoice(kTLeft, 2, kRPower));
+  EXPECT_EQ(enc(lux::MakeTransfer(kTUp, 4, 150)),
+            TransferChoice(kTUp, 3, kRPower));
+  // Robots carry no water or metal.
+  EXPECT_EQ(enc(lux::MakeTransfer(kTCenter, 2, 10)), noop);
+  EXPECT_EQ(enc(lux::MakeTransfer(kTCenter, 3, 10)), noop);
+
+  // The RL pickup fills the battery, whatever was asked for; only power.
+  EXPECT_EQ(enc(lux::MakePickup(4, 10)), TypeChoice(kRobotPickup));
+  EXPECT_EQ(enc(lux::MakePickup(4, 0)), TypeChoice(kRobotPickup));
+  for (int r = 0; r < 4; ++r) EXPECT_EQ(enc(lux::MakePickup(r, 10)), noop);
+
+  EXPECT_EQ(enc(lux::MakeDig(0, 50)), TypeChoice(kRobotDig));
+  EXPECT_EQ(enc(lux::MakeSelfDestruct()), TypeChoice(kRobotSelfDestruct));
+  EXPECT_EQ(enc(lux::MakeRecharge(100)), noop);
+  // Outside the action space (a failing agent's stored queue): NOOP.
+  UnitAction bad = lux::MakeMove(1);
+  bad.direction = 5;
+  EXPECT_EQ(enc(bad), noop);
+  bad = lux::MakeTransfer(0, 0, 10);
+  bad.direction = 5;
+  EXPECT_EQ(enc(bad), noop);
+  bad.type = 7;
+  EXPECT_EQ(enc(bad), noop);
+
+  // Lossy: the last unit of ice cannot be handed over (95 % of 1 is 0).
+  const Unit& h = *g.FindUnit(0, one);
+  const RobotChoice last = EncodeRobotAction(g, h, lux::MakeTransfer(0, 0, 1));
+  EXPECT_EQ(last, TransferChoice(kTCenter, 3, kRIce));
+  EXPECT_EQ(DecodeRobotChoice(g, h, last), lux::MakeTransfer(0, 0, 0));
+}
+
+TEST(EncodeActionsTest, EntriesOverrideQueueFrontsPerCell) {
+  for (int me = 0; me < 2; ++me) {
+    SCOPED_TRACE(me);
+    StateBuilder w(kSize, kNight);
+    const int f0 = w.AddFactory(me, 3, 8, MakeCargo(0, 0, 100, 100), 1000);
+    const int f1 = w.AddFactory(me, 8, 3, MakeCargo(0, 0, 100, 100), 1000);
+    const int fo = w.AddFactory(1 - me, 8, 8);
+    // New queue: its first action counts.
+    const int a = w.AddUnit(me, kLight, 2, 5, 100,
+                            Queue{lux::MakeMove(2), lux::MakeDig()});
+    // No entry: the current front (a multi-turn dig) runs.
+    w.AddUnit(me, kHeavy, 6, 1, 1000, Queue{lux::MakeDig(0, 5)});
+    // An empty queue: cancelled, NOOP.
+    const int c = w.AddUnit(me, kLight, 0, 0, 100, Queue{lux::MakeMove(1)});
+    // Nothing queued, no entry.
+    w.AddUnit(me, kLight, 10, 10, 100);
+    // A recharge front: NOOP.
+    w.AddUnit(me, kLight, 10, 1, 100, Queue{lux::MakeRecharge(50)});
+    // Two entries: the last counts.
+    const int g2 = w.AddUnit(me, kLight, 1, 10, 100);
+    const int opp = w.AddUnit(1 - me, kLight, 5, 5, 100, Queue{lux::MakeDig()});
+    const Game g = w.Build();
+    const Spec spec = MakeSpec(kSize);
+
+    lux::PlayerAction act;
+    auto& e = act.main.entries;
+    e.push_back(lux::MakeQueueEntry(a, {lux::MakeDig(), lux::MakeMove(1)}));
+    e.push_back(lux::MakeQueueEntry(c, {}));
+    e.push_back(lux::MakeQueueEntry(g2, {lux::MakeMove(1)}));
+    e.push_back(lux::MakeQueueEntry(g2, {lux::MakeMove(4)}));
+    e.push_back(lux::MakeQueueEntry(opp, {lux::MakeMove(1)}));  // not ours
+    e.push_back(lux::MakeQueueEntry(999, {lux::MakeMove(1)}));  // unknown
+    e.push_back(lux::MakeFactoryEntry(f0, lux::FactoryAction::kWater));
+    e.push_back(lux::MakeFactoryEntry(f1, lux::FactoryAction::kBuildLight));
+    e.push_back(lux::MakeFactoryEntry(fo, lux::FactoryAction::kBuildHeavy));
+
+    // Every cell is written, whatever the arrays held.
+    std::vector<RobotChoice> robot(spec.num_cells(), MoveChoice(kMLeft));
+    std::vector<int8_t> factory(spec.num_cells(), kFactoryWater);
+    EncodeActions(spec, g, me, act, robot.data(), factory.data());
+    std::vector<RobotChoice> want_robot(spec.num_cells());
+    std::vector<int8_t> want_factory(spec.num_cells(), kFactoryNoop);
+    want_robot[Cell(2, 5)] = TypeChoice(kRobotDig);
+    want_robot[Cell(6, 1)] = TypeChoice(kRobotDig);
+    want_robot[Cell(1, 10)] = MoveChoice(kMLeft);
+    want_factory[Cell(3, 8)] = kFactoryWater;
+    want_factory[Cell(8, 3)] = kFactoryBuildLight;
+    EXPECT_EQ(robot, want_robot);
+    EXPECT_EQ(factory, want_factory);
+
+    // A failing (non-object) action applies no entry: the fronts run.
+    lux::PlayerAction null_action;
+    null_action.main.kind = lux::MainAction::Kind::kNull;
+    EncodeActions(spec, g, me, null_action, robot.data(), factory.data());
+    want_robot[Cell(2, 5)] = MoveChoice(kMRight);
+    want_robot[Cell(0, 0)] = MoveChoice(kMUp);
+    want_robot[Cell(1, 10)] = RobotChoice{};
+    EXPECT_EQ(robot, want_robot);
+    EXPECT_EQ(factory, std::vector<int8_t>(spec.num_cells(), kFactoryNoop));
+  }
+}
+
+// ---------------------------------------------------------------------------
 // (c) Property tests on random main-phase states of random 48x48 games.
 //
 // Games: a random board (lux::testing::RandomBoard), bid and placement by the
@@ -1765,6 +1906,95 @@ TEST(ActionsPropertyTest, ForbiddenActionsAreInvalidOrPointless) {
     EXPECT_GT(total, c == kWaterInvalidCat || c == kWaterHeuristicCat ? 0 : 20)
         << kCategoryNames[c];
   }
+}
+
+// EncodeActions inverts DecodeActions on allowed choices, up to what the
+// decoding loses: a NOOP robot runs its queue's front (so it encodes as that
+// front), and of amount buckets that decode to the same amount the smallest
+// comes back. Random games as above, with either skip_unchanged_queue.
+TEST(ActionsPropertyTest, EncodeInvertsDecodeOfAllowedChoices) {
+  const Spec spec = MakeSpec(48);
+  constexpr int kEncodeGames = 6;
+  constexpr int kEncodeMainSteps = 300;
+  int64_t robots = 0, fronts = 0, factories = 0;
+  std::vector<RobotChoice> robot(spec.num_cells());
+  std::vector<int8_t> factory(spec.num_cells());
+  for (int k = 0; k < kEncodeGames; ++k) {
+    lux::EnvConfig config;
+    const uint64_t seed = 7000 + static_cast<uint64_t>(k);
+    absl::StatusOr<Game> created =
+        Game::FromBoard(config, lux::testing::RandomBoard(config, seed));
+    ASSERT_OK(created.status());
+    Game game = *std::move(created);
+    lux::testing::RandomPolicy policy(seed * 31 + 7);
+    std::mt19937_64 rng(seed * 1000003 + 11);
+    const Weights weights;
+    DecodeOptions options;
+    options.skip_unchanged_queue = k % 2 == 0;
+    int main_steps = 0;
+    while (!game.done() && main_steps < kEncodeMainSteps) {
+      if (game.phase() != lux::Phase::kMain) {
+        game.Step(policy.ActJoint(game));
+        continue;
+      }
+      ++main_steps;
+      // Some turns by the random policy, so that queues hold its multi-action,
+      // repeating queues.
+      if (Chance(rng, 0.2)) {
+        game.Step(policy.ActJoint(game));
+        continue;
+      }
+      Turn turn;
+      SampleTurn(spec, game, weights, options, rng, turn);
+      ASSERT_FALSE(::testing::Test::HasFatalFailure());
+      const State& s = game.state();
+      for (int p = 0; p < 2; ++p) {
+        EncodeActions(spec, game, p, turn.joint[p], robot.data(),
+                      factory.data());
+        std::vector<RobotChoice> want(spec.num_cells());
+        for (const Unit& u : s.units[p]) {
+          const int cell = spec.Cell(u.pos.x, u.pos.y);
+          const RobotChoice c = turn.robot[p][cell];
+          ++robots;
+          if (c.type == kRobotNoop) {
+            if (!u.action_queue.empty()) {
+              ++fronts;
+              want[cell] = EncodeRobotAction(game, u, u.action_queue.front());
+            }
+            continue;
+          }
+          want[cell] = Canonical(c);
+          if (c.type == kRobotTransfer) {
+            const int res = std::array<int, 3>{0, 1, 4}[c.resource];
+            const int64_t held = res == 0   ? u.cargo.ice
+                                 : res == 1 ? u.cargo.ore
+                                            : u.power;
+            auto amount = [&](int b) {
+              return std::min<int64_t>(
+                  held * std::array<int, 4>{25, 50, 75, 95}[b] / 100,
+                  config.max_transfer_amount);
+            };
+            int8_t b = 0;
+            while (amount(b) != amount(c.amount)) ++b;
+            want[cell].amount = b;
+          }
+        }
+        for (int cell = 0; cell < spec.num_cells(); ++cell) {
+          ASSERT_EQ(robot[cell], want[cell])
+              << "game " << k << " turn " << main_steps << " player " << p
+              << " cell " << cell << " chosen type "
+              << int{turn.robot[p][cell].type};
+        }
+        ASSERT_EQ(factory, turn.factory[p]);
+        factories += static_cast<int64_t>(s.factories[p].size());
+      }
+      game.Step(turn.joint);
+    }
+  }
+  // The games are long enough to cover many robots, some running a front.
+  EXPECT_GT(robots, 5000);
+  EXPECT_GT(fronts, 100);
+  EXPECT_GT(factories, 1000);
 }
 
 }  // namespace
