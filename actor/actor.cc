@@ -34,7 +34,14 @@
 namespace luxrl::actor {
 namespace {
 
-enum SeedPurpose : uint64_t { kSeedGames = 20, kSeedActions = 21 };
+enum SeedPurpose : uint64_t {
+  kSeedGames = 20,
+  kSeedActions = 21,
+  kSeedEvaluation = 22
+};
+// After a league call that got no answer, evaluation results wait this long
+// before the next try (the rollout must not wait for a league that is down).
+constexpr double kLeagueRetrySeconds = 10.0;
 
 // Parameters larger than this are refused (a model is a few MB at most).
 constexpr uint64_t kMaxParameterBytes = uint64_t{1} << 30;
@@ -84,12 +91,14 @@ struct Actor::Impl {
   std::optional<net::Socket> eval_push;
   std::deque<std::string> eval_outbox;
   int64_t last_eval_round = -1;
+  int32_t last_eval_every = 0;  // the schedule last_eval_round is of
   // Evaluation games rated in the league against the anchors' entries
   // (found by player id; looked up again at most every 10 s while one is
   // missing).
   std::map<std::string, int64_t> anchor_entries;
   double anchors_looked_up = -1e9;
   std::deque<league::Report> eval_reports;
+  double eval_league_retry_at = 0;  // no league call before (monotonic s)
 
   nn::ModelShape shape;
   nn::PolicyNet net{nullptr};
@@ -134,6 +143,9 @@ struct Actor::Impl {
   void MaybeStatus(double now, bool force);
   // Queues finished evaluation games and sends what rank 0 takes at once.
   void SendEvaluations();
+  void QueueEvaluations(std::vector<proto::Segment> results);
+  // Sends queued results while rank 0 takes them, waiting up to `deadline`.
+  void SendEvaluationOutbox(double deadline);
   // Reports them to the league as games of the learner's entry against the
   // anchor's.
   void RateEvaluations(const std::vector<proto::Segment>& games);
@@ -208,22 +220,6 @@ absl::Status Actor::Impl::Init() {
   ASSIGN_OR_RETURN(opponents,
                    LeagueOpponentSource::Create(std::move(o), learner.get()));
 
-  if (!config::EvaluationAnchors(c).empty()) {
-    EvaluatorOptions eo;
-    eo.config = c;
-    eo.actor_id = options.actor_id;
-    eo.seed = c.env().seed();
-    ASSIGN_OR_RETURN(evaluator, Evaluator::Create(std::move(eo)));
-    net::SocketOptions eval_options;
-    eval_options.send_high_water_mark = 1000;
-    eval_options.linger_ms = 0;
-    ASSIGN_OR_RETURN(net::Socket ep, net::Socket::Create(
-                                         context, zmq::socket_type::push,
-                                         eval_options));
-    RETURN_IF_ERROR(ep.Connect(segment_endpoints.front()));
-    eval_push.emplace(std::move(ep));
-  }
-
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env_config, config::BatchedEnvConfigOf(c));
   // A restarted actor (same id) must not replay its predecessor's maps nor
   // reuse its game ids (the learner keys running returns by them).
@@ -232,6 +228,24 @@ absl::Status Actor::Impl::Init() {
   env_config.seed = util::MixSeed(util::MixSeed(c.env().seed(), options.actor_id,
                                                 kSeedGames),
                                   incarnation, kSeedGames);
+  if (!config::EvaluationAnchors(c).empty()) {
+    EvaluatorOptions eo;
+    eo.config = c;
+    eo.actor_id = options.actor_id;
+    // A restarted actor must not replay its predecessor's evaluation games
+    // (the learner would count them twice).
+    eo.seed = util::MixSeed(c.env().seed(), incarnation, kSeedEvaluation);
+    ASSIGN_OR_RETURN(evaluator, Evaluator::Create(std::move(eo)));
+    net::SocketOptions eval_options;
+    eval_options.send_high_water_mark = 1000;
+    eval_options.linger_ms = 1000;  // the last results, at exit
+    ASSIGN_OR_RETURN(net::Socket ep, net::Socket::Create(
+                                         context, zmq::socket_type::push,
+                                         eval_options));
+    RETURN_IF_ERROR(ep.Connect(segment_endpoints.front()));
+    eval_push.emplace(std::move(ep));
+  }
+
   ASSIGN_OR_RETURN(std::unique_ptr<rl::BatchedEnv> env,
                    rl::BatchedEnv::Create(env_config));
   const int num_envs = env->num_envs();
@@ -291,7 +305,10 @@ absl::Status Actor::Impl::Adopt(trajectory::DecodedParameters decoded) {
     std::vector<torch::Tensor> dst_b = net->buffers();
     for (size_t i = 0; i < dst_b.size(); ++i) dst_b[i].copy_(src_b[i]);
   }
-  if (new_run) last_eval_round = -1;
+  if (new_run || info.eval_every_updates != last_eval_every) {
+    last_eval_round = -1;
+    last_eval_every = info.eval_every_updates;
+  }
   if (evaluator != nullptr && info.eval_every_updates > 0) {
     const int64_t round = info.version / info.eval_every_updates;
     if (round > last_eval_round) {
@@ -427,16 +444,25 @@ void Actor::Impl::SendOutbox(const std::atomic<bool>& stop, double deadline) {
 
 void Actor::Impl::SendEvaluations() {
   if (evaluator == nullptr) return;
-  std::vector<proto::Segment> results = evaluator->TakeResults();
+  QueueEvaluations(evaluator->TakeResults());
+  SendEvaluationOutbox(0);
+}
+
+void Actor::Impl::QueueEvaluations(std::vector<proto::Segment> results) {
   for (proto::Segment& s : results) {
     if (eval_outbox.size() >= 1000) eval_outbox.pop_front();  // bounded
     eval_outbox.push_back(s.SerializeAsString());
   }
   RateEvaluations(results);
+}
+
+void Actor::Impl::SendEvaluationOutbox(double deadline) {
   while (!eval_outbox.empty()) {
     net::Frames frames;
     frames.emplace_back(eval_outbox.front().data(), eval_outbox.front().size());
-    if (!eval_push->Send(frames, 0).ok()) return;  // later
+    const int wait_ms = static_cast<int>(
+        std::max(0.0, 1000 * (deadline - util::MonotonicSeconds())));
+    if (!eval_push->Send(frames, wait_ms).ok()) return;  // later
     ++counters.evaluation_games;
     eval_outbox.pop_front();
   }
@@ -444,13 +470,18 @@ void Actor::Impl::SendEvaluations() {
 
 void Actor::Impl::RateEvaluations(const std::vector<proto::Segment>& games) {
   const double now = util::MonotonicSeconds();
+  if (games.empty() && (eval_reports.empty() || now < eval_league_retry_at)) {
+    return;
+  }
   for (const proto::Segment& s : games) {
     const proto::EvaluationGame& e = s.evaluation();
     if (e.learner_entry_id() < 0) continue;  // no snapshot to rate yet
-    if (!anchor_entries.count(e.anchor()) && now - anchors_looked_up > 10) {
+    if (!anchor_entries.count(e.anchor()) && now - anchors_looked_up > 10 &&
+        now >= eval_league_retry_at) {
       anchors_looked_up = now;
       absl::StatusOr<std::vector<proto::EntryMsg>> pool =
           league_client->ListPool();
+      if (!pool.ok()) eval_league_retry_at = now + kLeagueRetrySeconds;
       if (pool.ok()) {
         for (const proto::EntryMsg& entry : *pool) {
           std::optional<std::string> agent =
@@ -473,11 +504,14 @@ void Actor::Impl::RateEvaluations(const std::vector<proto::Segment>& games) {
     if (eval_reports.size() >= 1000) eval_reports.pop_front();
     eval_reports.push_back(r);
   }
-  if (eval_reports.empty()) return;
+  if (eval_reports.empty() || now < eval_league_retry_at) return;
   const std::vector<league::Report> batch(eval_reports.begin(),
                                           eval_reports.end());
   absl::StatusOr<std::vector<absl::Status>> sent = league_client->Report(batch);
-  if (!sent.ok()) return;  // kept for the next results
+  if (!sent.ok()) {  // kept for later
+    eval_league_retry_at = now + kLeagueRetrySeconds;
+    return;
+  }
   eval_reports.clear();
   for (const absl::Status& one : *sent) {
     if (one.ok()) ++counters.evaluation_rated;
@@ -581,9 +615,14 @@ absl::Status Actor::Run(int64_t max_steps) {
     m.Say(absl::StrCat(m.outbox.size(), " segment(s) not sent: the learner "
                        "did not take them"));
   }
-  // The evaluation game in progress is dropped; the finished ones go out.
-  m.evaluator.reset();
-  m.SendEvaluations();
+  // The evaluation game in progress is dropped; the finished ones go out
+  // (for up to a second: rank 0 may be gone).
+  if (m.evaluator != nullptr) {
+    std::vector<proto::Segment> last = m.evaluator->Finish();
+    m.evaluator.reset();
+    m.QueueEvaluations(std::move(last));
+    m.SendEvaluationOutbox(util::MonotonicSeconds() + 1.0);
+  }
   if (absl::Status flushed = m.opponents->Flush(); !flushed.ok()) {
     m.Say(absl::StrCat("results not reported: ", flushed.message()));
   }

@@ -58,13 +58,16 @@ Evaluator::Evaluator(EvaluatorOptions options, std::vector<std::string> anchors)
   thread_ = std::thread([this] { Loop(); });
 }
 
-Evaluator::~Evaluator() {
+Evaluator::~Evaluator() { Finish(); }
+
+std::vector<proto::Segment> Evaluator::Finish() {
   {
     std::lock_guard<std::mutex> lock(mu_);
     stop_.store(true);
   }
   cv_.notify_all();
-  thread_.join();
+  if (thread_.joinable()) thread_.join();
+  return TakeResults();
 }
 
 void Evaluator::Schedule(EvaluationJob job) {

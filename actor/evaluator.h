@@ -58,6 +58,9 @@ class Evaluator {
   void Schedule(EvaluationJob job);
   // The games finished since the last call, as evaluation segments.
   std::vector<proto::Segment> TakeResults();
+  // Stops (as the destructor does) and returns the games not yet taken.
+  // Nothing is played afterwards.
+  std::vector<proto::Segment> Finish();
 
   int64_t games_played() const { return games_played_.load(); }
   // Whether a job runs or waits.

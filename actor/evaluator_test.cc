@@ -1,7 +1,9 @@
 #include "actor/evaluator.h"
 
+#include <chrono>
 #include <memory>
 #include <set>
+#include <thread>
 #include <vector>
 
 #include "common/config/run_config.h"
@@ -98,16 +100,33 @@ TEST(EvaluatorTest, RefusesUnknownAnchorsAndAnOffSchedule) {
               StatusIs(absl::StatusCode::kInvalidArgument));
 }
 
-// Destroying an evaluator in the middle of a job returns: the game in
-// progress plays out without the policy and is dropped.
-TEST(EvaluatorTest, StopsInTheMiddleOfAJob) {
-  const proto::RunConfig c = EvalConfig("ice_miner");
+// Finish in the middle of a job returns the games finished so far: the
+// game in progress plays out without the policy and is dropped, the rest
+// of the job is not played.
+TEST(EvaluatorTest, FinishInTheMiddleOfAJobKeepsTheFinishedGames) {
+  absl::StatusOr<proto::RunConfig> c = config::LoadRunConfig(
+      "", {"model.stage_channels=4", "model.blocks_per_stage=1",
+           "model.head_hidden=8", "model.critic_hidden=8",
+           "evaluation.every_updates=5", "evaluation.anchors=ice_miner",
+           "evaluation.games_per_actor=50"});
+  ASSERT_OK(c.status());
   EvaluatorOptions o;
-  o.config = c;
+  o.config = *c;
   std::unique_ptr<Evaluator> evaluator = *Evaluator::Create(o);
-  evaluator->Schedule(JobOf(c, 1));
-  evaluator.reset();
-  SUCCEED();
+  evaluator->Schedule(JobOf(*c, 1));
+  // Polled with a deadline: the first game ends within seconds.
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (evaluator->games_played() < 1 &&
+         std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_GE(evaluator->games_played(), 1);
+  EXPECT_TRUE(evaluator->busy());
+  const std::vector<proto::Segment> finished = evaluator->Finish();
+  EXPECT_EQ(static_cast<int64_t>(finished.size()), evaluator->games_played());
+  EXPECT_LT(finished.size(), 50u);
+  EXPECT_TRUE(evaluator->TakeResults().empty());
 }
 
 }  // namespace

@@ -64,6 +64,7 @@ if [[ -d "${SOURCE}" || "${SOURCE}" == *.pt ]]; then
   cp "${CONFIG}" "${STAGE}/config.textproto"
   AGENT_ARGS="--model model.pt --config config.textproto${DETERMINISTIC}"
 else
+  [[ "${SOURCE}" =~ ^[a-z_]+$ ]] || { echo "package_agent: ${SOURCE} is neither a checkpoint nor an agent name" >&2; exit 1; }
   AGENT_ARGS="--agent ${SOURCE}"
 fi
 # The agent must start: refuse an unknown agent name or a model the binary cannot load now, not

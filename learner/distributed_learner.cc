@@ -98,7 +98,7 @@ struct LearnerLog {
     double win_rate = kNaN, low = kNaN, high = kNaN;
   };
   std::vector<Eval> eval;
-  double eval_version = kNaN;  // the round's first version
+  double eval_version = kNaN;  // the oldest version evaluated in the round
 };
 
 std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
@@ -291,7 +291,13 @@ struct DistributedLearner::Impl {
   // Evaluation results by round (version / every_updates) and anchor, the
   // newest few rounds (rank 0; shared with the intake thread, under mu).
   std::vector<std::string> eval_anchors;
-  std::map<int64_t, std::map<std::string, EvalTally>> eval_rounds;
+  struct EvalRound {
+    std::map<std::string, EvalTally> tallies;
+    int64_t games = 0;
+    int64_t min_version = std::numeric_limits<int64_t>::max();
+    int64_t max_version = -1;
+  };
+  std::map<int64_t, EvalRound> eval_rounds;
 
   // Episodes in progress: (actor, game, player) -> the learner's return.
   std::map<std::tuple<uint64_t, uint64_t, int>, double> returns;
@@ -804,7 +810,11 @@ void DistributedLearner::Impl::HandleEvaluation(const proto::Segment& s) {
   const int learner = s.learner_sides() == 1 ? 0 : 1;
   std::lock_guard<std::mutex> lock(mu);
   ++counters.evaluation_games;
-  EvalTally& t = eval_rounds[s.policy_version() / every][e.anchor()];
+  EvalRound& round = eval_rounds[s.policy_version() / every];
+  ++round.games;
+  round.min_version = std::min(round.min_version, s.policy_version());
+  round.max_version = std::max(round.max_version, s.policy_version());
+  EvalTally& t = round.tallies[e.anchor()];
   ++t.games;
   if (e.winner() == learner) ++t.wins;
   if (e.winner() == -1) ++t.draws;
@@ -816,9 +826,20 @@ void DistributedLearner::Impl::FillEvaluation(LearnerLog& log) {
   for (const std::string& a : eval_anchors) log.eval.push_back({a});
   std::lock_guard<std::mutex> lock(mu);
   if (eval_rounds.empty()) return;
-  const auto& [round, tallies] = *eval_rounds.rbegin();
-  log.eval_version = static_cast<double>(
-      round * options.config.evaluation().every_updates());
+  // The newest round that has as many games as the one before it (or the
+  // oldest kept): a round that just began would show its first game only,
+  // while the round before it is complete.
+  auto shown = eval_rounds.rbegin();
+  for (auto it = eval_rounds.rbegin(); it != eval_rounds.rend(); ++it) {
+    shown = it;
+    auto older = std::next(it);
+    if (older == eval_rounds.rend() || it->second.games >= older->second.games) {
+      break;
+    }
+  }
+  const EvalRound& round = shown->second;
+  const std::map<std::string, EvalTally>& tallies = round.tallies;
+  log.eval_version = static_cast<double>(round.min_version);
   for (LearnerLog::Eval& e : log.eval) {
     auto it = tallies.find(e.anchor);
     if (it == tallies.end()) continue;

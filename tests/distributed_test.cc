@@ -1188,7 +1188,9 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
   size_t row = games.size() - 1;
   while (row > 0 && games[row] < 2) --row;
   ASSERT_GE(games[row], 2) << "no round with two games against ice_miner";
-  EXPECT_EQ(std::fmod(metrics["eval_version"][row], 3.0), 0.0);
+  // The version evaluated: one the learner published by then.
+  EXPECT_GE(metrics["eval_version"][row], 0.0);
+  EXPECT_LE(metrics["eval_version"][row], metrics["update"][row]);
   for (const char* anchor : {"idle", "ice_miner"}) {
     SCOPED_TRACE(anchor);
     const double rate = metrics[absl::StrCat("eval_", anchor, "_win_rate")][row];

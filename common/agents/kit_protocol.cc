@@ -45,7 +45,9 @@ int64_t LichenOf(const lux::State& s, int player) {
 }  // namespace
 
 KitSession::KitSession(std::unique_ptr<Agent> agent, KitSessionOptions options)
-    : agent_(std::move(agent)), options_(options) {}
+    : agent_(std::move(agent)), options_(std::move(options)) {
+  if (!options_.clock) options_.clock = util::MonotonicSeconds;
+}
 
 absl::StatusOr<std::string> KitSession::Answer(std::string_view line) {
   Json in = Json::parse(line.begin(), line.end(), nullptr,
@@ -109,14 +111,15 @@ absl::StatusOr<std::string> KitSession::Answer(std::string_view line) {
   const lux::Phase phase = game_->phase();
   const double budget = kTurnSeconds + overage - options_.safety_seconds;
   if (phase == lux::Phase::kMain && slowest_recent_seconds_ > budget) {
-    // No queue changes: every unit keeps its queue, which costs nothing.
+    // No queue changes: every unit keeps its queue, which costs nothing. The
+    // estimate stays: a fallback turn spends nothing of the pool, so the next
+    // real turn must fit into what is left as it is.
     ++fallbacks_;
-    slowest_recent_seconds_ *= 0.9;
     return std::string("{}");
   }
-  const double start = util::MonotonicSeconds();
+  const double start = options_.clock();
   const lux::PlayerAction action = agent_->Act(*game_, player);
-  const double took = util::MonotonicSeconds() - start;
+  const double took = options_.clock() - start;
   slowest_recent_seconds_ = std::max(took, slowest_recent_seconds_ * 0.9);
   return lux::PlayerActionToJson(action, phase).dump();
 }
@@ -182,6 +185,7 @@ absl::Status ExternalAgent::Start() {
     // Only async-signal-safe calls until exec (the parent may have threads).
     setpgid(0, 0);
     prctl(PR_SET_PDEATHSIG, SIGKILL);
+    signal(SIGPIPE, SIG_DFL);  // ours is ignored; the agent gets the default
     if (getppid() != parent) _exit(127);
     dup2(in_pipe[0], STDIN_FILENO);
     dup2(out_pipe[1], STDOUT_FILENO);
@@ -293,9 +297,10 @@ lux::PlayerAction ExternalAgent::Act(const lux::Game& game, int player) {
     }
   }
   if (failed_) return failed_action();
+  // Timed from before the line is made, as the runner does.
+  const double start = util::MonotonicSeconds();
   const std::string line =
       KitInputLine(game, player, overage_, previous_full_) + "\n";
-  const double start = util::MonotonicSeconds();
   absl::StatusOr<std::string> answer =
       Exchange(line, start + options_.turn_seconds + overage_);
   const double took = util::MonotonicSeconds() - start;

@@ -16,13 +16,16 @@
 //                  fails, as under the runner). The process gets SIGKILL
 //                  when its game ends, as under the runner.
 //
-// Thread-safety: one thread per object.
+// Thread-safety: one thread per object. An ExternalAgent's process is also
+// killed when the thread that started it (its first Act of a game) exits
+// (PR_SET_PDEATHSIG follows the thread): keep an agent on one thread.
 #ifndef LUXRL_COMMON_AGENTS_KIT_PROTOCOL_H_
 #define LUXRL_COMMON_AGENTS_KIT_PROTOCOL_H_
 
 #include <sys/types.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -44,6 +47,9 @@ inline constexpr size_t kMaxLineBytes = 131072;
 struct KitSessionOptions {
   // Kept back from the budget for parsing, writing and the pipe.
   double safety_seconds = 0.5;
+  // Seconds on a monotonic clock; empty = util::MonotonicSeconds (tests
+  // inject their own).
+  std::function<double()> clock;
 };
 
 class KitSession {

@@ -177,26 +177,83 @@ TEST(KitSessionTest, AnswersACheapActionWhenTheBudgetIsSpent) {
   EXPECT_EQ(fallbacks, 3);
 }
 
+// An agent slower than what is left (3.5 s a turn, 0.4 s of pool: a budget
+// of 2.9 s) is never asked in the main phase, also not after many cheap
+// turns (the estimate does not decay while it is not measured); with the
+// pool full it plays every turn.
+TEST(KitSessionTest, ASlowAgentIsNotAskedAgainWhileItCannotFit) {
+  double now = 0;
+  class Slow : public Agent {
+   public:
+    Slow(std::unique_ptr<Agent> inner, double* now)
+        : inner_(std::move(inner)), now_(now) {}
+    const std::string& name() const override { return inner_->name(); }
+    lux::PlayerAction Act(const lux::Game& game, int player) override {
+      *now_ += 3.5;
+      ++calls;
+      return inner_->Act(game, player);
+    }
+    int calls = 0;
+
+   private:
+    std::unique_ptr<Agent> inner_;
+    double* now_;
+  };
+  for (const double pool : {0.4, 60.0}) {
+    SCOPED_TRACE(pool);
+    auto slow = std::make_unique<Slow>(*MakeScriptedAgent("ice_miner", 1), &now);
+    Slow* agent = slow.get();
+    KitSessionOptions options;
+    options.clock = [&now] { return now; };
+    KitSession session(std::move(slow), options);
+    lux::Game game = *lux::ResetGame(lux::EnvConfig(), 8);
+    std::unique_ptr<Agent> other = *MakeScriptedAgent("idle", 2);
+    Json previous;
+    int main_turns = 0;
+    while (!game.done() && main_turns < 30) {
+      if (game.phase() == lux::Phase::kMain) ++main_turns;
+      ASSERT_OK_AND_ASSIGN(std::string answer,
+                           session.Answer(KitInputLine(game, 0, pool, previous)));
+      Json joint = {{"player_0", Json::parse(answer)}};
+      lux::JointAction actions =
+          *lux::JointActionFromJson(joint, game.phase(), game.config());
+      actions[1] = other->Act(game, 1);
+      game.Step(actions);
+    }
+    const int setup_turns = 1 + 2 * game.state().board.factories_per_team;
+    if (pool < 1) {
+      EXPECT_EQ(agent->calls, setup_turns);  // bid and placement only
+      EXPECT_EQ(session.fallbacks(), 30);
+    } else {
+      EXPECT_EQ(agent->calls, setup_turns + 30);
+      EXPECT_EQ(session.fallbacks(), 0);
+    }
+  }
+}
+
 // Agents that break the protocol fail as under the runner: the game ends
 // after that step with -1000 for them, and the agent says why.
 TEST(ExternalAgentTest, ProtocolBreachesFailTheAgent) {
   struct Case {
     const char* command;
     const char* error;
+    double turn_seconds;  // generous, but for the case that must time out
   };
   for (const Case& c : {
-           Case{"exit 3", "exited"},
-           Case{"while read l; do echo '[]'; done", "cannot parse action '[]'"},
-           Case{"while read l; do echo 'hello'; done", "cannot parse action"},
-           Case{"cat > /dev/null", "timed out"},
+           Case{"exit 3", "exited", 10},
+           Case{"while read l; do echo '[]'; done", "cannot parse action '[]'",
+                10},
+           Case{"while read l; do echo 'hello'; done", "cannot parse action",
+                10},
+           Case{"cat > /dev/null", "timed out", 0.2},
            Case{"head -c 200000 /dev/zero | tr '\\0' x; cat > /dev/null",
-                "longer than 131072 bytes"},
-           Case{"/nonexistent/agent", "exited"},
+                "longer than 131072 bytes", 10},
+           Case{"/nonexistent/agent", "exited", 10},
        }) {
     SCOPED_TRACE(c.command);
     ExternalAgentOptions o;
     o.command = c.command;
-    o.turn_seconds = 0.2;
+    o.turn_seconds = c.turn_seconds;
     o.overage_seconds = 0.3;
     ExternalAgent bad(o);
     std::unique_ptr<Agent> idle = *MakeScriptedAgent("idle", 1);
@@ -216,19 +273,21 @@ TEST(ExternalAgentTest, SlowAnswersSpendTheOveragePool) {
   ExternalAgentOptions o;
   o.command =
       "read l; echo '{\"faction\": \"AlphaStrike\", \"bid\": 0}'; "
-      "read l; sleep 0.3; echo '{}'; cat > /dev/null";
-  o.turn_seconds = 0.1;
+      "read l; sleep 1.6; echo '{}'; cat > /dev/null";
+  o.turn_seconds = 1;
   o.overage_seconds = 5;
   ExternalAgent slow(o);
   ASSERT_OK_AND_ASSIGN(lux::Game game, lux::ResetGame(lux::EnvConfig(), 4));
   slow.Act(game, 0);
-  EXPECT_EQ(slow.remaining_overage_seconds(), 5);
   EXPECT_EQ(slow.last_error(), "");
+  // The quick answer spent nothing (a loaded machine may take some of it).
+  EXPECT_GT(slow.remaining_overage_seconds(), 4.5);
   lux::JointAction bids = {lux::MakeBid(0, 0), lux::MakeBid(1, 0)};
   game.Step(bids);
   slow.Act(game, 0);
   EXPECT_EQ(slow.last_error(), "");
-  EXPECT_LT(slow.remaining_overage_seconds(), 4.85);
+  // 1.6 s for a 1 s turn: at least 0.6 s of the pool spent.
+  EXPECT_LT(slow.remaining_overage_seconds(), 4.45);
   EXPECT_GT(slow.remaining_overage_seconds(), 0);
 }
 
