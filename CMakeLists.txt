@@ -35,6 +35,18 @@ if(LUXRL_SANITIZE)
   add_link_options(${_luxrl_sanitize_flags})
 endif()
 
+option(LUXRL_FUZZ
+       "Build the fuzz targets (fuzz/) as libFuzzer binaries (clang; deploy/fuzz.sh)"
+       OFF)
+if(LUXRL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "LUXRL_FUZZ needs clang (CXX=clang++)")
+  endif()
+  # Coverage instrumentation for everything; the fuzz targets link the
+  # libFuzzer driver (fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 # Folder with the conformance data (traces, map corpus, reference vectors).
 # It may be absent: conformance tests then skip with a message.
 set(LUXRL_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH
@@ -93,5 +105,6 @@ add_subdirectory(league)
 add_subdirectory(learner)
 add_subdirectory(actor)
 add_subdirectory(tests)
+add_subdirectory(fuzz)
 
 luxrl_check_dependencies()
