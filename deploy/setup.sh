@@ -9,7 +9,8 @@ set -euo pipefail
 PACKAGES="build-essential cmake ninja-build ccache git pkg-config libabsl-dev \
 libgtest-dev libgmock-dev googletest nlohmann-json3-dev zlib1g-dev \
 libprotobuf-dev protobuf-compiler libzmq3-dev cppzmq-dev libtorch-dev libgloo-dev \
-openssh-server openssh-client slurmctld slurmd slurm-client munge python3"
+openssh-server openssh-client slurmctld slurmd slurm-client munge python3 \
+clang libclang-rt-14-dev"
 
 REPO_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
