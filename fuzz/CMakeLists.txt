@@ -62,7 +62,7 @@ luxrl_fuzz_target(
 luxrl_fuzz_target(
   NAME game_codec_fuzzer
   SRCS game_codec_fuzzer.cc
-  DEPS lux_engine lux_game_codec luxrl_check
+  DEPS lux_engine lux_game_codec luxrl_check ZLIB::ZLIB
 )
 
 # Seed inputs from real data for deploy/fuzz.sh (links torch: a rollout).
@@ -72,6 +72,6 @@ if(NOT LUXRL_FUZZ)
     SRCS make_fuzz_seeds.cc
     DEPS fuzz_support config_run config_text lux_game_codec lux_json lux_testing
          rl_batched_env rl_features rollout_segment_sink rollout_worker
-         league_protocol luxrl_league_proto absl::strings
+         league_protocol luxrl_league_proto absl::strings ZLIB::ZLIB
   )
 endif()

@@ -7,6 +7,7 @@
 // deploy/fuzz.sh runs it before fuzzing; a few of its files are committed
 // under fuzz/corpus/ as the regression inputs the tests replay.
 #include <ATen/CPUGeneratorImpl.h>
+#include <zlib.h>
 
 #include <cstdio>
 #include <cstring>
@@ -89,12 +90,34 @@ int Segments(Writer& out) {
   return n > 0 ? 0 : 1;
 }
 
+// The raw encoding inside a snapshot (game_codec_fuzzer wraps inputs like
+// it): the varint size header skipped, the zlib body inflated.
+std::string Raw(const std::string& snapshot) {
+  size_t header = 0;
+  uint64_t size = 0;
+  for (int shift = 0; header < snapshot.size(); shift += 7) {
+    const uint8_t b = static_cast<uint8_t>(snapshot[header++]);
+    size |= static_cast<uint64_t>(b & 0x7f) << shift;
+    if ((b & 0x80) == 0) break;
+  }
+  size >>= 1;  // zigzag of a positive number
+  std::string raw(size, '\0');
+  uLongf length = static_cast<uLongf>(size);
+  if (uncompress(reinterpret_cast<Bytef*>(raw.data()), &length,
+                 reinterpret_cast<const Bytef*>(snapshot.data() + header),
+                 static_cast<uLong>(snapshot.size() - header)) != Z_OK) {
+    return std::string();
+  }
+  return raw;
+}
+
 void GamesAndJson(Writer& out) {
   const FuzzGames& g = Games();
   int k = 0;
   for (const lux::Game* game : {&g.bid, &g.placement, &g.main}) {
-    out.Put("game_codec_fuzzer", absl::StrCat("game-", k, ".bin"),
-            lux::EncodeGame(*game));
+    const std::string snapshot = lux::EncodeGame(*game);
+    out.Put("game_codec_fuzzer", absl::StrCat("game-", k, ".bin"), snapshot);
+    out.Put("game_codec_fuzzer", absl::StrCat("raw-", k, ".bin"), Raw(snapshot));
     out.Put("obs_json_fuzzer", absl::StrCat("full-", k, ".json"),
             lux::FullObservation(game->state()).dump());
     ++k;
