@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -24,8 +25,13 @@ namespace {
 
 luxrl::league::LeagueService& Service() {
   static luxrl::league::LeagueService* const service = [] {
-    char folder[] = "/tmp/luxrl_league_fuzz_XXXXXX";
+    static char folder[] = "/tmp/luxrl_league_fuzz_XXXXXX";
     LUXRL_CHECK(mkdtemp(folder) != nullptr);
+    // The folder goes when the process ends normally (a crash keeps it).
+    std::atexit([] {
+      std::error_code ignored;
+      std::filesystem::remove_all(folder, ignored);
+    });
     luxrl::league::OpenOptions options;
     options.config.pool_limit = 16;  // evictions, and a bounded folder
     options.max_blob_bytes = 4096;
