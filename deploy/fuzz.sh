@@ -48,9 +48,10 @@ command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (deploy/setu
 log() { echo "[fuzz] $*"; }
 
 log "building ${TARGETS[*]} in ${FUZZ_BUILD} (clang, libFuzzer, ASan + UBSan)"
+mkdir -p "${FUZZ_BUILD}"
 cmake -S "${REPO_DIR}" -B "${FUZZ_BUILD}" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-  -DCMAKE_CXX_COMPILER=clang++ -DLUXRL_FUZZ=ON -DLUXRL_SANITIZE=ON > "${FUZZ_BUILD}.configure.log" 2>&1 \
-  || { cat "${FUZZ_BUILD}.configure.log" >&2; exit 1; }
+  -DCMAKE_CXX_COMPILER=clang++ -DLUXRL_FUZZ=ON -DLUXRL_SANITIZE=ON > "${FUZZ_BUILD}/configure.log" 2>&1 \
+  || { cat "${FUZZ_BUILD}/configure.log" >&2; exit 1; }
 ninja -C "${FUZZ_BUILD}" "${TARGETS[@]}"
 
 log "seed corpora from real data (make_fuzz_seeds in ${BUILD_DIR})"
