@@ -36,7 +36,8 @@ add_dependencies(process_test lux_map lux_trace_check lux_match lux_agent
 luxrl_cc_test(
   NAME distributed_test
   SRCS distributed_test.cc
-  DEPS luxrl_subprocess_testing lux_gzip_testing absl::strings absl::str_format
+  DEPS luxrl_subprocess_testing lux_gzip_testing cppzmq absl::strings
+       absl::str_format
   LABELS process
   TIMEOUT 600
 )

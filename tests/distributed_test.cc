@@ -34,6 +34,8 @@
 #include <utility>
 #include <vector>
 
+#include <zmq.hpp>
+
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -1203,6 +1205,72 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
   }
   // An untrained policy starves its factories: ice_miner wins.
   EXPECT_EQ(metrics["eval_ice_miner_win_rate"][row], 0.0);
+}
+
+// Frames over the learner's limits (a segment over learner.max_segment_bytes
+// on its PULL socket, a request over 4 KB on its request socket) are dropped
+// by ZeroMQ before they are read: the learner neither grows nor fails, and
+// an actor that joins afterwards trains with it as usual.
+TEST(DistributedTest, OverLimitFramesAreDroppedAndTheRunGoesOn) {
+  ScopedTestFolder scoped;
+  const std::string dir = scoped.path();
+  std::string league_endpoint, endpoints_file;
+  std::unique_ptr<Child> league = StartLeague(dir, &league_endpoint);
+  ASSERT_NE(league, nullptr);
+  std::unique_ptr<Child> learner =
+      StartLearner(dir + "/learner", league_endpoint, &endpoints_file,
+                   {"--set", "learner.max_segment_bytes=65536"});
+  ASSERT_NE(learner, nullptr);
+  std::map<std::string, std::string> endpoints = KeyValues(endpoints_file);
+  {
+    zmq::context_t context(1);
+    zmq::socket_t push(context, zmq::socket_type::push);
+    push.set(zmq::sockopt::linger, 2000);
+    push.connect(endpoints["segments"]);
+    // 16x the limit, and no protobuf (were it read, it would not parse).
+    const std::string big(1 << 20, '\xff');
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_TRUE(push.send(zmq::buffer(big), zmq::send_flags::none));
+    }
+    zmq::socket_t dealer(context, zmq::socket_type::dealer);
+    dealer.set(zmq::sockopt::linger, 2000);
+    dealer.set(zmq::sockopt::rcvtimeo, 2000);
+    dealer.connect(endpoints["parameter_requests"]);
+    ASSERT_TRUE(dealer.send(zmq::message_t(), zmq::send_flags::sndmore));
+    ASSERT_TRUE(dealer.send(zmq::buffer(std::string(100000, 'r')),
+                            zmq::send_flags::none));
+    zmq::message_t reply;
+    // No answer: the learner's socket dropped the connection unread.
+    EXPECT_FALSE(dealer.recv(reply, zmq::recv_flags::none).has_value());
+  }
+  std::unique_ptr<Child> actor = Child::Start(
+      "actor 0",
+      Concat({{ACTOR_BIN},
+              TinyRun(),
+              {"--actor_id", "0", "--set", "league.endpoint=" + league_endpoint,
+               "--set", "cluster.segment_endpoint=" + endpoints["segments"],
+               "--set", "cluster.parameter_endpoint=" + endpoints["parameters"],
+               "--set",
+               "cluster.parameter_request_endpoint=" +
+                   endpoints["parameter_requests"]}}));
+  ASSERT_NE(actor, nullptr);
+  const std::optional<size_t> trained = learner->WaitForLine(
+      [](const std::string& text) {
+        const std::optional<UpdateLine> u = ParseUpdate(text);
+        return u.has_value() && u->update >= 3;
+      },
+      0, In(kPhaseSeconds));
+  EXPECT_TRUE(trained.has_value()) << "the learner did not train after the "
+                                      "over-limit frames";
+  ExpectStopsOnSigterm(*actor);
+  ExpectStopsOnSigterm(*learner);
+  ExpectStopsOnSigterm(*league);
+  // Never read: had the frames reached the learner, it would have counted
+  // them as unparsable segments.
+  std::map<std::string, std::vector<double>> metrics =
+      ReadCsv(dir + "/learner/metrics.csv");
+  ASSERT_FALSE(metrics["dropped_unparsable"].empty());
+  EXPECT_EQ(metrics["dropped_unparsable"].back(), 0.0);
 }
 
 }  // namespace
