@@ -25,6 +25,40 @@ std::optional<lux::PlayerAction> EarlyPhase(const lux::Game& game, int player) {
   return BidOrPlacement(game, player, rl::PlacementConfig{});
 }
 
+// Geometry and queue helpers both miners share.
+int Manhattan(lux::Pos a, lux::Pos b) {
+  return std::abs(a.x - b.x) + std::abs(a.y - b.y);
+}
+bool OnFactory(lux::Pos p, const lux::Factory& f) {
+  return std::abs(p.x - f.pos.x) <= 1 && std::abs(p.y - f.pos.y) <= 1;
+}
+// The factory tile nearest to p.
+lux::Pos NearestFactoryTile(lux::Pos p, const lux::Factory& f) {
+  return {std::clamp(p.x, f.pos.x - 1, f.pos.x + 1),
+          std::clamp(p.y, f.pos.y - 1, f.pos.y + 1)};
+}
+int DistToFactory(lux::Pos p, const lux::Factory& f) {
+  return Manhattan(p, NearestFactoryTile(p, f));
+}
+// The own factory whose centre is nearest to p (index; ties to the lower
+// index), -1 when there is none.
+int NearestFactory(const lux::State& s, int player, lux::Pos p) {
+  int best = -1, best_d = std::numeric_limits<int>::max();
+  for (size_t i = 0; i < s.factories[player].size(); ++i) {
+    const int d = Manhattan(p, s.factories[player][i].pos);
+    if (d < best_d) {
+      best_d = d;
+      best = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+// Whether a queued action already does what `next` would (amounts aside).
+bool SameIntent(const lux::UnitAction& queued, const lux::UnitAction& next) {
+  return queued.type == next.type && queued.direction == next.direction &&
+         queued.resource == next.resource;
+}
+
 class IdleAgent final : public Agent {
  public:
   const std::string& name() const override { return name_; }
@@ -220,33 +254,6 @@ class IceMinerAgent final : public Agent {
 
  private:
   static int Key(lux::Pos p) { return p.x * 4096 + p.y; }
-  static int Manhattan(lux::Pos a, lux::Pos b) {
-    return std::abs(a.x - b.x) + std::abs(a.y - b.y);
-  }
-  static bool OnFactory(lux::Pos p, const lux::Factory& f) {
-    return std::abs(p.x - f.pos.x) <= 1 && std::abs(p.y - f.pos.y) <= 1;
-  }
-  // The nearest factory tile to p.
-  static lux::Pos NearestFactoryTile(lux::Pos p, const lux::Factory& f) {
-    return {std::clamp(p.x, f.pos.x - 1, f.pos.x + 1),
-            std::clamp(p.y, f.pos.y - 1, f.pos.y + 1)};
-  }
-  static int NearestFactory(const lux::State& s, int player, lux::Pos p) {
-    int best = -1, best_d = std::numeric_limits<int>::max();
-    for (size_t i = 0; i < s.factories[player].size(); ++i) {
-      const int d = Manhattan(p, s.factories[player][i].pos);
-      if (d < best_d) {
-        best_d = d;
-        best = static_cast<int>(i);
-      }
-    }
-    return best;
-  }
-  static bool SameIntent(const lux::UnitAction& queued,
-                         const lux::UnitAction& next) {
-    return queued.type == next.type && queued.direction == next.direction &&
-           queued.resource == next.resource;
-  }
 
   // The ice tile nearest to the factory not claimed by another robot.
   std::optional<lux::Pos> TargetIce(const lux::State& s, const lux::Factory& f,
@@ -469,38 +476,8 @@ class LichenGrowerAgent final : public Agent {
     return false;
   }
 
-  static int Manhattan(lux::Pos a, lux::Pos b) {
-    return std::abs(a.x - b.x) + std::abs(a.y - b.y);
-  }
-  static bool OnFactory(lux::Pos p, const lux::Factory& f) {
-    return std::abs(p.x - f.pos.x) <= 1 && std::abs(p.y - f.pos.y) <= 1;
-  }
-  static lux::Pos NearestFactoryTile(lux::Pos p, const lux::Factory& f) {
-    return {std::clamp(p.x, f.pos.x - 1, f.pos.x + 1),
-            std::clamp(p.y, f.pos.y - 1, f.pos.y + 1)};
-  }
-  static int DistToFactory(lux::Pos p, const lux::Factory& f) {
-    return Manhattan(p, NearestFactoryTile(p, f));
-  }
-  static bool SameIntent(const lux::UnitAction& queued,
-                         const lux::UnitAction& next) {
-    return queued.type == next.type && queued.direction == next.direction &&
-           queued.resource == next.resource;
-  }
   lux::Pos PosOf(int tile) const { return {tile / size_, tile % size_}; }
 
-  // The own factory nearest to p (index), ties to the lower index.
-  int HomeOf(const lux::State& s, int player, lux::Pos p) const {
-    int best = -1, best_d = std::numeric_limits<int>::max();
-    for (size_t i = 0; i < s.factories[player].size(); ++i) {
-      const int d = Manhattan(p, s.factories[player][i].pos);
-      if (d < best_d) {
-        best_d = d;
-        best = static_cast<int>(i);
-      }
-    }
-    return best;
-  }
 
   void Prepare(const lux::Game& game, int player) {
     const lux::State& s = game.state();
@@ -526,7 +503,7 @@ class LichenGrowerAgent final : public Agent {
     }
     // Home of every tile (for resource ownership and robots).
     home_tile_.assign(static_cast<size_t>(n), -1);
-    for (int t = 0; t < n; ++t) home_tile_[t] = HomeOf(s, player, PosOf(t));
+    for (int t = 0; t < n; ++t) home_tile_[t] = NearestFactory(s, player, PosOf(t));
 
     // The area own lichen can reach: a flood from the seed tiles (the ring
     // next to each own factory) over rubble-free tiles without resources,
