@@ -33,7 +33,6 @@
 #include <thread>
 #include <utility>
 #include <vector>
-
 #include <zmq.hpp>
 
 #include "absl/strings/match.h"
@@ -478,10 +477,9 @@ std::unique_ptr<Child> StartLeague(const std::string& dir,
 // The learner with run folder run_dir and the league at `league`, on free
 // ports; its learner.endpoints in *endpoints. nullptr (a failure) when it
 // does not write them.
-std::unique_ptr<Child> StartLearner(const std::string& run_dir,
-                                    const std::string& league,
-                                    std::string* endpoints,
-                                    const std::vector<std::string>& extra = {}) {
+std::unique_ptr<Child> StartLearner(
+    const std::string& run_dir, const std::string& league,
+    std::string* endpoints, const std::vector<std::string>& extra = {}) {
   std::unique_ptr<Child> learner = Child::Start(
       "learner",
       Concat({{LEARNER_BIN},
@@ -501,6 +499,29 @@ std::unique_ptr<Child> StartLearner(const std::string& run_dir,
   }
   *endpoints = *file;
   return learner;
+}
+
+// Actor `id` of the run whose league is at `league` and whose learner wrote
+// `endpoints` (learner.endpoints as key/values), with `extra` arguments.
+std::unique_ptr<Child> StartActor(
+    int id, const std::string& league,
+    const std::map<std::string, std::string>& endpoints,
+    const std::vector<std::string>& extra = {}) {
+  const auto at = [&](const char* key) {
+    auto it = endpoints.find(key);
+    return it == endpoints.end() ? std::string() : it->second;
+  };
+  return Child::Start(
+      absl::StrCat("actor ", id),
+      Concat({{ACTOR_BIN},
+              TinyRun(),
+              extra,
+              {"--actor_id", absl::StrCat(id), "--set",
+               "league.endpoint=" + league, "--set",
+               "cluster.segment_endpoint=" + at("segments"), "--set",
+               "cluster.parameter_endpoint=" + at("parameters"), "--set",
+               "cluster.parameter_request_endpoint=" +
+                   at("parameter_requests")}}));
 }
 
 // The whole run: league, learner, two actors; versions advance and reach
@@ -531,17 +552,7 @@ TEST(DistributedTest, TwoActorsTrainSurviveAKillAndStopCleanly) {
   ASSERT_THAT(run_id, MatchesRegex("[0-9a-f]{16}")) << endpoints_file;
 
   const auto start_actor = [&](int id) {
-    return Child::Start(
-        absl::StrCat("actor ", id),
-        Concat(
-            {{ACTOR_BIN},
-             TinyRun(),
-             {"--actor_id", absl::StrCat(id), "--set",
-              "league.endpoint=" + league_endpoint, "--set",
-              "cluster.segment_endpoint=" + endpoints["segments"], "--set",
-              "cluster.parameter_endpoint=" + endpoints["parameters"], "--set",
-              "cluster.parameter_request_endpoint=" +
-                  endpoints["parameter_requests"]}}));
+    return StartActor(id, league_endpoint, endpoints);
   };
   std::unique_ptr<Child> actors[2] = {start_actor(0), start_actor(1)};
   ASSERT_NE(actors[0], nullptr);
@@ -922,11 +933,16 @@ TEST(DistributedTest, LaunchScriptStartsShowsAndStopsALocalRun) {
 // Data-parallel learner ranks (issue 13).
 constexpr int kWeightCheckEvery = 3;
 
+// What the ranks' run sets on top of TinyRun().
+std::vector<std::string> RankSettings() {
+  return {
+      "--set",
+      absl::StrCat("learner.weight_check_every_updates=", kWeightCheckEvery),
+      "--set", "learner.peer_timeout_seconds=5"};
+}
+
 std::vector<std::string> RankRun() {
-  return Concat({TinyRun(),
-                 {"--set", absl::StrCat("learner.weight_check_every_updates=",
-                                        kWeightCheckEvery),
-                  "--set", "learner.peer_timeout_seconds=5"}});
+  return Concat({TinyRun(), RankSettings()});
 }
 
 // Rank `rank` of two, run folder run_dir; rank 0 picks the rendezvous
@@ -934,16 +950,16 @@ std::vector<std::string> RankRun() {
 std::unique_ptr<Child> StartRank(int rank, const std::string& run_dir,
                                  const std::string& league, int port,
                                  bool resume) {
-  std::vector<std::string> argv = Concat(
-      {{LEARNER_BIN},
-       RankRun(),
-       {"--set", "logging.run_dir=" + run_dir, "--set",
-        "league.endpoint=" + league, "--set",
-        "cluster.segment_endpoint=tcp://127.0.0.1:0", "--set",
-        "cluster.parameter_endpoint=tcp://127.0.0.1:0", "--set",
-        "cluster.parameter_request_endpoint=tcp://127.0.0.1:0", "--rank",
-        absl::StrCat(rank), "--world_size", "2", "--master_addr", "127.0.0.1",
-        "--master_port", absl::StrCat(port)}});
+  std::vector<std::string> argv =
+      Concat({{LEARNER_BIN},
+              RankRun(),
+              {"--set", "logging.run_dir=" + run_dir, "--set",
+               "league.endpoint=" + league, "--set",
+               "cluster.segment_endpoint=tcp://127.0.0.1:0", "--set",
+               "cluster.parameter_endpoint=tcp://127.0.0.1:0", "--set",
+               "cluster.parameter_request_endpoint=tcp://127.0.0.1:0", "--rank",
+               absl::StrCat(rank), "--world_size", "2", "--master_addr",
+               "127.0.0.1", "--master_port", absl::StrCat(port)}});
   if (resume) argv.push_back("--resume");
   return Child::Start(absl::StrCat("learner rank ", rank), argv);
 }
@@ -988,17 +1004,7 @@ std::optional<Ranks> StartRanks(const std::string& run_dir,
 std::unique_ptr<Child> StartRankActor(
     int id, const std::string& league,
     std::map<std::string, std::string>& endpoints) {
-  return Child::Start(
-      absl::StrCat("actor ", id),
-      Concat({{ACTOR_BIN},
-              RankRun(),
-              {"--actor_id", absl::StrCat(id), "--set",
-               "league.endpoint=" + league, "--set",
-               "cluster.segment_endpoint=" + endpoints["segments"], "--set",
-               "cluster.parameter_endpoint=" + endpoints["parameters"],
-               "--set",
-               "cluster.parameter_request_endpoint=" +
-                   endpoints["parameter_requests"]}}));
+  return StartActor(id, league, endpoints, RankSettings());
 }
 
 // "learner: rank R final weights checksum HEX at update N" -> "HEX at
@@ -1040,9 +1046,8 @@ TEST(DistributedTest, TwoLearnerRanksTrainAsOneStopTogetherAndResume) {
         StartRankActor(1, league_endpoint, ranks->endpoints)};
     ASSERT_NE(actors[0], nullptr);
     ASSERT_NE(actors[1], nullptr);
-    const std::string agree =
-        absl::StrCat("weights agree on 2 ranks at update ",
-                     2 * kWeightCheckEvery, " ");
+    const std::string agree = absl::StrCat(
+        "weights agree on 2 ranks at update ", 2 * kWeightCheckEvery, " ");
     ASSERT_TRUE(ranks->rank[0]
                     ->WaitForLineWith(agree, 0, In(kPhaseSeconds))
                     .has_value())
@@ -1077,9 +1082,9 @@ TEST(DistributedTest, TwoLearnerRanksTrainAsOneStopTogetherAndResume) {
     EXPECT_GE(stopped_at, 2 * kWeightCheckEvery);
     for (auto& actor : actors) ExpectStopsOnSigterm(*actor);
   }
-  EXPECT_EQ(absl::StripAsciiWhitespace(
-                ReadText(run_dir + "/checkpoints/LATEST")),
-            absl::StrFormat("ckpt-%08d", stopped_at));
+  EXPECT_EQ(
+      absl::StripAsciiWhitespace(ReadText(run_dir + "/checkpoints/LATEST")),
+      absl::StrFormat("ckpt-%08d", stopped_at));
 
   {
     SCOPED_TRACE("resumed");
@@ -1123,9 +1128,9 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
   ScopedTestFolder scoped;
   const std::string dir = scoped.path();
   const std::vector<std::string> evaluation = {
-      "--set", "evaluation.every_updates=3", "--set",
-      "evaluation.anchors=idle,ice_miner", "--set",
-      "evaluation.games_per_actor=2"};
+      "--set", "evaluation.every_updates=3",
+      "--set", "evaluation.anchors=idle,ice_miner",
+      "--set", "evaluation.games_per_actor=2"};
   std::string league_endpoint, endpoints_file;
   std::unique_ptr<Child> league = StartLeague(dir, &league_endpoint);
   ASSERT_NE(league, nullptr);
@@ -1134,17 +1139,8 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
       StartLearner(run_dir, league_endpoint, &endpoints_file, evaluation);
   ASSERT_NE(learner, nullptr);
   std::map<std::string, std::string> endpoints = KeyValues(endpoints_file);
-  std::unique_ptr<Child> actor = Child::Start(
-      "actor 0",
-      Concat({{ACTOR_BIN},
-              TinyRun(),
-              evaluation,
-              {"--actor_id", "0", "--set", "league.endpoint=" + league_endpoint,
-               "--set", "cluster.segment_endpoint=" + endpoints["segments"],
-               "--set", "cluster.parameter_endpoint=" + endpoints["parameters"],
-               "--set",
-               "cluster.parameter_request_endpoint=" +
-                   endpoints["parameter_requests"]}}));
+  std::unique_ptr<Child> actor =
+      StartActor(0, league_endpoint, endpoints, evaluation);
   ASSERT_NE(actor, nullptr);
   // A progress line with both anchors' results of one round.
   const std::optional<size_t> line = learner->WaitForLine(
@@ -1156,12 +1152,12 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
       },
       0, In(kPhaseSeconds));
   ASSERT_TRUE(line.has_value()) << "no evaluation results on the progress line";
-  EXPECT_TRUE(actor->WaitForLineWith(": evaluating version ", 0, In(1))
-                  .has_value());
+  EXPECT_TRUE(
+      actor->WaitForLineWith(": evaluating version ", 0, In(1)).has_value());
   // The learner registered both anchors with the league, and the actor
   // rated its evaluation games there (the learner's snapshot vs the anchor).
-  EXPECT_TRUE(learner->WaitForLineWith("scripted:idle (mu 10)", 0, In(1))
-                  .has_value());
+  EXPECT_TRUE(
+      learner->WaitForLineWith("scripted:idle (mu 10)", 0, In(1)).has_value());
   EXPECT_TRUE(learner->WaitForLineWith("scripted:ice_miner (mu 25)", 0, In(1))
                   .has_value());
   const std::optional<size_t> rated = actor->WaitForLine(
@@ -1195,7 +1191,8 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
   EXPECT_LE(metrics["eval_version"][row], metrics["update"][row]);
   for (const char* anchor : {"idle", "ice_miner"}) {
     SCOPED_TRACE(anchor);
-    const double rate = metrics[absl::StrCat("eval_", anchor, "_win_rate")][row];
+    const double rate =
+        metrics[absl::StrCat("eval_", anchor, "_win_rate")][row];
     const double low = metrics[absl::StrCat("eval_", anchor, "_low")][row];
     const double high = metrics[absl::StrCat("eval_", anchor, "_high")][row];
     EXPECT_LE(0.0, low);
@@ -1243,16 +1240,7 @@ TEST(DistributedTest, OverLimitFramesAreDroppedAndTheRunGoesOn) {
     // No answer: the learner's socket dropped the connection unread.
     EXPECT_FALSE(dealer.recv(reply, zmq::recv_flags::none).has_value());
   }
-  std::unique_ptr<Child> actor = Child::Start(
-      "actor 0",
-      Concat({{ACTOR_BIN},
-              TinyRun(),
-              {"--actor_id", "0", "--set", "league.endpoint=" + league_endpoint,
-               "--set", "cluster.segment_endpoint=" + endpoints["segments"],
-               "--set", "cluster.parameter_endpoint=" + endpoints["parameters"],
-               "--set",
-               "cluster.parameter_request_endpoint=" +
-                   endpoints["parameter_requests"]}}));
+  std::unique_ptr<Child> actor = StartActor(0, league_endpoint, endpoints);
   ASSERT_NE(actor, nullptr);
   const std::optional<size_t> trained = learner->WaitForLine(
       [](const std::string& text) {
