@@ -28,20 +28,6 @@ const char* PlayerName(int player) {
   return player == 0 ? "player_0" : "player_1";
 }
 
-// The reference engine's main-phase reward: the lichen on the player's
-// strains.
-int64_t LichenOf(const lux::State& s, int player) {
-  const std::vector<int32_t>& strains = s.teams[player].factory_strains;
-  int64_t sum = 0;
-  for (size_t i = 0; i < s.board.lichen.size(); ++i) {
-    if (std::find(strains.begin(), strains.end(), s.board.lichen_strains[i]) !=
-        strains.end()) {
-      sum += s.board.lichen[i];
-    }
-  }
-  return sum;
-}
-
 }  // namespace
 
 KitSession::KitSession(std::unique_ptr<Agent> agent, KitSessionOptions options)
@@ -147,7 +133,8 @@ std::string KitInputLine(const lux::Game& game, int player,
   line["player"] = PlayerName(player);
   // The runner sends player_1's reward to both (its bug, kept).
   line["reward"] =
-      s.real_env_steps() >= 1 ? static_cast<double>(LichenOf(s, 1)) : 0.0;
+      s.real_env_steps() >= 1 ? static_cast<double>(game.LichenScores()[1])
+                              : 0.0;
   line["info"] = Json::object();
   if (s.env_steps == 0) {
     line["info"]["env_cfg"] = Json::parse(lux::EnvConfigToJson(s.config));

@@ -59,16 +59,11 @@ absl::StatusOr<GameOutcome> PlayGame(
   outcome.winner = outcome.rewards[0] > outcome.rewards[1]   ? 0
                    : outcome.rewards[1] > outcome.rewards[0] ? 1
                                                              : -1;
+  outcome.lichen = game.LichenScores();
   for (int p = 0; p < 2; ++p) {
     outcome.factories[p] = static_cast<int>(s.factories[p].size());
-    const std::vector<int32_t>& strains = s.teams[p].factory_strains;
-    outcome.factories_placed[p] = static_cast<int>(strains.size());
-    for (size_t i = 0; i < s.board.lichen.size(); ++i) {
-      if (std::find(strains.begin(), strains.end(),
-                    s.board.lichen_strains[i]) != strains.end()) {
-        outcome.lichen[p] += s.board.lichen[i];
-      }
-    }
+    outcome.factories_placed[p] =
+        static_cast<int>(s.teams[p].factory_strains.size());
   }
   return outcome;
 }

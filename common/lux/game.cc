@@ -1166,6 +1166,18 @@ void Game::StepMain(const JointAction& actions, std::array<bool, 2>& failed) {
   ChargeFactories();
 }
 
+std::array<int64_t, kNumPlayers> Game::LichenScores() const {
+  const Board& b = state_.board;
+  std::array<int64_t, kNumPlayers> lichen = {0, 0};
+  for (const int32_t t : lichen_tiles_) {
+    const int32_t s = b.lichen_strains[t];
+    if (s < 0 || s >= static_cast<int32_t>(strain_owner_.size())) continue;
+    const int owner = strain_owner_[s];
+    if (owner >= 0) lichen[owner] += b.lichen[t];
+  }
+  return lichen;
+}
+
 StepResult Game::FinishStep(std::array<bool, 2> failed) {
   Board& b = state_.board;
   for (int p = 0; p < kNumPlayers; ++p) {
@@ -1178,13 +1190,7 @@ StepResult Game::FinishStep(std::array<bool, 2> failed) {
   }
   StepResult result;
   const bool main_phase = state_.real_env_steps() >= 0;
-  std::array<int64_t, 2> lichen = {0, 0};
-  for (const int32_t t : lichen_tiles_) {
-    const int32_t s = b.lichen_strains[t];
-    if (s < 0 || s >= static_cast<int32_t>(strain_owner_.size())) continue;
-    const int owner = strain_owner_[s];
-    if (owner >= 0) lichen[owner] += b.lichen[t];
-  }
+  const std::array<int64_t, 2> lichen = LichenScores();
   for (int p = 0; p < kNumPlayers; ++p) {
     if (!state_.teams[p].exists) {
       failed[p] = true;

@@ -54,6 +54,10 @@ class Game {
   // by phase.
   StepResult Step(const JointAction& actions);
 
+  // Each player's lichen: the sum over tiles whose strain is one of its
+  // factories' (the main-phase reward unless the player failed).
+  std::array<int64_t, kNumPlayers> LichenScores() const;
+
   // Lookup helpers (O(1)); nullptr when `id` is not a living unit / factory of
   // `player`.
   const Unit* FindUnit(int player, int32_t id) const;
