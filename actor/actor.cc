@@ -84,6 +84,7 @@ struct Actor::Impl {
   zmq::context_t context{1};
   std::optional<net::Socket> push, sub, dealer;
   std::unique_ptr<league::LeagueClient> league_client;
+  std::shared_ptr<const net::CurveKeys> curve;  // null = plain TCP
   std::unique_ptr<LeagueOpponentSource> opponents;
   // Evaluation games (RunConfig.evaluation): their results go to learner
   // rank 0 alone (its own PUSH), which logs them.
@@ -179,7 +180,9 @@ absl::Status Actor::Impl::Init() {
           "(its run folder's learner.endpoints)"));
     }
   }
+  ASSIGN_OR_RETURN(curve, net::LoadCurveKeysIfSet(c.cluster().curve_keys_dir()));
   net::SocketOptions push_options;
+  push_options.curve = curve;
   push_options.send_high_water_mark = c.actor().send_high_water_mark();
   push_options.linger_ms = 0;
   push_options.send_buffer_bytes = 4096;
@@ -190,6 +193,7 @@ absl::Status Actor::Impl::Init() {
   net::SocketOptions sub_options;
   sub_options.max_message_bytes = static_cast<int64_t>(kMaxParameterBytes);
   sub_options.receive_high_water_mark = 4;
+  sub_options.curve = curve;
   ASSIGN_OR_RETURN(net::Socket s, net::Socket::Create(context, zmq::socket_type::sub,
                                                       sub_options));
   RETURN_IF_ERROR(s.Subscribe(""));
@@ -207,6 +211,7 @@ absl::Status Actor::Impl::Init() {
   league::ClientOptions league_options;
   league_options.endpoint = c.league().endpoint();
   league_options.timeout_ms = 2000;
+  league_options.curve = curve;
   ASSIGN_OR_RETURN(league_client,
                    league::LeagueClient::Connect(context, league_options));
   LeagueOpponentOptions o;
@@ -239,6 +244,7 @@ absl::Status Actor::Impl::Init() {
     net::SocketOptions eval_options;
     eval_options.send_high_water_mark = 1000;
     eval_options.linger_ms = 1000;  // the last results, at exit
+    eval_options.curve = curve;
     ASSIGN_OR_RETURN(net::Socket ep, net::Socket::Create(
                                          context, zmq::socket_type::push,
                                          eval_options));
@@ -378,6 +384,7 @@ absl::Status Actor::Impl::MaybeRequest(double now) {
   if (!dealer.has_value()) {
     net::SocketOptions o;
     o.max_message_bytes = static_cast<int64_t>(kMaxParameterBytes);
+    o.curve = curve;
     ASSIGN_OR_RETURN(net::Socket d, net::Socket::Create(context, zmq::socket_type::dealer, o));
     RETURN_IF_ERROR(d.Connect(options.config.cluster().parameter_request_endpoint()));
     dealer.emplace(std::move(d));

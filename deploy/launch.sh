@@ -3,7 +3,7 @@
 # W learner ranks and N actors, on this machine (local: loopback, free ports)
 # or on several machines over ssh (hosts: a hosts file says what runs where).
 #
-#   deploy/launch.sh local RUN_DIR [--actors N] [--learners W] [--config FILE] [--set F=V]...
+#   deploy/launch.sh local RUN_DIR [--actors N] [--learners W] [--curve] [--config FILE] [--set F=V]...
 #   deploy/launch.sh hosts HOSTS_FILE RUN_DIR [--config FILE] [--set F=V]...
 #   deploy/launch.sh status RUN_DIR     # which processes live, last lines, league stats
 #   deploy/launch.sh stop RUN_DIR       # SIGTERM actors, then all learner ranks, then the league
@@ -19,7 +19,9 @@
 # endpoints (the league's and the learner's bound endpoints). --set overrides go to every
 # process (the same run config for all). A RUN_DIR whose processes still run is refused; a
 # stopped run is resumed (--resume to every learner rank) when RUN_DIR/learner holds a
-# checkpoint. Binaries come from $LUXRL_BUILD_DIR or <repo>/build (deploy/setup.sh).
+# checkpoint. --curve: every socket uses ZeroMQ CURVE with the run's keys (RUN_DIR/keys,
+# made by deploy/keys.sh; loopback runs need none). Binaries come from $LUXRL_BUILD_DIR or
+# <repo>/build (deploy/setup.sh).
 # hosts: the hosts file format, ssh settings and the layout are described below
 # (parse_hosts) and in README.md "Several machines (ssh)". status, stop, wait and collect
 # work the same way for both (wait --restarts: local runs); a hosts run is recognised by
@@ -45,7 +47,7 @@ STOP_SECONDS="${LUXRL_STOP_SECONDS:-30}"
 # "Performance"). A value set by the caller is kept.
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 
-usage() { sed -n '2,27p' "${SELF}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,29p' "${SELF}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 1; }
 
 case "${1:-}" in
@@ -278,7 +280,9 @@ any_live() {
 # Each process of the folder: running or its exit code, and its last log lines; the
 # league's counters when $1 names league_ctl and the league runs here. rc 0 when one runs.
 folder_status() {
-  local league_ctl="${1:-}" f name pid any=0
+  local league_ctl="${1:-}" keys="${2:-}" f name pid any=0
+  local key_args=()
+  [[ -n "${keys}" && -f "${keys}/client.key" ]] && key_args=(--curve_keys_dir "${keys}")
   for f in "${run_dir}"/pids/*.pid; do
     [[ -e "${f}" ]] || continue
     name="$(basename "${f}" .pid)"
@@ -295,7 +299,8 @@ folder_status() {
   if [[ -n "${league_ctl}" && -x "${league_ctl}" && -s "${run_dir}/league.endpoint" ]] &&
      live_pid "${run_dir}/pids/league_server.pid" >/dev/null; then
     echo "league:"
-    "${league_ctl}" --endpoint "$(head -n 1 "${run_dir}/league.endpoint")" stats 2>&1 |
+    "${league_ctl}" --endpoint "$(head -n 1 "${run_dir}/league.endpoint")" \
+      "${key_args[@]+"${key_args[@]}"}" stats 2>&1 |
       sed 's/^/    /' || true
   fi
   [[ "${any}" == 1 ]]
@@ -306,10 +311,13 @@ folder_status() {
 parse_run_args() {
   local allowed="$1" arg
   shift
-  CONFIG="" SETS=() ACTORS=2 LEARNERS=1
+  CONFIG="" SETS=() ACTORS=2 LEARNERS=1 CURVE=0
   while [[ $# -gt 0 ]]; do
     arg="$1"
     case "${arg}" in
+      --curve)
+        [[ " ${allowed} " == *" --curve "* ]] || die "--curve is not an option of ${command}"
+        CURVE=1; shift ;;
       --actors|--learners|--actors=*|--learners=*)
         local option="${arg%%=*}" value
         [[ " ${allowed} " == *" ${option} "* ]] || die "${option} is not an option of ${command}"
@@ -344,7 +352,7 @@ rank_flags() {
 
 start_local() {
   local launch_args=("$@")
-  parse_run_args "--actors --learners" "$@"
+  parse_run_args "--actors --learners --curve" "$@"
   local actors="${ACTORS}" learners="${LEARNERS}"
   for binary in "${LEAGUE_SERVER}" "${LEARNER}" "${ACTOR}"; do
     [[ -x "${binary}" ]] || die "${binary} not found; run deploy/setup.sh first"
@@ -354,6 +362,11 @@ start_local() {
   local sets=("${SETS[@]+"${SETS[@]}"}")
   mkdir -p "${run_dir}/logs" "${run_dir}/pids"
   run_dir="$(cd "${run_dir}" && pwd)"
+  if [[ "${CURVE}" == 1 ]]; then
+    LUXRL_BUILD_DIR="${BUILD_DIR}" bash "${REPO_DIR}/deploy/keys.sh" "${run_dir}" ||
+      die "could not make the run's CURVE keys"
+    sets+=(--set "cluster.curve_keys_dir=${run_dir}/keys")
+  fi
   [[ ! -e "${run_dir}/hosts.conf" ]] ||
     die "${run_dir} is a hosts run (hosts.conf); start it with deploy/launch.sh hosts"
   any_live refuse || true
@@ -451,7 +464,11 @@ start_local() {
 #                 back from the files they write); default 127.0.0.1. Other machines
 #                 connect to it, so a multi-machine run binds a routable address.
 #   public        needed for a bind= outside 127.0.0.0/8: then the processes on this host
-#                 get cluster.allow_public_bind=true (league_server --allow_public_bind)
+#                 get cluster.allow_public_bind=true (league_server --allow_public_bind).
+#                 A run with a public line uses ZeroMQ CURVE on every socket (as does
+#                 any run with LUXRL_CURVE=1): the keys are made here (deploy/keys.sh
+#                 RUN_DIR), copied to RUN_DIR/keys on every host (owner-only) and passed
+#                 as cluster.curve_keys_dir.
 #   repo=PATH     the repository on this host (default: this one's path)
 #   build=PATH    its build folder (default <repo>/build when repo= is given, else this
 #                 launcher's build folder)
@@ -573,6 +590,7 @@ host_args() {
   HOST_ARGS=()
   [[ -n "${CONFIG}" ]] && HOST_ARGS+=(--config "$(host_dir "${i}")/config.textproto")
   HOST_ARGS+=("${SETS[@]+"${SETS[@]}"}")
+  [[ "${HOSTS_CURVE:-0}" == 1 ]] && HOST_ARGS+=(--set "cluster.curve_keys_dir=${run_dir}/keys")
   # The binaries bind 127.0.0.0/8 freely; another address was declared public.
   if [[ "${H_PUBLIC[i]}" == 1 ]]; then
     HOST_ARGS+=(--set cluster.allow_public_bind=true)
@@ -637,6 +655,25 @@ start_hosts() {
     done
   } >"${run_dir}/ranks"
   rm -f "${run_dir}/endpoints"
+
+  # CURVE: a public line, or asked for. The keys go to every host before any process
+  # starts (over ssh's stdin; written owner-only, replaced atomically).
+  HOSTS_CURVE="${LUXRL_CURVE:-0}"
+  for i in "${!H_HOST[@]}"; do [[ "${H_PUBLIC[i]}" == 1 ]] && HOSTS_CURVE=1; done
+  if [[ "${HOSTS_CURVE}" == 1 ]]; then
+    LUXRL_BUILD_DIR="${BUILD_DIR}" bash "${REPO_DIR}/deploy/keys.sh" "${run_dir}" ||
+      die "could not make the run's CURVE keys"
+    local key_file
+    for i in "${!H_HOST[@]}"; do
+      for key_file in server.key client.key; do
+        ON_HOST_INPUT="${run_dir}/keys/${key_file}" on_host "${i}" bash -c \
+          'umask 077 && mkdir -p "$1" && chmod 700 "$1" && cat >"$1/.$2.new" && mv -f "$1/.$2.new" "$1/$2"' \
+          _ "${run_dir}/keys" "${key_file}" ||
+          die "could not copy the CURVE keys to ${H_HOST[i]}"
+      done
+    done
+    echo "[launch] CURVE on: keys ${run_dir}/keys on every host"
+  fi
 
   # Checked before anything starts: a bad --set fails here, once, clearly.
   local h0="${R_HOST[0]}"
@@ -721,7 +758,7 @@ load_hosts_run() {
   ssh_setup
 }
 
-status_host() { launch_on "$1" _status "${H_BUILD[$1]}/league/league_ctl"; }
+status_host() { launch_on "$1" _status "${H_BUILD[$1]}/league/league_ctl" "${run_dir}/keys"; }
 term_host() { local i="$1"; shift; launch_on "${i}" _term "$@"; }
 reap_host() { local i="$1"; shift; launch_on "${i}" _reap "$@"; }
 
@@ -841,7 +878,7 @@ case "${command}" in
       exit
     fi
     [[ -d "${run_dir}/pids" ]] || die "${run_dir} has no run (no pids/ or hosts.conf)"
-    folder_status "${LEAGUE_CTL}"
+    folder_status "${LEAGUE_CTL}" "${run_dir}/keys"
     ;;
   stop)
     if [[ -f "${run_dir}/hosts.conf" ]]; then load_hosts_run; stop_hosts; exit; fi
@@ -868,7 +905,7 @@ case "${command}" in
   _prepare) internal_prepare "$@" ;;
   _spawn) internal_spawn "$@" ;;
   _await) internal_await "$@" ;;
-  _status) folder_status "${1:-}" ;;
+  _status) folder_status "${1:-}" "${2:-}" ;;
   _term) term_group "$@" ;;
   _reap) reap_group "$@" ;;
   _live) live_pid "${run_dir}/pids/$1.pid" >/dev/null ;;

@@ -31,6 +31,7 @@ absl::StatusOr<std::unique_ptr<LeagueClient>> LeagueClient::Connect(
   dealer_options.endpoint = options.endpoint;
   dealer_options.timeout_ms = options.timeout_ms;
   dealer_options.max_reply_bytes = options.max_reply_bytes;
+  dealer_options.curve = options.curve;
   ASSIGN_OR_RETURN(std::unique_ptr<net::DealerClient> dealer,
                    net::DealerClient::Create(context, dealer_options));
   return std::unique_ptr<LeagueClient>(

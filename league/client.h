@@ -28,6 +28,7 @@ struct ClientOptions {
   std::string endpoint = kDefaultLeagueEndpoint;
   int timeout_ms = 5000;  // per request (per chunk for GetCheckpoint)
   int64_t max_reply_bytes = int64_t{1} << 30;
+  std::shared_ptr<const net::CurveKeys> curve;  // the run's keys, or null
 };
 
 class LeagueClient {

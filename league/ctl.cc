@@ -61,6 +61,8 @@ struct GlobalArgs {
   bool endpoint_set = false;
   std::string timeout_ms;
   bool timeout_set = false;
+  std::string curve_keys_dir;
+  bool curve_set = false;
   bool help = false;
 };
 
@@ -69,6 +71,7 @@ std::vector<OptionSpec> GlobalSpecs(GlobalArgs& globals) {
   return {
       {"--endpoint", true, &globals.endpoint, &globals.endpoint_set},
       {"--timeout_ms", true, &globals.timeout_ms, &globals.timeout_set},
+      {"--curve_keys_dir", true, &globals.curve_keys_dir, &globals.curve_set},
       {"--help", false, nullptr, &globals.help},
       {"-h", false, nullptr, &globals.help},
   };
@@ -321,6 +324,7 @@ struct Context {
   std::string endpoint;
   int timeout_ms = kLeagueCtlDefaultTimeoutMs;
   zmq::context_t* zmq = nullptr;
+  std::shared_ptr<const net::CurveKeys> curve;
   std::ostream* out = nullptr;
   std::ostream* err = nullptr;
 };
@@ -329,6 +333,7 @@ absl::StatusOr<std::unique_ptr<LeagueClient>> Connect(const Context& ctx) {
   ClientOptions options;
   options.endpoint = ctx.endpoint;
   options.timeout_ms = ctx.timeout_ms;
+  options.curve = ctx.curve;
   return LeagueClient::Connect(*ctx.zmq, options);
 }
 
@@ -845,7 +850,8 @@ int UsageError(std::ostream& err, absl::string_view message) {
 
 std::string LeagueCtlUsage() {
   return absl::StrCat(
-      "usage: league_ctl [--endpoint E] [--timeout_ms N] COMMAND [ARGS...]\n"
+      "usage: league_ctl [--endpoint E] [--timeout_ms N] [--curve_keys_dir "
+      "DIR] COMMAND [ARGS...]\n"
       "\n"
       "Global options (before or after the command):\n"
       "  --endpoint E     the league_server endpoint (default: $",
@@ -855,6 +861,9 @@ std::string LeagueCtlUsage() {
       "(default ",
       kLeagueCtlDefaultTimeoutMs,
       ")\n"
+      "  --curve_keys_dir DIR  the run's CURVE keys (deploy/keys.sh), for a "
+      "league\n"
+      "                   served off loopback (default: $LUXRL_CURVE_KEYS_DIR)\n"
       "  --help, -h       this text\n"
       "Options take their value as the next argument or after '=' "
       "(--limit=5).\n"
@@ -961,6 +970,20 @@ int RunLeagueCtl(const std::vector<std::string>& args, std::ostream& out,
         ParsePositiveInt32("--timeout_ms", globals.timeout_ms);
     if (!timeout.ok()) return UsageError(err, timeout.status().message());
     ctx.timeout_ms = *timeout;
+  }
+  {
+    std::string keys_dir = globals.curve_keys_dir;
+    if (const char* env = std::getenv("LUXRL_CURVE_KEYS_DIR");
+        !globals.curve_set && env != nullptr) {
+      keys_dir = env;
+    }
+    absl::StatusOr<std::shared_ptr<const net::CurveKeys>> curve =
+        net::LoadCurveKeysIfSet(keys_dir);
+    if (!curve.ok()) {
+      return UsageError(err, absl::StrCat("--curve_keys_dir: ",
+                                          curve.status().message()));
+    }
+    ctx.curve = *std::move(curve);
   }
   if (needs_server) {
     if (absl::Status s = net::ParseEndpoint(ctx.endpoint).status(); !s.ok()) {

@@ -61,7 +61,8 @@ absl::StatusOr<std::unique_ptr<LeagueServer>> LeagueServer::Create(
   }
   if (absl::Status s = options.service.Validate(); !s.ok()) return s;
   if (absl::Status s =
-          net::CheckBindEndpoint(options.endpoint, options.allow_public_bind);
+          net::CheckBindEndpoint(options.endpoint, options.allow_public_bind,
+                                 options.curve != nullptr);
       !s.ok()) {
     return s;
   }
@@ -73,6 +74,7 @@ absl::StatusOr<std::unique_ptr<LeagueServer>> LeagueServer::Create(
           ? -1
           : 2 * options.service.max_request_bytes + 4096;
   socket_options.receive_high_water_mark = options.receive_hwm;
+  socket_options.curve = options.curve;
   socket_options.send_high_water_mark = kSendHighWaterMark;
   absl::StatusOr<net::Socket> socket =
       net::Socket::Create(context, zmq::socket_type::router, socket_options);

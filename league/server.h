@@ -71,9 +71,11 @@ namespace luxrl::league {
 
 struct ServerOptions {
   // tcp://HOST:PORT (port 0 = ephemeral; endpoint() tells the real one),
-  // ipc:// or inproc://. Loopback unless allow_public_bind.
+  // ipc:// or inproc://. Loopback unless allow_public_bind and curve.
   std::string endpoint = kDefaultLeagueEndpoint;
   bool allow_public_bind = false;
+  // The run's CURVE keys (common/net/curve.h), null = plain TCP.
+  std::shared_ptr<const net::CurveKeys> curve;
   ServiceOptions service;
   int max_batch = 1024;  // messages per round; > 0
   // The memory bounds (see the top of this file); all > 0.

@@ -39,6 +39,9 @@ ABSL_FLAG(std::optional<std::string>, endpoint, std::nullopt,
           "league.endpoint, tcp://127.0.0.1:5557)");
 ABSL_FLAG(bool, allow_public_bind, false,
           "allow binding a non-loopback interface (e.g. tcp://*:5557)");
+ABSL_FLAG(std::optional<std::string>, curve_keys_dir, std::nullopt,
+          "the run's CURVE keys (deploy/keys.sh RUN_DIR makes RUN_DIR/keys); "
+          "needed to bind off loopback (default cluster.curve_keys_dir)");
 ABSL_FLAG(std::string, endpoint_file, "",
           "if set, write the bound endpoint to this file");
 ABSL_FLAG(bool, use_stored_config, true,
@@ -209,6 +212,14 @@ int main(int argc, char** argv) {
   ServerOptions options;
   options.endpoint = settings->endpoint;
   options.allow_public_bind = absl::GetFlag(FLAGS_allow_public_bind);
+  {
+    const std::string keys_dir = absl::GetFlag(FLAGS_curve_keys_dir)
+                                     .value_or(run_config.cluster().curve_keys_dir());
+    absl::StatusOr<std::shared_ptr<const luxrl::net::CurveKeys>> curve =
+        luxrl::net::LoadCurveKeysIfSet(keys_dir);
+    if (!curve.ok()) return Usage("--curve_keys_dir", curve.status());
+    options.curve = *std::move(curve);
+  }
   options.service.seed = settings->seed;
   const int64_t max_request_mb = absl::GetFlag(FLAGS_max_request_mb);
   const int64_t max_chunk_mb = absl::GetFlag(FLAGS_max_chunk_mb);

@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -134,10 +135,24 @@ class LeagueServerTest : public ::testing::Test {
 // Creation.
 // ---------------------------------------------------------------------------
 
-TEST_F(LeagueServerTest, PublicBindNeedsTheFlag) {
+TEST_F(LeagueServerTest, PublicBindNeedsTheFlagAndCurve) {
+  const std::string keys_dir =
+      absl::StrCat(::testing::TempDir(), "league_keys_", ::getpid());
+  std::filesystem::remove_all(keys_dir);
+  ASSERT_OK(net::WriteCurveKeys(keys_dir));
+  ASSERT_OK_AND_ASSIGN(std::shared_ptr<const net::CurveKeys> keys,
+                       net::LoadCurveKeys(keys_dir));
   ServerOptions options = LoopbackOptions();
   for (const char* endpoint : {"tcp://0.0.0.0:0", "tcp://*:0"}) {
     options.endpoint = endpoint;
+    options.allow_public_bind = true;
+    options.curve = nullptr;
+    EXPECT_THAT(LeagueServer::Create(league_.get(), options, context_),
+                StatusIs(absl::StatusCode::kInvalidArgument,
+                         HasSubstr("CURVE")))
+        << endpoint;
+    options.allow_public_bind = false;
+    options.curve = keys;
     EXPECT_THAT(LeagueServer::Create(league_.get(), options, context_),
                 StatusIs(absl::StatusCode::kInvalidArgument,
                          HasSubstr("allow_public_bind")))
@@ -149,6 +164,22 @@ TEST_F(LeagueServerTest, PublicBindNeedsTheFlag) {
                        LeagueServer::Create(league_.get(), options, context_));
   EXPECT_THAT(server->endpoint(), StartsWith("tcp://0.0.0.0:"));
   EXPECT_NE(server->endpoint(), "tcp://0.0.0.0:0");
+  const std::string port = server->endpoint().substr(strlen("tcp://0.0.0.0:"));
+  std::thread serving([&] { (void)server->Serve(); });
+  // A client of the run gets its answer; one without the keys gets nothing.
+  ClientOptions client_options;
+  client_options.endpoint = "tcp://127.0.0.1:" + port;
+  client_options.timeout_ms = 300;
+  ASSERT_OK_AND_ASSIGN(auto stranger,
+                       LeagueClient::Connect(context_, client_options));
+  EXPECT_THAT(stranger->Stats(), StatusIs(absl::StatusCode::kDeadlineExceeded));
+  client_options.curve = keys;
+  client_options.timeout_ms = 5000;
+  ASSERT_OK_AND_ASSIGN(auto member,
+                       LeagueClient::Connect(context_, client_options));
+  EXPECT_OK(member->Stats());
+  server->Stop();
+  serving.join();
 }
 
 TEST_F(LeagueServerTest, BadOptionsAndAddressInUse) {

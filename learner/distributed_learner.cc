@@ -273,6 +273,7 @@ struct DistributedLearner::Impl {
   zmq::context_t context{1};
   std::optional<net::Socket> pull, router, pub;
   std::unique_ptr<league::LeagueClient> league;
+  std::shared_ptr<const net::CurveKeys> curve;  // null = plain TCP
 
   nn::PolicyNet net{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer;
@@ -476,12 +477,14 @@ absl::Status DistributedLearner::Impl::Init() {
 
   // Sockets.
   const bool allow_public = c.cluster().allow_public_bind();
+  ASSIGN_OR_RETURN(curve, net::LoadCurveKeysIfSet(c.cluster().curve_keys_dir()));
   for (const std::string* e :
        {&c.cluster().segment_endpoint(), &c.cluster().parameter_endpoint(),
         &c.cluster().parameter_request_endpoint()}) {
-    RETURN_IF_ERROR(net::CheckBindEndpoint(*e, allow_public));
+    RETURN_IF_ERROR(net::CheckBindEndpoint(*e, allow_public, curve != nullptr));
   }
   net::SocketOptions pull_options;
+  pull_options.curve = curve;
   pull_options.max_message_bytes = c.learner().max_segment_bytes();
   // A short receive queue: back-pressure reaches the actors soon.
   pull_options.receive_high_water_mark = 4;
@@ -508,6 +511,7 @@ absl::Status DistributedLearner::Impl::Init() {
   }
   net::SocketOptions router_options;
   router_options.max_message_bytes = 4096;
+  router_options.curve = curve;
   ASSIGN_OR_RETURN(net::Socket router_socket,
                    net::Socket::Create(context, zmq::socket_type::router,
                                        router_options));
@@ -516,6 +520,7 @@ absl::Status DistributedLearner::Impl::Init() {
   router.emplace(std::move(router_socket));
   net::SocketOptions pub_options;
   pub_options.send_high_water_mark = 4;  // versions, not a history
+  pub_options.curve = curve;
   ASSIGN_OR_RETURN(net::Socket pub_socket,
                    net::Socket::Create(context, zmq::socket_type::pub,
                                        pub_options));
@@ -526,6 +531,7 @@ absl::Status DistributedLearner::Impl::Init() {
   league::ClientOptions league_options;
   league_options.endpoint = c.league().endpoint();
   league_options.timeout_ms = 3000;
+  league_options.curve = curve;
   ASSIGN_OR_RETURN(league, league::LeagueClient::Connect(context, league_options));
 
   RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",

@@ -844,6 +844,8 @@ int64_t StatusUpdate(const std::string& status) {
 
 // deploy/launch.sh: local starts the run and returns, status shows the
 // learner's updates, stop ends every process with exit code 0.
+// The run uses CURVE (--curve): every process talks through the run's keys,
+// and a client without them gets nothing.
 TEST(DistributedTest, LaunchScriptStartsShowsAndStopsALocalRun) {
   ScopedTestFolder scoped;
   const std::string run_dir = scoped.path() + "/run";
@@ -854,7 +856,8 @@ TEST(DistributedTest, LaunchScriptStartsShowsAndStopsALocalRun) {
   // its process group, so `local` (destroyed last) kills what is left.
   std::unique_ptr<Child> local = Child::Start(
       "launch.sh local",
-      Concat({{"bash", script, "local", run_dir, "--actors", "2"}, TinyRun()}),
+      Concat({{"bash", script, "local", run_dir, "--actors", "2", "--curve"},
+              TinyRun()}),
       env);
   ASSERT_NE(local, nullptr);
   const std::optional<int> local_exit = local->WaitForExit(In(kPhaseSeconds));
@@ -904,6 +907,22 @@ TEST(DistributedTest, LaunchScriptStartsShowsAndStopsALocalRun) {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
   EXPECT_THAT(status, HasSubstr("league.registered ")) << status;
+  // The keys are the owner's; without them the league answers nothing.
+  EXPECT_EQ(std::filesystem::status(run_dir + "/keys").permissions(),
+            std::filesystem::perms::owner_all);
+  const std::optional<ProcessResult> stranger =
+      RunTool({LEAGUE_CTL_BIN, "--endpoint", endpoints.at("league"),
+               "--timeout_ms", "500", "stats"},
+              kToolSeconds);
+  ASSERT_TRUE(stranger.has_value());
+  EXPECT_EQ(stranger->exit_code, 1) << *stranger;
+  EXPECT_THAT(stranger->err, HasSubstr("no reply")) << *stranger;
+  const std::optional<ProcessResult> member =
+      RunTool({LEAGUE_CTL_BIN, "--endpoint", endpoints.at("league"),
+               "--curve_keys_dir", run_dir + "/keys", "stats"},
+              kToolSeconds);
+  ASSERT_TRUE(member.has_value());
+  EXPECT_EQ(member->exit_code, 0) << *member;
 
   const std::optional<ProcessResult> stop =
       RunTool({"bash", script, "stop", run_dir}, 4 * kStopSeconds, env);

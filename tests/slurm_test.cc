@@ -313,8 +313,10 @@ TEST(SlurmTest, HetJob) {
   // A lost rank is noticed within seconds (see the kill below).
   args.push_back("--set");
   args.push_back("learner.peer_timeout_seconds=5");
-  const int64_t job =
-      cluster->Submit(args, {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR});
+  // CURVE as off loopback (LUXRL_CURVE=1): the keys made once in RUN_DIR
+  // serve the requeued job too.
+  const int64_t job = cluster->Submit(
+      args, {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR, "LUXRL_CURVE=1"});
   ASSERT_GT(job, 0);
   const std::string job_out = absl::StrCat(dir, "/job-", job, ".out");
 
@@ -334,6 +336,7 @@ TEST(SlurmTest, HetJob) {
       << "the job ended early\n"
       << TailOf(job_out) << TailOf(run_dir + "/logs/learner.log");
   EXPECT_EQ(states, "RUNNING RUNNING");
+  EXPECT_THAT(ReadText(job_out), HasSubstr("CURVE on: keys " + run_dir + "/keys"));
   EXPECT_THAT(ReadText(run_dir + "/learner/learner.endpoints"),
               MatchesRegex("(.|\n)*segments=tcp://127\\.0\\.0\\.1:[1-9][0-9]*,"
                            "tcp://127\\.0\\.0\\.1:[1-9][0-9]*\n(.|\n)*"));

@@ -195,14 +195,17 @@ TEST(SshLaunchTest, TwoHostsTrainShowStatusAndStop) {
             "# host     roles\n"
             "127.0.0.1  league learner actors=1 bind=127.0.0.1\n"
             "127.0.0.2  learner actors=1 bind=127.0.0.2  # rank 1\n");
+  // CURVE as off loopback: the keys go to every host over ssh.
   const std::vector<std::string> env = {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR,
-                                        "LUXRL_SSH_OPTS=" + sshd->SshOptions()};
+                                        "LUXRL_SSH_OPTS=" + sshd->SshOptions(),
+                                        "LUXRL_CURVE=1"};
 
   const ProcessResult start =
       RunWithin(Concat({"bash", kScript, "hosts", hosts, run_dir},
                        SmallFastRun(LUXRL_REPO_DIR)),
                 kStartSeconds, env);
   ASSERT_EQ(start.exit_code, 0) << start;
+  EXPECT_THAT(start.out, HasSubstr("CURVE on: keys " + run_dir + "/keys"));
   EXPECT_THAT(start.out, HasSubstr("league_server, 2 learner rank(s) and 2 "
                                    "actor(s) started on 2 host(s)"));
   // Each rank's segment endpoint on its host's address, port 0 read back.

@@ -50,6 +50,13 @@ ZmqTarget ZmqTargetOf(const Endpoint& parsed, const std::string& endpoint) {
   return {endpoint, parsed.host.find(':') != std::string::npos};
 }
 
+// LoadCurveKeys checked that the key decodes.
+std::string Z85Binary(const std::string& z85) {
+  std::string binary(32, '\0');
+  zmq_z85_decode(reinterpret_cast<uint8_t*>(binary.data()), z85.c_str());
+  return binary;
+}
+
 }  // namespace
 
 absl::StatusOr<Endpoint> ParseEndpoint(std::string_view endpoint) {
@@ -109,9 +116,17 @@ bool IsLoopback(const Endpoint& endpoint) {
   return true;
 }
 
-absl::Status CheckBindEndpoint(std::string_view endpoint, bool allow_public) {
+absl::Status CheckBindEndpoint(std::string_view endpoint, bool allow_public,
+                               bool curve) {
   absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
   if (!parsed.ok()) return parsed.status();
+  if (!curve && !IsLoopback(*parsed)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "refusing to bind \"", std::string(endpoint),
+        "\" in plain TCP: off loopback every socket of a run needs CURVE; "
+        "make the run's keys with deploy/keys.sh RUN_DIR and pass the folder "
+        "(cluster.curve_keys_dir, or --curve_keys_dir)"));
+  }
   if (!allow_public && !IsLoopback(*parsed)) {
     return absl::InvalidArgumentError(absl::StrCat(
         "refusing to bind \"", std::string(endpoint),
@@ -132,17 +147,44 @@ absl::StatusOr<Socket> Socket::Create(zmq::context_t& context,
     socket->set(zmq::sockopt::rcvhwm, options.receive_high_water_mark);
     socket->set(zmq::sockopt::sndbuf, options.send_buffer_bytes);
     socket->set(zmq::sockopt::rcvbuf, options.receive_buffer_bytes);
-    return Socket(std::move(socket));
+    return Socket(&context, options.curve, std::move(socket));
   } catch (const zmq::error_t& error) {
     return ZmqError("creating a socket", error);
   }
 }
 
+absl::Status Socket::CheckPlainTextAllowed(const Endpoint& parsed,
+                                           const std::string& endpoint,
+                                           std::string_view verb) const {
+  if (curve_ != nullptr || IsLoopback(parsed)) return absl::OkStatus();
+  return absl::FailedPreconditionError(absl::StrCat(
+      "refusing to ", std::string(verb), " \"", endpoint,
+      "\" in plain TCP: off loopback every socket of a run needs CURVE; make "
+      "the run's keys with deploy/keys.sh RUN_DIR and pass the folder "
+      "(cluster.curve_keys_dir, or --curve_keys_dir)"));
+}
+
 absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
   absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
   if (!parsed.ok()) return parsed.status();
+  if (absl::Status s = CheckPlainTextAllowed(*parsed, endpoint, "bind");
+      !s.ok()) {
+    return s;
+  }
   const ZmqTarget target = ZmqTargetOf(*parsed, endpoint);
+  if (curve_ != nullptr && zap_ == nullptr) {
+    absl::StatusOr<std::shared_ptr<ZapHandler>> zap =
+        ZapHandler::Acquire(*context_, curve_);
+    if (!zap.ok()) return zap.status();
+    zap_ = *std::move(zap);
+  }
   try {
+    if (curve_ != nullptr) {
+      socket_->set(zmq::sockopt::curve_server, true);
+      socket_->set(zmq::sockopt::curve_secretkey,
+                   Z85Binary(curve_->server.secret_z85));
+      socket_->set(zmq::sockopt::zap_domain, "luxrl");
+    }
     socket_->set(zmq::sockopt::ipv6, target.ipv6);
     socket_->bind(target.endpoint);
     return socket_->get(zmq::sockopt::last_endpoint);
@@ -154,8 +196,20 @@ absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
 absl::Status Socket::Connect(const std::string& endpoint) {
   absl::StatusOr<Endpoint> parsed = ParseEndpoint(endpoint);
   if (!parsed.ok()) return parsed.status();
+  if (absl::Status s = CheckPlainTextAllowed(*parsed, endpoint, "connect to");
+      !s.ok()) {
+    return s;
+  }
   const ZmqTarget target = ZmqTargetOf(*parsed, endpoint);
   try {
+    if (curve_ != nullptr) {
+      socket_->set(zmq::sockopt::curve_serverkey,
+                   Z85Binary(curve_->server.public_z85));
+      socket_->set(zmq::sockopt::curve_publickey,
+                   Z85Binary(curve_->client.public_z85));
+      socket_->set(zmq::sockopt::curve_secretkey,
+                   Z85Binary(curve_->client.secret_z85));
+    }
     socket_->set(zmq::sockopt::ipv6, target.ipv6);
     socket_->connect(target.endpoint);
     return absl::OkStatus();
@@ -280,6 +334,7 @@ absl::StatusOr<std::unique_ptr<DealerClient>> DealerClient::Create(
   if (!parsed.ok()) return parsed.status();
   SocketOptions socket_options;
   socket_options.max_message_bytes = options.max_reply_bytes;
+  socket_options.curve = options.curve;
   absl::StatusOr<Socket> socket =
       Socket::Create(context, zmq::socket_type::dealer, socket_options);
   if (!socket.ok()) return socket.status();
@@ -291,6 +346,7 @@ absl::StatusOr<std::unique_ptr<DealerClient>> DealerClient::Create(
 absl::Status DealerClient::Reconnect() {
   SocketOptions socket_options;
   socket_options.max_message_bytes = options_.max_reply_bytes;
+  socket_options.curve = options_.curve;
   absl::StatusOr<Socket> socket =
       Socket::Create(*context_, zmq::socket_type::dealer, socket_options);
   if (!socket.ok()) return socket.status();

@@ -16,6 +16,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/net/curve.h"
 #include "zmq.hpp"
 
 namespace luxrl::net {
@@ -36,8 +37,10 @@ absl::StatusOr<Endpoint> ParseEndpoint(std::string_view endpoint);
 bool IsLoopback(const Endpoint& endpoint);
 
 // Checks that a server may bind `endpoint`: it must parse, and bind loopback
-// unless allow_public is set (InvalidArgument naming the flag otherwise).
-absl::Status CheckBindEndpoint(std::string_view endpoint, bool allow_public);
+// unless allow_public is set and the run has CURVE keys (`curve`);
+// InvalidArgument naming what is missing otherwise.
+absl::Status CheckBindEndpoint(std::string_view endpoint, bool allow_public,
+                               bool curve);
 
 // One multipart message.
 using Frames = std::vector<zmq::message_t>;
@@ -55,6 +58,11 @@ struct SocketOptions {
   // back-pressure that must start soon needs small ones too.
   int send_buffer_bytes = -1;
   int receive_buffer_bytes = -1;
+  // The run's CURVE keys (common/net/curve.h), null = plain TCP. With keys,
+  // Bind makes a CURVE server that admits only the run's clients and Connect
+  // a CURVE client that talks only to the run's servers. Without them, tcp
+  // off loopback is refused by Bind and Connect.
+  std::shared_ptr<const CurveKeys> curve;
 };
 
 // A socket with Status-returning operations.
@@ -74,6 +82,7 @@ class Socket {
   // Every host IsLoopback accepts works for Bind and Connect: "localhost"
   // means 127.0.0.1 (tcp://localhost:0 binds e.g. tcp://127.0.0.1:43117),
   // and IPv6 addresses ([::1]) turn ZMQ_IPV6 on for the socket.
+  // FailedPrecondition for tcp off loopback without CURVE keys.
   absl::StatusOr<std::string> Bind(const std::string& endpoint);
   absl::Status Connect(const std::string& endpoint);
   // SUB sockets: receive messages whose first frame starts with `prefix`
@@ -95,8 +104,16 @@ class Socket {
   zmq::socket_t& raw() { return *socket_; }
 
  private:
-  explicit Socket(std::unique_ptr<zmq::socket_t> socket)
-      : socket_(std::move(socket)) {}
+  Socket(zmq::context_t* context, std::shared_ptr<const CurveKeys> curve,
+         std::unique_ptr<zmq::socket_t> socket)
+      : context_(context), curve_(std::move(curve)), socket_(std::move(socket)) {}
+  absl::Status CheckPlainTextAllowed(const Endpoint& parsed,
+                                     const std::string& endpoint,
+                                     std::string_view verb) const;
+
+  zmq::context_t* context_;
+  std::shared_ptr<const CurveKeys> curve_;
+  std::shared_ptr<ZapHandler> zap_;  // outlives socket_ (declared before it)
   std::unique_ptr<zmq::socket_t> socket_;
 };
 
@@ -126,6 +143,7 @@ class DealerClient {
     std::string endpoint;
     int timeout_ms = 5000;                       // per Call; > 0
     int64_t max_reply_bytes = int64_t{1} << 30;  // > 0, or -1 = no limit
+    std::shared_ptr<const CurveKeys> curve;      // see SocketOptions::curve
   };
 
   // Connecting does not wait for the server (ZeroMQ connects lazily); a

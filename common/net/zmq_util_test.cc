@@ -54,15 +54,15 @@ TEST(EndpointTest, RejectsMalformedEndpoints) {
 }
 
 TEST(EndpointTest, BindingPublicInterfacesNeedsTheFlag) {
-  EXPECT_OK(CheckBindEndpoint("tcp://127.0.0.1:0", false));
-  EXPECT_OK(CheckBindEndpoint("tcp://localhost:0", false));
-  EXPECT_OK(CheckBindEndpoint("inproc://x", false));
-  EXPECT_THAT(CheckBindEndpoint("tcp://*:5557", false),
+  EXPECT_OK(CheckBindEndpoint("tcp://127.0.0.1:0", false, false));
+  EXPECT_OK(CheckBindEndpoint("tcp://localhost:0", false, false));
+  EXPECT_OK(CheckBindEndpoint("inproc://x", false, false));
+  EXPECT_THAT(CheckBindEndpoint("tcp://*:5557", false, /*curve=*/true),
               StatusIs(absl::StatusCode::kInvalidArgument,
                        HasSubstr("--allow_public_bind")));
-  EXPECT_THAT(CheckBindEndpoint("tcp://0.0.0.0:5557", false),
+  EXPECT_THAT(CheckBindEndpoint("tcp://0.0.0.0:5557", false, true),
               StatusIs(absl::StatusCode::kInvalidArgument));
-  EXPECT_OK(CheckBindEndpoint("tcp://*:5557", true));
+  EXPECT_OK(CheckBindEndpoint("tcp://*:5557", true, true));
 }
 
 TEST(SocketTest, BindReportsTheEphemeralPort) {
@@ -128,7 +128,7 @@ TEST(SocketTest, EveryLoopbackNameBindsAndServes) {
   }
   for (const auto& [requested, bound_prefix] : cases) {
     SCOPED_TRACE(requested);
-    ASSERT_OK(CheckBindEndpoint(requested, /*allow_public=*/false));
+    ASSERT_OK(CheckBindEndpoint(requested, /*allow_public=*/false, false));
     zmq::context_t context;
     ASSERT_OK_AND_ASSIGN(Socket router,
                          Socket::Create(context, zmq::socket_type::router));

@@ -25,6 +25,8 @@
 #   LUXRL_BIND       what the servers bind: loopback (default; every component on one
 #                    machine), host (each node's address, getent ahostsv4 $(hostname);
 #                    sets cluster.allow_public_bind) or an IPv4 address
+#   LUXRL_CURVE      1: ZeroMQ CURVE on loopback too (it is always on off loopback; the
+#                    keys go to RUN_DIR/keys, deploy/keys.sh)
 #   LUXRL_REQUEUE    1 (default): at the --signal warning before the time limit, stop the
 #                    run (the learner writes its checkpoint) and requeue the job, which
 #                    then resumes; also when the learner ranks fail (a rank died), at most
@@ -158,6 +160,15 @@ case "${bind}" in
     league_bind=(--allow_public_bind) ;;
   *) addr="${bind}"; [[ "${addr}" == 127.0.0.1 ]] || league_bind=(--allow_public_bind) ;;
 esac
+# Off loopback (or with LUXRL_CURVE=1) every socket uses ZeroMQ CURVE: the run's keys are
+# made once in RUN_DIR/keys (the shared file system carries them to every node; a
+# requeued job keeps them) and every process gets their folder.
+if [[ "${addr}" != 127.0.0.1 || "${LUXRL_CURVE:-0}" == 1 ]]; then
+  LUXRL_BUILD_DIR="${BUILD_DIR}" bash "${LUXRL_REPO_DIR}/deploy/keys.sh" "${RUN_DIR}" ||
+    die "could not make the run's CURVE keys"
+  run_args+=(--set "cluster.curve_keys_dir=${RUN_DIR}/keys")
+  log "CURVE on: keys ${RUN_DIR}/keys"
+fi
 "${BUILD_DIR}/league/league_server" --league_dir "${RUN_DIR}/league" \
   --endpoint "tcp://${addr}:0" --endpoint_file "${RUN_DIR}/league.endpoint" \
   "${league_bind[@]+"${league_bind[@]}"}" "${run_args[@]+"${run_args[@]}"}" \
