@@ -45,10 +45,6 @@ constexpr double kLeagueRetrySeconds = 10.0;
 
 // Parameters larger than this are refused (a model is a few MB at most).
 constexpr uint64_t kMaxParameterBytes = uint64_t{1} << 30;
-// Ask for the current version when nothing was heard for this long: a
-// restarted learner (new run) publishes only after its first update, which
-// needs segments of its own run.
-constexpr double kRequestEverySeconds = 10.0;
 // How long a stopping actor tries to hand its last segments over.
 constexpr double kFinalSendSeconds = 3.0;
 
@@ -142,6 +138,17 @@ struct Actor::Impl {
   // the deadline.
   void SendOutbox(const std::atomic<bool>& stop, double deadline);
   void MaybeStatus(double now, bool force);
+  // " | no word from the learner for N s (retrying)" after
+  // actor.learner_silence_seconds without one, else "".
+  std::string Silence(double now) const {
+    const double silent = now - last_heard;
+    if (!have_params || silent < options.config.actor().learner_silence_seconds()) {
+      return "";
+    }
+    return absl::StrFormat(" | no word from the learner for %.0f s (retrying %s)",
+                           silent,
+                           options.config.cluster().parameter_request_endpoint());
+  }
   // Queues finished evaluation games and sends what rank 0 takes at once.
   void SendEvaluations();
   void QueueEvaluations(std::vector<proto::Segment> results);
@@ -212,6 +219,7 @@ absl::Status Actor::Impl::Init() {
   league_options.endpoint = c.league().endpoint();
   league_options.timeout_ms = 2000;
   league_options.curve = curve;
+  league_options.client_name = absl::StrCat("actor-", options.actor_id);
   ASSIGN_OR_RETURN(league_client,
                    league::LeagueClient::Connect(context, league_options));
   LeagueOpponentOptions o;
@@ -279,7 +287,14 @@ absl::Status Actor::Impl::Adopt(trajectory::DecodedParameters decoded) {
     return absl::OkStatus();
   }
   const bool new_run = have_params && info.run_id != params.run_id;
-  if (have_params && !new_run && info.version <= params.version) {
+  // A restarted learner may resume from a checkpoint older than the version
+  // held here: its versions count, lower or not (waiting for it to pass the
+  // old number would stall the run: it drops the segments of versions it
+  // never had, so without fresh ones it never gets there).
+  const bool restarted_learner =
+      have_params && !new_run && info.learner_start != params.learner_start;
+  if (have_params && !new_run && !restarted_learner &&
+      info.version <= params.version) {
     return absl::OkStatus();  // nothing newer
   }
   nn::PolicyNet loaded(shape);
@@ -298,6 +313,15 @@ absl::Status Actor::Impl::Adopt(trajectory::DecodedParameters decoded) {
       Say(absl::StrFormat("new run %016x (was %016x): dropped the old run's "
                           "segments and weights",
                           info.run_id, params.run_id));
+    } else if (restarted_learner && info.version < params.version) {
+      // Played with weights the learner lost; it would drop them.
+      const size_t unsent = outbox.size();
+      sink->Discard();
+      outbox.clear();
+      ++counters.learner_rollbacks;
+      Say(absl::StrCat("the learner restarted at version ", info.version,
+                       " (this actor had ", params.version, "): dropped ",
+                       unsent, " unsent segment(s) and the open ones"));
     } else {
       sink->Flush(worker->env());
     }
@@ -331,6 +355,7 @@ absl::Status Actor::Impl::Adopt(trajectory::DecodedParameters decoded) {
   ++counters.versions;
   counters.policy_version = info.version;
   sink->set_run_id(info.run_id);
+  sink->set_learner_start(info.learner_start);
   sink->set_policy_version(info.version);
   opponents->set_learner_entry(info.learner_entry_id);
   worker->env().set_env_steps(info.env_steps);
@@ -376,7 +401,7 @@ absl::Status Actor::Impl::PollParameters() {
 
 absl::Status Actor::Impl::MaybeRequest(double now) {
   const proto::ActorConfig& a = options.config.actor();
-  if (have_params && now - last_heard < kRequestEverySeconds) {
+  if (have_params && now - last_heard < a.heartbeat_seconds()) {
     return absl::OkStatus();
   }
   if (now - last_request < request_backoff_ms / 1000.0) return absl::OkStatus();
@@ -393,6 +418,7 @@ absl::Status Actor::Impl::MaybeRequest(double now) {
   request.set_protocol_version(trajectory::kTrajectoryProtocolVersion);
   request.set_actor_id(options.actor_id);
   request.set_have_version(have_params ? params.version : -1);
+  request.set_have_learner_start(have_params ? params.learner_start : 0);
   const std::string bytes = request.SerializeAsString();
   absl::Status sent = dealer->SendStrings({"", bytes}, 0);
   absl::StatusOr<net::Frames> reply =
@@ -542,7 +568,7 @@ void Actor::Impl::MaybeStatus(double now, bool force) {
   Say(absl::StrFormat(
       "games %d | %.0f env-steps/s | learner inference %.1f ms/batch (%.0f%%) "
       "| segments %d (%.1f MB) | version %d | blocked %.1fs | league: %d "
-      "fetched, %d reported, %d rejected, %d self%s%s%s",
+      "fetched, %d reported, %d rejected, %d self%s%s%s%s",
       counters.games, steps * num_envs / dt,
       batches > 0 ? 1e3 * act_s / batches : 0.0, 100.0 * act_s / dt,
       counters.segments_sent, counters.bytes_sent / 1e6, counters.policy_version,
@@ -550,7 +576,7 @@ void Actor::Impl::MaybeStatus(double now, bool force) {
       lc.self_fallbacks,
       evaluation.c_str(),
       waiting_for.empty() ? "" : " | waiting for ",
-      waiting_for.empty() ? "" : waiting_for.c_str()));
+      waiting_for.empty() ? "" : waiting_for.c_str(), Silence(now)));
   if (!opponents->last_error().empty() && lc.transport_errors > 0) {
     Say(absl::StrCat("league: ", opponents->last_error()));
   }

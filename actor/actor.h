@@ -52,6 +52,9 @@ struct ActorCounters {
   int64_t versions = 0;       // parameter versions loaded
   int64_t bad_parameters = 0;  // parameter messages refused
   int64_t run_changes = 0;
+  // The learner restarted (Parameters.learner_start changed) with an older
+  // version than this actor held: its unsent segments were dropped.
+  int64_t learner_rollbacks = 0;
   double blocked_seconds = 0;  // waiting for the learner to take segments
   int64_t evaluation_games = 0;  // results sent to the learner
   int64_t evaluation_rated = 0;  // of those, rated in the league

@@ -66,11 +66,13 @@ LeagueOpponentSource::Create(LeagueOpponentOptions options,
         absl::StrCat("max_cached must be >= 1, got ", options.max_cached));
   }
   if (!NonNegative(options.report_every_seconds) ||
-      !NonNegative(options.retry_after_seconds)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("report_every_seconds (", options.report_every_seconds,
-                     ") and retry_after_seconds (", options.retry_after_seconds,
-                     ") must be finite and >= 0"));
+      !NonNegative(options.retry_after_seconds) ||
+      !NonNegative(options.heartbeat_seconds)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "report_every_seconds (", options.report_every_seconds,
+        "), retry_after_seconds (", options.retry_after_seconds,
+        ") and heartbeat_seconds (", options.heartbeat_seconds,
+        ") must be finite and >= 0"));
   }
   if (!options.mixture.empty()) {
     if (absl::Status parsed = league::ParseMixture(options.mixture).status();
@@ -119,6 +121,7 @@ absl::StatusOr<int64_t> LeagueOpponentSource::Sample() {
   request.set_keep_requester(true);
   absl::StatusOr<std::vector<proto::SampledEntryMsg>> sampled =
       options_.client->Sample(request);
+  last_call_ = options_.clock();
   if (!sampled.ok()) {
     // Our request is malformed (e.g. a mixture the server refuses): playing
     // self forever would hide it.
@@ -166,6 +169,7 @@ absl::StatusOr<rollout::Policy*> LeagueOpponentSource::Load(int64_t id) {
   ++counters_.fetches;
   const std::string what = absl::StrCat("GetCheckpoint ", id);
   absl::StatusOr<std::string> blob = options_.client->GetCheckpoint(id);
+  last_call_ = options_.clock();
   if (!blob.ok()) {
     ++counters_.fetch_errors;
     NoteError(what, blob.status());
@@ -235,7 +239,16 @@ absl::Status LeagueOpponentSource::Report(
 }
 
 void LeagueOpponentSource::MaybeFlush() {
-  if (buffer_.empty() || WaitingToRetry()) return;
+  if (WaitingToRetry()) return;
+  if (buffer_.empty()) {
+    if (options_.heartbeat_seconds > 0 &&
+        options_.clock() - last_call_ >= options_.heartbeat_seconds) {
+      const absl::StatusOr<proto::StatsReply> stats = options_.client->Stats();
+      last_call_ = options_.clock();
+      if (!stats.ok()) NoteError("heartbeat", stats.status());
+    }
+    return;
+  }
   if (options_.clock() - buffer_.front().since <
       options_.report_every_seconds) {
     return;
@@ -252,6 +265,7 @@ absl::Status LeagueOpponentSource::Flush() {
     for (size_t i = 0; i < n; ++i) chunk.push_back(buffer_[i].report);
     absl::StatusOr<std::vector<absl::Status>> statuses =
         options_.client->Report(chunk);
+    last_call_ = options_.clock();
     if (!statuses.ok() && IsTransport(statuses.status().code())) {
       NoteError("ReportResult", statuses.status());
       return statuses.status();

@@ -61,6 +61,10 @@ struct LeagueOpponentOptions {
   int max_buffered = 10000;            // >= report_batch
   int max_cached = 16;                 // >= 1 opponent nets
   double retry_after_seconds = 5.0;    // >= 0; 0 = retry at once
+  // After this long without a call MaybeFlush sends a heartbeat (a stats
+  // request), so that the league knows the actor is there (league_ctl
+  // stats) while its games are long. 0 = none.
+  double heartbeat_seconds = 10.0;  // >= 0
   // Seconds on a monotonic clock; empty = util::MonotonicSeconds (tests
   // inject their own).
   std::function<double()> clock;
@@ -148,6 +152,7 @@ class LeagueOpponentSource final : public rollout::OpponentSource {
   std::deque<Pending> buffer_;
   // No league call on our own before this time.
   double retry_at_ = -std::numeric_limits<double>::infinity();
+  double last_call_ = -std::numeric_limits<double>::infinity();
   Counters counters_;
   std::string last_error_;
 };

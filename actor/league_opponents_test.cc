@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "common/nn/model_shape.h"
 #include "common/nn/policy_net.h"
@@ -386,6 +387,45 @@ TEST_F(LeagueOpponentsTest, LeagueAwayKeepsResultsUntilItIsBack) {
   // twice (as when a slow league answers after the timeout).
   EXPECT_GE(league_->counters().games_reported, 3);
   EXPECT_LE(league_->counters().games_reported, 5);
+}
+
+// With nothing to report, MaybeFlush sends a heartbeat every
+// heartbeat_seconds: the league knows the actor is there by name.
+TEST_F(LeagueOpponentsTest, HeartbeatTellsTheLeagueTheActorIsThere) {
+  ASSERT_NO_FATAL_FAILURE(ServeWithClient());
+  league::ClientOptions named_options;
+  named_options.endpoint = server_->endpoint();
+  named_options.client_name = "actor-7";
+  ASSERT_OK_AND_ASSIGN(auto named,
+                       league::LeagueClient::Connect(context_, named_options));
+  auto source = NewSource(Options(named.get()));  // heartbeat_seconds 10
+  ASSERT_NE(source, nullptr);
+  // Stats requests the league got (this one included) and its liveness
+  // counters.
+  std::map<std::string, int64_t> counters;
+  const auto stats_requests = [&] {
+    absl::StatusOr<proto::StatsReply> stats = client_->Stats();
+    EXPECT_OK(stats.status());
+    counters.clear();
+    int64_t n = -1;
+    for (const auto& c : stats->counters()) {
+      counters[c.name()] = c.value();
+      if (absl::EndsWith(c.name(), "requests.stats")) n = c.value();
+    }
+    return n;
+  };
+  const int64_t before = stats_requests();
+  EXPECT_EQ(counters.count("league.seconds_since.actor-7"), 0u);
+  source->MaybeFlush();  // never called the league: a heartbeat
+  EXPECT_EQ(stats_requests(), before + 2);
+  EXPECT_EQ(counters["league.seconds_since.actor-7"], 0);
+  EXPECT_GE(counters["league.clients_live_60s"], 1);
+  now_ += 5;
+  source->MaybeFlush();  // too soon
+  EXPECT_EQ(stats_requests(), before + 3);
+  now_ += 5;
+  source->MaybeFlush();
+  EXPECT_EQ(stats_requests(), before + 5);
 }
 
 }  // namespace

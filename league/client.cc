@@ -43,6 +43,7 @@ absl::StatusOr<proto::LeagueReply> LeagueClient::Call(
   const uint64_t request_id = next_request_id_++;
   request.set_version(kLeagueProtocolVersion);
   request.set_request_id(request_id);
+  if (!options_.client_name.empty()) request.set_client(options_.client_name);
   ASSIGN_OR_RETURN(std::string bytes,
                    dealer_->Call(request.SerializeAsString()));
   proto::LeagueReply reply;

@@ -29,6 +29,9 @@ struct ClientOptions {
   int timeout_ms = 5000;  // per request (per chunk for GetCheckpoint)
   int64_t max_reply_bytes = int64_t{1} << 30;
   std::shared_ptr<const net::CurveKeys> curve;  // the run's keys, or null
+  // Sent with every request ("actor-3", "learner"): the league shows when
+  // it last heard from each client (league_ctl stats). "" = anonymous.
+  std::string client_name;
 };
 
 class LeagueClient {

@@ -235,6 +235,7 @@ void LeagueService::HandleBatch(const std::vector<std::string_view>& requests,
       continue;
     }
     Count(absl::StrCat("requests.", BodyName(parsed[i].request.body_case())));
+    SeeClient(parsed[i].request.client());
     if (parsed[i].request.has_report_result()) {
       run.push_back(i);
       continue;
@@ -479,6 +480,28 @@ proto::LeagueReply LeagueService::Leaderboard(
   return reply;
 }
 
+void LeagueService::SeeClient(const std::string& client) {
+  // Names are the sender's word: bounded in length and number.
+  constexpr size_t kMaxClientName = 64;
+  constexpr size_t kMaxClientsSeen = 4096;
+  if (client.empty() || client.size() > kMaxClientName) return;
+  for (char ch : client) {
+    if (!absl::ascii_isalnum(static_cast<unsigned char>(ch)) && ch != '-' &&
+        ch != '_' && ch != '.') {
+      return;  // shown as a counter name: one word
+    }
+  }
+  const int64_t now = util::MonotonicMicros();
+  client_seen_[client] = now;
+  if (client_seen_.size() > kMaxClientsSeen) {
+    auto oldest = client_seen_.begin();
+    for (auto it = client_seen_.begin(); it != client_seen_.end(); ++it) {
+      if (it->second < oldest->second) oldest = it;
+    }
+    client_seen_.erase(oldest);
+  }
+}
+
 proto::LeagueReply LeagueService::Stats() {
   proto::LeagueReply reply;
   proto::StatsReply* body = reply.mutable_stats();
@@ -516,6 +539,24 @@ proto::LeagueReply LeagueService::Stats() {
     proto::CounterMsg* counter = body->add_counters();
     counter->set_name(name);
     counter->set_value(value);
+  }
+  // Liveness: the clients heard from in the last minute, and for every
+  // client heard from in the last hour the seconds since.
+  constexpr int64_t kLiveMicros = 60'000'000;
+  constexpr int64_t kShownMicros = 3600'000'000;
+  const int64_t now = util::MonotonicMicros();
+  int64_t live = 0;
+  for (const auto& [client, seen] : client_seen_) {
+    if (now - seen <= kLiveMicros) ++live;
+  }
+  proto::CounterMsg* live_counter = body->add_counters();
+  live_counter->set_name("league.clients_live_60s");
+  live_counter->set_value(live);
+  for (const auto& [client, seen] : client_seen_) {
+    if (now - seen > kShownMicros) continue;
+    proto::CounterMsg* counter = body->add_counters();
+    counter->set_name(absl::StrCat("league.seconds_since.", client));
+    counter->set_value((now - seen) / 1'000'000);
   }
   for (const auto& [name, value] : counters_) {
     proto::CounterMsg* counter = body->add_counters();

@@ -119,6 +119,10 @@ class LeagueService {
   ServiceOptions options_;
   std::mt19937_64 rng_;
   std::map<std::string, int64_t> counters_;
+  // When each named client (LeagueRequest.client) was last heard from
+  // (MonotonicMicros); at most kMaxClientsSeen, the longest silent go first.
+  std::map<std::string, int64_t> client_seen_;
+  void SeeClient(const std::string& client);
   int64_t start_micros_ = 0;
   // The last blob GetCheckpoint read (for the following chunks).
   int64_t cached_blob_id_ = -1;

@@ -16,6 +16,7 @@
 #include <utility>
 #include <vector>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -46,7 +47,7 @@ namespace {
 constexpr const char* kDropReasons[] = {
     "unparsable", "protocol_version", "run_id",    "fingerprint",
     "future_version", "policy_lag",   "malformed", "bad_state",
-    "end_hash"};
+    "end_hash",       "lost_version"};
 
 enum SeedPurpose : uint64_t { kSeedShuffle = 10, kSeedWeights = 3 };
 
@@ -81,6 +82,9 @@ struct LearnerLog {
   int64_t queue_depth = 0;
   std::map<std::string, int64_t> dropped;
   std::set<uint64_t> actors;  // whose segments went into this update
+  // Actors heard from (segments, requests) within actor_live_seconds, and
+  // all ever heard from by this learner process.
+  int64_t actors_live = 0, actors_known = 0;
   int64_t episodes = 0;
   double episode_return = 0, episode_length = 0, win_rate = 0, ice_dug = 0,
          water_made = 0;
@@ -112,7 +116,8 @@ std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
       {"lag_p95", l.lag_p95},
       {"lag_max", l.lag_max},
       {"queue_depth", static_cast<double>(l.queue_depth)},
-      {"actors", static_cast<double>(l.actors.size())}};
+      {"actors", static_cast<double>(l.actors.size())},
+      {"actors_live", static_cast<double>(l.actors_live)}};
   for (const char* reason : kDropReasons) {
     auto it = l.dropped.find(reason);
     m.push_back({absl::StrCat("dropped_", reason),
@@ -308,10 +313,22 @@ struct DistributedLearner::Impl {
   std::condition_variable queue_cv;
   std::deque<Incoming> queue;
   std::shared_ptr<const std::vector<std::string>> parameter_frames;
+  int64_t published_version = -1;  // of parameter_frames
+  // When each actor was last heard from (MonotonicSeconds), under mu.
+  std::map<uint64_t, double> actor_seen;
   IntakeCounters counters;
   std::atomic<int64_t> version{0};
+  // This start of the learner: a random id (Parameters.learner_start) and
+  // the update it started from (fresh: 0).
+  uint64_t learner_start = 0;
+  int64_t start_update = 0;
   std::atomic<bool> stop_intake{false};
   std::thread intake;
+
+  void SeeActor(uint64_t actor_id) {
+    std::lock_guard<std::mutex> lock(mu);
+    actor_seen[actor_id] = util::MonotonicSeconds();
+  }
 
   void Drop(const std::string& reason) {
     std::lock_guard<std::mutex> lock(mu);
@@ -452,7 +469,15 @@ absl::Status DistributedLearner::Impl::Init() {
       state.run_id = (uint64_t{entropy()} << 32) ^ entropy();
     }
   }
+  if (rank == 0) {
+    // This start's id (ranks > 0 take rank 0's, ShareStartState).
+    std::random_device entropy;
+    while (learner_start == 0) {
+      learner_start = (uint64_t{entropy()} << 32) ^ entropy();
+    }
+  }
   version.store(state.update);
+  start_update = state.update;
 
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env, config::BatchedEnvConfigOf(c));
   ASSIGN_OR_RETURN(rl::Spec made, rl::Spec::Create(env.env.map_size, env.features));
@@ -532,6 +557,7 @@ absl::Status DistributedLearner::Impl::Init() {
   league_options.endpoint = c.league().endpoint();
   league_options.timeout_ms = 3000;
   league_options.curve = curve;
+  league_options.client_name = "learner";
   ASSIGN_OR_RETURN(league, league::LeagueClient::Connect(context, league_options));
 
   RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
@@ -653,6 +679,8 @@ absl::Status DistributedLearner::Impl::ShareStartState() {
                      EncodeCheckpointBytes(net, *optimizer, state));
     RETURN_IF_ERROR(collectives->SetShared("config", training_config));
     RETURN_IF_ERROR(collectives->SetShared("state", bytes));
+    RETURN_IF_ERROR(
+        collectives->SetShared("learner_start", absl::StrCat(learner_start)));
     for (int r = 1; r < world; ++r) {
       ASSIGN_OR_RETURN(std::string endpoint,
                        collectives->GetShared(absl::StrCat("segments/", r)));
@@ -676,6 +704,12 @@ absl::Status DistributedLearner::Impl::ShareStartState() {
     state.config_hash = config_hash;
     if (value_norm != nullptr) value_norm->set_moments(state.value_norm);
     version.store(state.update);
+    start_update = state.update;
+    ASSIGN_OR_RETURN(std::string start, collectives->GetShared("learner_start"));
+    if (!absl::SimpleAtoi(start, &learner_start)) {
+      return absl::InternalError(
+          absl::StrCat("rank 0's learner_start \"", start, "\" is no number"));
+    }
   }
   return CheckReplicas(/*report=*/true);
 }
@@ -785,10 +819,17 @@ void DistributedLearner::Impl::HandleSegment(const net::Frames& frames) {
     return Drop("protocol_version");
   }
   if (s.run_id() != state.run_id) return Drop("run_id");
+  SeeActor(s.actor_id());
   if (s.model_fingerprint() != state.model_fingerprint) {
     return Drop("fingerprint");
   }
   if (s.has_evaluation()) return HandleEvaluation(s);
+  // Played by an earlier start of the learner with a version this one did
+  // not resume with: those weights are lost, the segment is off-policy for
+  // whatever this start calls that version.
+  if (s.learner_start() != learner_start && s.policy_version() > start_update) {
+    return Drop("lost_version");
+  }
   const int64_t current = version.load();
   if (s.policy_version() > current) return Drop("future_version");
   if (current - s.policy_version() >
@@ -868,18 +909,26 @@ void DistributedLearner::Impl::HandleRequest(net::Frames& frames) {
     return;
   }
   proto::ParametersRequest request;
-  if (!request.ParseFromArray(frames[2].data(),
-                              static_cast<int>(frames[2].size())) ||
-      request.protocol_version() != trajectory::kTrajectoryProtocolVersion) {
+  const bool valid =
+      request.ParseFromArray(frames[2].data(),
+                             static_cast<int>(frames[2].size())) &&
+      request.protocol_version() == trajectory::kTrajectoryProtocolVersion;
+  if (!valid) {
     std::lock_guard<std::mutex> lock(mu);
     ++counters.bad_requests;
-    // Still answered (empty), so that the client does not wait for nothing.
+    // Still answered, so that the client does not wait for nothing.
   }
   std::shared_ptr<const std::vector<std::string>> current;
   {
     std::lock_guard<std::mutex> lock(mu);
     ++counters.parameter_requests;
-    current = parameter_frames;
+    if (valid) actor_seen[request.actor_id()] = util::MonotonicSeconds();
+    // A heartbeat of an actor that holds the current version: an empty
+    // reply says the learner is there without sending the weights again.
+    const bool current_held = valid &&
+                              request.have_version() == published_version &&
+                              request.have_learner_start() == learner_start;
+    if (!current_held) current = parameter_frames;
   }
   net::Frames reply;
   reply.push_back(std::move(frames[0]));
@@ -902,12 +951,14 @@ absl::Status DistributedLearner::Impl::Publish() {
   info.env_steps = state.env_steps;
   info.learner_entry_id = state.latest_snapshot_id;
   info.eval_every_updates = options.config.evaluation().every_updates();
+  info.learner_start = learner_start;
   auto frames = std::make_shared<const std::vector<std::string>>(
       trajectory::EncodeParameters(info, nn::SerializeWeights(net),
                                    options.config.learner().parameter_chunk_bytes()));
   {
     std::lock_guard<std::mutex> lock(mu);
     parameter_frames = frames;
+    published_version = info.version;
   }
   version.store(state.update);
   net::Frames message = FramesOf(*frames);
@@ -1199,6 +1250,11 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
     std::lock_guard<std::mutex> lock(mu);
     log.queue_depth = static_cast<int64_t>(queue.size());
     log.dropped = counters.dropped;
+    const double now = util::MonotonicSeconds();
+    for (const auto& [id, seen] : actor_seen) {
+      if (now - seen <= c.learner().actor_live_seconds()) ++log.actors_live;
+    }
+    log.actors_known = static_cast<int64_t>(actor_seen.size());
   }
   log.episodes = all_episodes;
   log.episode_return = ratio(sums[1], sums[2]);
@@ -1237,13 +1293,14 @@ void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
       "p50 %.0f p95 %.0f max %.0f | queue %2d drop %d | episodes %2d ret "
       "%6.2f len %5.1f win %.2f ice %5.0f water %4.0f | pi %+.4f v %.4f ent "
       "%6.2f kl %.4f clip %.3f ev %+.2f | wait %.1fs replay %.1fs update "
-      "%.1fs | from actors %s%s\n",
+      "%.1fs | actors live %d/%d | from actors %s%s\n",
       l.update, l.env_steps, l.sps, l.segments_per_s, l.bytes_per_step,
       l.lag_p50, l.lag_p95, l.lag_max, l.queue_depth, dropped, l.episodes,
       l.episode_return, l.episode_length, l.win_rate, l.ice_dug, l.water_made,
       l.ppo.policy_loss, l.ppo.value_loss, l.ppo.entropy, l.ppo.approx_kl,
       l.ppo.clip_fraction, l.ppo.explained_variance, l.wait_seconds,
-      l.replay_seconds, l.update_seconds, actors, EvalText(l));
+      l.replay_seconds, l.update_seconds, l.actors_live, l.actors_known,
+      actors, EvalText(l));
   options.console->flush();
 }
 
@@ -1318,6 +1375,9 @@ const LearnerEndpoints& DistributedLearner::endpoints() const {
   return impl_->endpoints;
 }
 uint64_t DistributedLearner::run_id() const { return impl_->state.run_id; }
+uint64_t DistributedLearner::learner_start() const {
+  return impl_->learner_start;
+}
 const TrainerState& DistributedLearner::state() const { return impl_->state; }
 IntakeCounters DistributedLearner::counters() const {
   std::lock_guard<std::mutex> lock(impl_->mu);

@@ -109,6 +109,9 @@ class DistributedLearner {
 
   const LearnerEndpoints& endpoints() const;
   uint64_t run_id() const;
+  // This start's random id (Parameters.learner_start; rank 0's on every
+  // rank).
+  uint64_t learner_start() const;
   const TrainerState& state() const;
   IntakeCounters counters() const;
   nn::PolicyNet& net();

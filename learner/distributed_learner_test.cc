@@ -118,7 +118,8 @@ TEST_F(DistributedLearnerTest, IntakeAndReplayDropWhatTheyCannotUse) {
   EXPECT_EQ(league_->size(), 1u);
   EXPECT_EQ(learner->state().latest_snapshot_id, league_->List()[0].id);
 
-  const std::vector<proto::Segment> good = Segments(options.config, run, 0);
+  std::vector<proto::Segment> good = Segments(options.config, run, 0);
+  for (proto::Segment& g : good) g.set_learner_start(learner->learner_start());
   std::vector<std::string> bad;
   bad.push_back("\xff\xff not a segment");  // unparsable
   proto::Segment s = good[0];
@@ -133,6 +134,10 @@ TEST_F(DistributedLearnerTest, IntakeAndReplayDropWhatTheyCannotUse) {
   s = good[0];
   s.set_policy_version(3);
   bad.push_back(s.SerializeAsString());  // future_version
+  s = good[0];
+  s.set_learner_start(learner->learner_start() + 1);
+  s.set_policy_version(1);
+  bad.push_back(s.SerializeAsString());  // lost_version (an earlier start's)
   s = good[0];
   s.set_end_state_hash(s.end_state_hash() ^ 1);
   bad.push_back(s.SerializeAsString());  // end_hash (found by the replay)
@@ -152,7 +157,8 @@ TEST_F(DistributedLearnerTest, IntakeAndReplayDropWhatTheyCannotUse) {
   IntakeCounters c = learner->counters();
   EXPECT_EQ(c.accepted, 2);
   for (const char* reason : {"unparsable", "protocol_version", "run_id",
-                             "fingerprint", "future_version", "end_hash"}) {
+                             "fingerprint", "future_version", "end_hash",
+                             "lost_version"}) {
     EXPECT_EQ(c.dropped[reason], 1) << reason;
   }
   EXPECT_EQ(c.dropped["malformed"], 2);
@@ -181,7 +187,20 @@ TEST_F(DistributedLearnerTest, IntakeAndReplayDropWhatTheyCannotUse) {
   EXPECT_EQ(p.info.version, 1);
   EXPECT_EQ(p.info.run_id, run);
   EXPECT_EQ(p.info.env_steps, 16);
+  EXPECT_EQ(p.info.learner_start, learner->learner_start());
   EXPECT_EQ(p.weights, nn::SerializeWeights(learner->net()));
+
+  // The heartbeat of an actor that holds the current version: an empty
+  // reply; one that holds another start's version 1 gets the weights.
+  request.set_have_version(1);
+  request.set_have_learner_start(learner->learner_start());
+  ASSERT_OK(dealer.SendStrings({"", request.SerializeAsString()}));
+  ASSERT_OK_AND_ASSIGN(reply, dealer.Receive(20000));
+  EXPECT_EQ(reply.size(), 1u);
+  request.set_have_learner_start(learner->learner_start() ^ 1);
+  ASSERT_OK(dealer.SendStrings({"", request.SerializeAsString()}));
+  ASSERT_OK_AND_ASSIGN(reply, dealer.Receive(20000));
+  EXPECT_GE(reply.size(), 2u);
 }
 
 TEST_F(DistributedLearnerTest, TheQueueIsBounded) {

@@ -92,3 +92,4 @@ target_compile_definitions(slurm_test PRIVATE
   "LUXRL_REPO_DIR=\"${PROJECT_SOURCE_DIR}\""
   "LUXRL_BUILD_DIR=\"${PROJECT_BINARY_DIR}\"")
 add_dependencies(slurm_test league_server learner actor)
+add_subdirectory(chaos)

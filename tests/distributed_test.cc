@@ -341,8 +341,9 @@ std::optional<UpdateLine> ParseUpdate(absl::string_view line) {
   constexpr absl::string_view kFrom = "| from actors ";
   const size_t from = line.rfind(kFrom);
   if (from == absl::string_view::npos) return std::nullopt;
-  for (absl::string_view id : absl::StrSplit(line.substr(from + kFrom.size()),
-                                             ',', absl::SkipEmpty())) {
+  absl::string_view ids = line.substr(from + kFrom.size());
+  ids = ids.substr(0, ids.find(" |"));  // an evaluation part may follow
+  for (absl::string_view id : absl::StrSplit(ids, ',', absl::SkipEmpty())) {
     int64_t actor;
     if (!absl::SimpleAtoi(id, &actor)) return std::nullopt;
     u.actors.insert(actor);
@@ -1223,6 +1224,26 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
   EXPECT_EQ(metrics["eval_ice_miner_win_rate"][row], 0.0);
 }
 
+// A league and a learner (with `extra` settings) in `dir`; the learner's
+// endpoints read back. Null members when one did not start.
+struct LeagueAndLearner {
+  std::unique_ptr<Child> league, learner;
+  std::string league_endpoint;
+  std::map<std::string, std::string> endpoints;
+};
+
+LeagueAndLearner StartLeagueAndLearner(
+    const std::string& dir, const std::vector<std::string>& extra = {}) {
+  LeagueAndLearner run;
+  run.league = StartLeague(dir, &run.league_endpoint);
+  if (run.league == nullptr) return run;
+  std::string endpoints_file;
+  run.learner = StartLearner(dir + "/learner", run.league_endpoint,
+                             &endpoints_file, extra);
+  run.endpoints = KeyValues(endpoints_file);
+  return run;
+}
+
 // Frames over the learner's limits (a segment over learner.max_segment_bytes
 // on its PULL socket, a request over 4 KB on its request socket) are dropped
 // by ZeroMQ before they are read: the learner neither grows nor fails, and
@@ -1230,14 +1251,14 @@ TEST(DistributedTest, ActorsEvaluateAgainstScriptedAnchors) {
 TEST(DistributedTest, OverLimitFramesAreDroppedAndTheRunGoesOn) {
   ScopedTestFolder scoped;
   const std::string dir = scoped.path();
-  std::string league_endpoint, endpoints_file;
-  std::unique_ptr<Child> league = StartLeague(dir, &league_endpoint);
-  ASSERT_NE(league, nullptr);
-  std::unique_ptr<Child> learner =
-      StartLearner(dir + "/learner", league_endpoint, &endpoints_file,
-                   {"--set", "learner.max_segment_bytes=65536"});
-  ASSERT_NE(learner, nullptr);
-  std::map<std::string, std::string> endpoints = KeyValues(endpoints_file);
+  LeagueAndLearner run =
+      StartLeagueAndLearner(dir, {"--set", "learner.max_segment_bytes=65536"});
+  ASSERT_NE(run.league, nullptr);
+  ASSERT_NE(run.learner, nullptr);
+  std::unique_ptr<Child>& league = run.league;
+  std::unique_ptr<Child>& learner = run.learner;
+  const std::string& league_endpoint = run.league_endpoint;
+  std::map<std::string, std::string>& endpoints = run.endpoints;
   {
     zmq::context_t context(1);
     zmq::socket_t push(context, zmq::socket_type::push);
@@ -1278,6 +1299,58 @@ TEST(DistributedTest, OverLimitFramesAreDroppedAndTheRunGoesOn) {
       ReadCsv(dir + "/learner/metrics.csv");
   ASSERT_FALSE(metrics["dropped_unparsable"].empty());
   EXPECT_EQ(metrics["dropped_unparsable"].back(), 0.0);
+}
+
+// Liveness (issue 15): the learner's progress line counts the actors heard
+// from lately, the league names its clients with the seconds since it
+// heard from each, and an actor whose learner went silent says so in its
+// status line and keeps retrying.
+TEST(DistributedTest, LivenessIsShownOnBothSides) {
+  ScopedTestFolder scoped;
+  LeagueAndLearner run = StartLeagueAndLearner(scoped.path());
+  ASSERT_NE(run.league, nullptr);
+  ASSERT_NE(run.learner, nullptr);
+  std::unique_ptr<Child>& league = run.league;
+  std::unique_ptr<Child>& learner = run.learner;
+  const std::string& league_endpoint = run.league_endpoint;
+  std::map<std::string, std::string>& endpoints = run.endpoints;
+  std::unique_ptr<Child> actor =
+      StartActor(0, league_endpoint, endpoints,
+                 {"--set", "actor.heartbeat_seconds=0.2", "--set",
+                  "actor.learner_silence_seconds=1"});
+  ASSERT_NE(actor, nullptr);
+  EXPECT_TRUE(learner->WaitForLineWith("actors live 1/1", 0, In(kPhaseSeconds))
+                  .has_value())
+      << "no update line counted the actor as live";
+  // The league heard from both by name (the actor's first heartbeat goes
+  // out before its first game ends).
+  const Clock::time_point deadline = In(kPhaseSeconds);
+  std::map<std::string, int64_t> counters;
+  while (true) {
+    const std::optional<ProcessResult> stats =
+        LeagueCtl(league_endpoint, "stats");
+    ASSERT_TRUE(stats.has_value());
+    counters = Counters(stats->out);
+    if (counters.count("league.seconds_since.actor-0") == 1 &&
+        counters.count("league.seconds_since.learner") == 1) {
+      break;
+    }
+    ASSERT_LT(Clock::now(), deadline) << stats->out;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));  // poll
+  }
+  EXPECT_GE(counters["league.clients_live_60s"], 2);
+  EXPECT_LE(counters["league.seconds_since.actor-0"], 60);
+
+  // The learner goes away: the actor says so and keeps running.
+  learner->Signal(SIGKILL);
+  ASSERT_TRUE(learner->Finish(In(kStopSeconds)).has_value());
+  const size_t from = actor->NumLines();
+  EXPECT_TRUE(actor->WaitForLineWith("no word from the learner for ", from,
+                                     In(kPhaseSeconds))
+                  .has_value())
+      << "the actor's status did not say that the learner went silent";
+  ExpectStopsOnSigterm(*actor);
+  ExpectStopsOnSigterm(*league);
 }
 
 }  // namespace

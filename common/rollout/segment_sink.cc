@@ -50,6 +50,7 @@ void SegmentSink::BeforeStep(int64_t t, const PreStepRecord& pre) {
       header.opponent_id = (*pre.opponents)[e];
       header.policy_version = options_.policy_version;
       header.model_fingerprint = options_.model_fingerprint;
+      header.learner_start = options_.learner_start;
       o.recorder.emplace(*spec_, header, game);
     }
     const size_t base = e * 2 * cells;

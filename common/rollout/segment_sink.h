@@ -30,6 +30,7 @@ class SegmentSink final : public StepSink {
     uint64_t run_id = 0;
     uint64_t actor_id = 0;
     int64_t policy_version = 0;
+    uint64_t learner_start = 0;
     std::string model_fingerprint;
     // Games are numbered from here (an actor process starts at a random
     // base so that a restarted actor does not reuse its predecessor's ids).
@@ -52,6 +53,7 @@ class SegmentSink final : public StepSink {
   // ones).
   void set_policy_version(int64_t version) { options_.policy_version = version; }
   void set_run_id(uint64_t run_id) { options_.run_id = run_id; }
+  void set_learner_start(uint64_t start) { options_.learner_start = start; }
 
   uint64_t segments() const { return sequence_; }
   int open_segments() const;

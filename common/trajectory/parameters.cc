@@ -36,6 +36,7 @@ std::vector<std::string> EncodeParameters(const ParameterInfo& info,
     p.set_env_steps(info.env_steps);
     p.set_learner_entry_id(info.learner_entry_id);
     p.set_eval_every_updates(info.eval_every_updates);
+    p.set_learner_start(info.learner_start);
     frames.push_back(p.SerializeAsString());
   }
   return frames;
@@ -103,6 +104,7 @@ absl::StatusOr<DecodedParameters> DecodeParameters(
   out.info.env_steps = first.env_steps();
   out.info.learner_entry_id = first.learner_entry_id();
   out.info.eval_every_updates = first.eval_every_updates();
+  out.info.learner_start = first.learner_start();
   return out;
 }
 

@@ -26,6 +26,7 @@ struct ParameterInfo {
   int64_t env_steps = 0;
   int64_t learner_entry_id = -1;
   int32_t eval_every_updates = 0;  // the learner's evaluation schedule
+  uint64_t learner_start = 0;      // random per learner start
 };
 
 struct DecodedParameters {

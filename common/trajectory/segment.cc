@@ -59,6 +59,7 @@ SegmentRecorder::SegmentRecorder(const rl::Spec& spec,
   LUXRL_CHECK(LearnerSideCount(header.learner_sides) > 0);
   segment_.set_protocol_version(kTrajectoryProtocolVersion);
   segment_.set_run_id(header.run_id);
+  segment_.set_learner_start(header.learner_start);
   segment_.set_actor_id(header.actor_id);
   segment_.set_sequence(header.sequence);
   segment_.set_game_id(header.game_id);

@@ -39,6 +39,7 @@ struct SegmentHeader {
   int64_t opponent_id = -1;
   int64_t policy_version = 0;
   std::string model_fingerprint;
+  uint64_t learner_start = 0;  // Parameters.learner_start of the weights
 };
 
 // Number of learner sides in a learner_sides mask (0 when invalid).
