@@ -243,7 +243,8 @@ void LeagueOpponentSource::MaybeFlush() {
   if (buffer_.empty()) {
     if (options_.heartbeat_seconds > 0 &&
         options_.clock() - last_call_ >= options_.heartbeat_seconds) {
-      const absl::StatusOr<proto::StatsReply> stats = options_.client->Stats();
+      const absl::StatusOr<proto::StatsReply> stats =
+          options_.client->Stats(/*brief=*/true);
       last_call_ = options_.clock();
       if (!stats.ok()) NoteError("heartbeat", stats.status());
     }

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # deploy/keys.sh RUN_DIR: makes the run's ZeroMQ CURVE keys in RUN_DIR/keys
-# (server.key and client.key, mode 600, folder mode 700). Every process of
+# (server.key, server.pub and client.key, mode 600, folder mode 700). Every process of
 # the run then takes the folder: --set cluster.curve_keys_dir=RUN_DIR/keys
 # (learner, actors), --curve_keys_dir (league_server, league_ctl). With keys
 # every socket is encrypted and admits only the run's processes; servers bind

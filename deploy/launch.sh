@@ -362,10 +362,12 @@ start_local() {
   local sets=("${SETS[@]+"${SETS[@]}"}")
   mkdir -p "${run_dir}/logs" "${run_dir}/pids"
   run_dir="$(cd "${run_dir}" && pwd)"
+  rm -f "${run_dir}/curve.on"
   if [[ "${CURVE}" == 1 ]]; then
     LUXRL_BUILD_DIR="${BUILD_DIR}" bash "${REPO_DIR}/deploy/keys.sh" "${run_dir}" ||
       die "could not make the run's CURVE keys"
     sets+=(--set "cluster.curve_keys_dir=${run_dir}/keys")
+    : >"${run_dir}/curve.on"  # for status: league_ctl needs the keys
   fi
   [[ ! -e "${run_dir}/hosts.conf" ]] ||
     die "${run_dir} is a hosts run (hosts.conf); start it with deploy/launch.sh hosts"
@@ -660,12 +662,20 @@ start_hosts() {
   # starts (over ssh's stdin; written owner-only, replaced atomically).
   HOSTS_CURVE="${LUXRL_CURVE:-0}"
   for i in "${!H_HOST[@]}"; do [[ "${H_PUBLIC[i]}" == 1 ]] && HOSTS_CURVE=1; done
+  rm -f "${run_dir}/curve.on"
   if [[ "${HOSTS_CURVE}" == 1 ]]; then
     LUXRL_BUILD_DIR="${BUILD_DIR}" bash "${REPO_DIR}/deploy/keys.sh" "${run_dir}" ||
       die "could not make the run's CURVE keys"
-    local key_file
+    : >"${run_dir}/curve.on"
+    # The servers' secret only where a server runs (the league's host, the
+    # learner ranks' hosts); the others get its public half.
+    local key_file serves=() r
+    serves[LEAGUE_HOST]=1
+    for r in "${!R_HOST[@]}"; do serves[R_HOST[r]]=1; done
     for i in "${!H_HOST[@]}"; do
-      for key_file in server.key client.key; do
+      local files=(server.pub client.key)
+      [[ "${serves[i]:-0}" == 1 ]] && files+=(server.key)
+      for key_file in "${files[@]}"; do
         ON_HOST_INPUT="${run_dir}/keys/${key_file}" on_host "${i}" bash -c \
           'umask 077 && mkdir -p "$1" && chmod 700 "$1" && cat >"$1/.$2.new" && mv -f "$1/.$2.new" "$1/$2"' \
           _ "${run_dir}/keys" "${key_file}" ||
@@ -758,7 +768,11 @@ load_hosts_run() {
   ssh_setup
 }
 
-status_host() { launch_on "$1" _status "${H_BUILD[$1]}/league/league_ctl" "${run_dir}/keys"; }
+status_host() {
+  local keys=""
+  [[ -e "${run_dir}/curve.on" ]] && keys="${run_dir}/keys"
+  launch_on "$1" _status "${H_BUILD[$1]}/league/league_ctl" "${keys}"
+}
 term_host() { local i="$1"; shift; launch_on "${i}" _term "$@"; }
 reap_host() { local i="$1"; shift; launch_on "${i}" _reap "$@"; }
 
@@ -878,7 +892,7 @@ case "${command}" in
       exit
     fi
     [[ -d "${run_dir}/pids" ]] || die "${run_dir} has no run (no pids/ or hosts.conf)"
-    folder_status "${LEAGUE_CTL}" "${run_dir}/keys"
+    folder_status "${LEAGUE_CTL}" "$([[ -e "${run_dir}/curve.on" ]] && echo "${run_dir}/keys")"
     ;;
   stop)
     if [[ -f "${run_dir}/hosts.conf" ]]; then load_hosts_run; stop_hosts; exit; fi

@@ -209,9 +209,9 @@ absl::StatusOr<std::vector<proto::LeaderboardRow>> LeagueClient::Leaderboard(
   return std::vector<proto::LeaderboardRow>(rows.begin(), rows.end());
 }
 
-absl::StatusOr<proto::StatsReply> LeagueClient::Stats() {
+absl::StatusOr<proto::StatsReply> LeagueClient::Stats(bool brief) {
   proto::LeagueRequest request;
-  request.mutable_stats();
+  request.mutable_stats()->set_brief(brief);
   ASSIGN_OR_RETURN(proto::LeagueReply reply, Call(std::move(request)));
   if (!reply.has_stats()) return MissingBody("stats");
   return reply.stats();

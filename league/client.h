@@ -65,7 +65,8 @@ class LeagueClient {
   absl::StatusOr<std::vector<proto::EntryMsg>> ListPool();
   absl::StatusOr<std::vector<proto::LeaderboardRow>> Leaderboard(
       int32_t limit = 0);
-  absl::StatusOr<proto::StatsReply> Stats();
+  // brief: without the per-client "seconds since" counters.
+  absl::StatusOr<proto::StatsReply> Stats(bool brief = false);
 
   const ClientOptions& options() const { return options_; }
 

@@ -280,7 +280,7 @@ proto::LeagueReply LeagueService::HandleOne(
       reply = Leaderboard(request.leaderboard());
       break;
     case proto::LeagueRequest::kStats:
-      reply = Stats();
+      reply = Stats(request.stats().brief());
       break;
     case proto::LeagueRequest::kReportResult:  // batched by HandleBatch
     case proto::LeagueRequest::BODY_NOT_SET:   // rejected by Parse
@@ -502,7 +502,7 @@ void LeagueService::SeeClient(const std::string& client) {
   }
 }
 
-proto::LeagueReply LeagueService::Stats() {
+proto::LeagueReply LeagueService::Stats(bool brief) {
   proto::LeagueReply reply;
   proto::StatsReply* body = reply.mutable_stats();
   body->set_pool_size(static_cast<int64_t>(league_->size()));
@@ -553,7 +553,7 @@ proto::LeagueReply LeagueService::Stats() {
   live_counter->set_name("league.clients_live_60s");
   live_counter->set_value(live);
   for (const auto& [client, seen] : client_seen_) {
-    if (now - seen > kShownMicros) continue;
+    if (brief || now - seen > kShownMicros) continue;
     proto::CounterMsg* counter = body->add_counters();
     counter->set_name(absl::StrCat("league.seconds_since.", client));
     counter->set_value((now - seen) / 1'000'000);

@@ -112,7 +112,7 @@ class LeagueService {
   proto::LeagueReply GetCheckpoint(const proto::GetCheckpointRequest& request);
   proto::LeagueReply ListPool();
   proto::LeagueReply Leaderboard(const proto::LeaderboardRequest& request);
-  proto::LeagueReply Stats();
+  proto::LeagueReply Stats(bool brief);
   void Reject(const absl::Status& status);
 
   League* league_;

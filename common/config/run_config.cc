@@ -181,6 +181,8 @@ void CheckActor(const proto::ActorConfig& a, Errors& errors) {
   errors.IntAtLeast("actor.segment_steps", a.segment_steps(), 1);
   errors.IntAtLeast("actor.send_high_water_mark", a.send_high_water_mark(), 1);
   errors.Positive("actor.status_every_seconds", a.status_every_seconds());
+  errors.Positive("actor.heartbeat_seconds", a.heartbeat_seconds());
+  errors.Positive("actor.learner_silence_seconds", a.learner_silence_seconds());
   errors.IntAtLeast("actor.report_batch", a.report_batch(), 1);
   errors.Positive("actor.report_every_seconds", a.report_every_seconds());
   errors.IntAtLeast("actor.retry_initial_ms", a.retry_initial_ms(), 1);
@@ -225,6 +227,7 @@ void CheckLearner(const proto::LearnerConfig& l, Errors& errors) {
   errors.IntAtLeast("learner.weight_check_every_updates",
                     l.weight_check_every_updates(), 0);
   errors.Positive("learner.peer_timeout_seconds", l.peer_timeout_seconds());
+  errors.Positive("learner.actor_live_seconds", l.actor_live_seconds());
   errors.Positive("learner.collective_timeout_seconds",
                   l.collective_timeout_seconds());
   // At most a day: they become milliseconds in 64 bits (and a longer wait

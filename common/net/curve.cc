@@ -1,6 +1,8 @@
 #include "common/net/curve.h"
 
 #include <fcntl.h>
+#include <pthread.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -24,6 +26,8 @@ namespace {
 
 constexpr char kServerKeyFile[] = "server.key";
 constexpr char kClientKeyFile[] = "client.key";
+// The server's public key alone: what hosts that only connect need.
+constexpr char kServerPublicFile[] = "server.pub";
 constexpr char kZapEndpoint[] = "inproc://zeromq.zap.01";
 
 std::string PathIn(const std::string& dir, const char* file) {
@@ -42,8 +46,11 @@ absl::Status WriteKeyFile(const std::string& path, const CurveKeyPair& pair) {
     }
     return absl::InternalError(absl::StrCat("creating ", path, ": ", why));
   }
-  const std::string text = absl::StrCat("public ", pair.public_z85, "\nsecret ",
-                                        pair.secret_z85, "\n");
+  const std::string text =
+      pair.secret_z85.empty()
+          ? absl::StrCat("public ", pair.public_z85, "\n")
+          : absl::StrCat("public ", pair.public_z85, "\nsecret ",
+                         pair.secret_z85, "\n");
   const ssize_t written = ::write(fd, text.data(), text.size());
   const bool synced = ::fsync(fd) == 0;
   ::close(fd);
@@ -69,7 +76,8 @@ bool IsZ85Key(const std::string& text) {
   return zmq_z85_decode(binary, text.c_str()) != nullptr;
 }
 
-absl::StatusOr<CurveKeyPair> ReadKeyFile(const std::string& path) {
+absl::StatusOr<CurveKeyPair> ReadKeyFile(const std::string& path,
+                                         bool public_only = false) {
   struct stat info;
   if (::stat(path.c_str(), &info) != 0) {
     return absl::NotFoundError(
@@ -100,7 +108,12 @@ absl::StatusOr<CurveKeyPair> ReadKeyFile(const std::string& path) {
           path, ": expected lines \"public Z85\" and \"secret Z85\""));
     }
   }
-  if (!IsZ85Key(pair.public_z85) || !IsZ85Key(pair.secret_z85)) {
+  if (public_only) {
+    if (!IsZ85Key(pair.public_z85) || !pair.secret_z85.empty()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          path, ": needs a 40-character Z85 public key and no secret"));
+    }
+  } else if (!IsZ85Key(pair.public_z85) || !IsZ85Key(pair.secret_z85)) {
     return absl::InvalidArgumentError(
         absl::StrCat(path, ": needs a 40-character Z85 public and secret key"));
   }
@@ -128,7 +141,7 @@ absl::Status WriteCurveKeys(const std::string& dir) {
     return absl::InternalError(
         absl::StrCat("chmod 700 ", dir, ": ", std::strerror(errno)));
   }
-  for (const char* file : {kServerKeyFile, kClientKeyFile}) {
+  for (const char* file : {kServerKeyFile, kServerPublicFile, kClientKeyFile}) {
     if (::access(PathIn(dir, file).c_str(), F_OK) == 0) {
       return absl::AlreadyExistsError(absl::StrCat(
           PathIn(dir, file),
@@ -140,11 +153,18 @@ absl::Status WriteCurveKeys(const std::string& dir) {
   if (!server.ok()) return server.status();
   absl::StatusOr<CurveKeyPair> client = NewPair();
   if (!client.ok()) return client.status();
-  if (absl::Status s = WriteKeyFile(PathIn(dir, kServerKeyFile), *server);
+  // The client pair and the server's public key first: a folder with
+  // server.key is complete.
+  if (absl::Status s = WriteKeyFile(PathIn(dir, kClientKeyFile), *client);
       !s.ok()) {
     return s;
   }
-  return WriteKeyFile(PathIn(dir, kClientKeyFile), *client);
+  if (absl::Status s = WriteKeyFile(PathIn(dir, kServerPublicFile),
+                                    CurveKeyPair{server->public_z85, ""});
+      !s.ok()) {
+    return s;
+  }
+  return WriteKeyFile(PathIn(dir, kServerKeyFile), *server);
 }
 
 absl::StatusOr<std::shared_ptr<const CurveKeys>> LoadCurveKeys(
@@ -154,8 +174,12 @@ absl::StatusOr<std::shared_ptr<const CurveKeys>> LoadCurveKeys(
         "this libzmq was built without CURVE (libsodium)");
   }
   auto keys = std::make_shared<CurveKeys>();
+  // A host that only connects has the server's public key alone.
+  const bool serves = ::access(PathIn(dir, kServerKeyFile).c_str(), F_OK) == 0;
   absl::StatusOr<CurveKeyPair> server =
-      ReadKeyFile(PathIn(dir, kServerKeyFile));
+      serves
+          ? ReadKeyFile(PathIn(dir, kServerKeyFile))
+          : ReadKeyFile(PathIn(dir, kServerPublicFile), /*public_only=*/true);
   if (!server.ok()) return server.status();
   absl::StatusOr<CurveKeyPair> client =
       ReadKeyFile(PathIn(dir, kClientKeyFile));
@@ -218,14 +242,36 @@ ZapHandler::~ZapHandler() {
 }
 
 void ZapHandler::Serve(zmq::socket_t socket) {
+  // libzmq's CURVE server admits every client that knows the server key
+  // when no ZAP handler answers (ZMQ_ZAP_ENFORCE_DOMAIN is a draft option),
+  // so this thread must not end while the process serves: no signal is
+  // delivered here (no EINTR), an interrupted call is retried anyway, and
+  // any other failure ends the process.
+  sigset_t all;
+  sigfillset(&all);
+  pthread_sigmask(SIG_BLOCK, &all, nullptr);
   try {
     while (!stop_.load()) {
       zmq::pollitem_t item{socket.handle(), 0, ZMQ_POLLIN, 0};
-      if (zmq::poll(&item, 1, std::chrono::milliseconds(100)) == 0) continue;
+      int ready = 0;
+      try {
+        ready = zmq::poll(&item, 1, std::chrono::milliseconds(100));
+      } catch (const zmq::error_t& error) {
+        if (error.num() == EINTR) continue;
+        throw;
+      }
+      if (ready == 0) continue;
       std::vector<zmq::message_t> request;
       while (true) {
         zmq::message_t frame;
-        if (!socket.recv(frame, zmq::recv_flags::none)) break;
+        zmq::recv_result_t got;
+        try {
+          got = socket.recv(frame, zmq::recv_flags::none);
+        } catch (const zmq::error_t& error) {
+          if (error.num() == EINTR) continue;
+          throw;
+        }
+        if (!got) break;
         const bool more = frame.more();
         request.push_back(std::move(frame));
         if (!more) break;
@@ -259,10 +305,15 @@ void ZapHandler::Serve(zmq::socket_t socket) {
       }
     }
   } catch (const zmq::error_t& error) {
-    // A terminating context ends the handler; the sockets it guarded then
-    // refuse every handshake, which fails closed.
+    // A terminating context ends the handler along with the sockets it
+    // guards (they fail with ETERM too). Anything else would leave them
+    // open to any client: stop the process instead.
     if (error.num() != ETERM) {
-      std::fprintf(stderr, "zap: handler stopped: %s\n", error.what());
+      std::fprintf(stderr,
+                   "zap: the CURVE handler failed (%s); stopping the process "
+                   "rather than serve unauthenticated clients\n",
+                   error.what());
+      std::abort();
     }
   }
 }

@@ -3,8 +3,10 @@
 //
 // A run has one key directory (deploy/keys.sh RUN_DIR makes RUN_DIR/keys):
 //   server.key  the servers' pair (league server, learner sockets)
+//   server.pub  the servers' public key alone (for hosts that only connect)
 //   client.key  the clients' pair (actors, learner as a league client, ...)
-// each two lines "public Z85" and "secret Z85", mode 0600 in a 0700 folder.
+// lines "public Z85" and "secret Z85" (server.pub: public only), mode 0600
+// in a 0700 folder. A folder without server.key can connect, not serve.
 // A server socket takes the server pair and admits a peer only when it
 // proves the client secret (CURVE handshake + ZAP check of the client's
 // public key); a client socket takes the client pair and the server's public
@@ -33,7 +35,7 @@ struct CurveKeyPair {
 };
 
 struct CurveKeys {
-  CurveKeyPair server;
+  CurveKeyPair server;  // secret_z85 empty: this host cannot serve
   CurveKeyPair client;
 };
 

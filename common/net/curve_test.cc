@@ -52,6 +52,29 @@ TEST(CurveKeysTest, WrittenOnceReadBackOwnerOnly) {
   EXPECT_THAT(LoadCurveKeysIfSet(""), IsOkAndHolds(nullptr));
 }
 
+// A host that only connects gets server.pub and client.key: it can be a
+// client, not a server.
+TEST(CurveKeysTest, WithoutServerKeyAHostOnlyConnects) {
+  const std::string dir = FreshDir("client_only");
+  ASSERT_OK(WriteCurveKeys(dir));
+  ASSERT_OK_AND_ASSIGN(auto full, LoadCurveKeys(dir));
+  ASSERT_EQ(::unlink((dir + "/server.key").c_str()), 0);
+  ASSERT_OK_AND_ASSIGN(std::shared_ptr<const CurveKeys> keys,
+                       LoadCurveKeys(dir));
+  EXPECT_EQ(keys->server.public_z85, full->server.public_z85);
+  EXPECT_TRUE(keys->server.secret_z85.empty());
+  zmq::context_t context;
+  SocketOptions options;
+  options.curve = keys;
+  ASSERT_OK_AND_ASSIGN(
+      Socket socket,
+      Socket::Create(context, zmq::socket_type::router, options));
+  EXPECT_THAT(
+      socket.Bind("tcp://127.0.0.1:0"),
+      StatusIs(absl::StatusCode::kFailedPrecondition, HasSubstr("server.pub")));
+  EXPECT_OK(socket.Connect("tcp://127.0.0.1:5560"));
+}
+
 // Answers every request it is sent with its upper-case copy until told
 // "stop", counting what it got.
 struct UpperServer {

@@ -172,6 +172,11 @@ absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
     return s;
   }
   const ZmqTarget target = ZmqTargetOf(*parsed, endpoint);
+  if (curve_ != nullptr && curve_->server.secret_z85.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "cannot serve \"", endpoint, "\" with CURVE: this host's key folder "
+        "has the server's public key only (server.pub), not server.key"));
+  }
   if (curve_ != nullptr && zap_ == nullptr) {
     absl::StatusOr<std::shared_ptr<ZapHandler>> zap =
         ZapHandler::Acquire(*context_, curve_);

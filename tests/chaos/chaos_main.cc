@@ -612,11 +612,14 @@ int main(int argc, char** argv) {
             0, actors.size() - 1)(rng)];
         run.KillHard(victim);
         restart(victim);
+        rows_seen = ReadMetrics(metrics_path).rows;
         record("kill -9 " + victim.name);
       } else if (what == "learner") {
         checkpoint_at_kill = LatestCheckpoint(learner_dir);
         run.KillHard(learner);
         restart(learner);
+        // Rows the dying learner wrote are no recovery.
+        rows_seen = ReadMetrics(metrics_path).rows;
         record("kill -9 learner");
       } else if (what == "league") {
         league_before = QueryLeague(context, league_endpoint);
@@ -684,6 +687,8 @@ int main(int argc, char** argv) {
     }
     Sleep(0.1);
   }
+
+  const double faults_end = Now();
 
   // --- Every actor's newest incarnation plays a current version. ---
   static const std::regex version_re(R"(\| version (\d+) \|)");
@@ -785,7 +790,9 @@ int main(int argc, char** argv) {
       stalls.push_back(f.recovered_after);
     }
   }
-  double longest_gap = 0;
+  // Up to the end of the faults: a learner that stopped for good near the
+  // end is a stall too.
+  double longest_gap = faults_end - update_times.back();
   for (size_t i = 1; i < update_times.size(); ++i) {
     longest_gap = std::max(longest_gap, update_times[i] - update_times[i - 1]);
   }
