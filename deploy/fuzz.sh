@@ -79,8 +79,15 @@ for target in "${TARGETS[@]}"; do
     > "${WORK}/${target}.log" 2>&1)
   rc=$?
   set -e
-  # The last report counts the whole run (a crash prints one more before it).
-  runs="$(grep -h 'stat::number_of_executed_units' "${WORK}/${target}.log" | tail -1 | awk '{print $2 + 0}')"
+  # The last report counts the whole run (a crash prints one more before it);
+  # with --jobs (-fork) there is none, and the last "#N: cov: ..." line counts
+  # every job's executions.
+  runs="$( (grep -h 'stat::number_of_executed_units' "${WORK}/${target}.log" || true) |
+    tail -1 | awk '{print $2 + 0}')"
+  if [[ -z "${runs}" ]]; then
+    runs="$( (grep -hE '^#[0-9]+: cov:' "${WORK}/${target}.log" || true) | tail -1 |
+      sed -E 's/^#([0-9]+):.*/\1/')"
+  fi
   runs="${runs:-0}"
   total=$((total + runs))
   if [[ "${rc}" -ne 0 ]]; then
