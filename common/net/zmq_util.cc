@@ -2,14 +2,16 @@
 
 #include <poll.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdlib>
 #include <utility>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
-#include "absl/strings/str_split.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 
 namespace luxrl::net {
 namespace {
@@ -174,7 +176,8 @@ absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
   const ZmqTarget target = ZmqTargetOf(*parsed, endpoint);
   if (curve_ != nullptr && curve_->server.secret_z85.empty()) {
     return absl::FailedPreconditionError(absl::StrCat(
-        "cannot serve \"", endpoint, "\" with CURVE: this host's key folder "
+        "cannot serve \"", endpoint,
+        "\" with CURVE: this host's key folder "
         "has the server's public key only (server.pub), not server.key"));
   }
   if (curve_ != nullptr && zap_ == nullptr) {
@@ -263,12 +266,31 @@ absl::Status Socket::SendStrings(const std::vector<std::string_view>& frames,
 }
 
 absl::StatusOr<Frames> Socket::Receive(int timeout_ms) {
+  // A signal (e.g. the SIGTERM a process stops on) interrupts the wait with
+  // EINTR; the wait goes on for the rest of its time rather than fail the
+  // caller's request with an error that is not the peer's.
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::milliseconds(std::max(timeout_ms, 0));
   try {
     socket_->set(zmq::sockopt::rcvtimeo, timeout_ms);
     Frames frames;
     while (true) {
       zmq::message_t frame;
-      if (!socket_->recv(frame, zmq::recv_flags::none).has_value()) {
+      zmq::recv_result_t got;
+      try {
+        got = socket_->recv(frame, zmq::recv_flags::none);
+      } catch (const zmq::error_t& error) {
+        if (error.num() != EINTR) throw;
+        if (timeout_ms >= 0) {
+          const auto left =
+              std::chrono::duration_cast<std::chrono::milliseconds>(
+                  deadline - std::chrono::steady_clock::now());
+          socket_->set(zmq::sockopt::rcvtimeo,
+                       static_cast<int>(std::max<int64_t>(0, left.count())));
+        }
+        continue;
+      }
+      if (!got.has_value()) {
         if (frames.empty()) {
           return absl::DeadlineExceededError(
               absl::StrCat("no message within ", timeout_ms, " ms"));
