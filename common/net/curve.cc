@@ -132,6 +132,12 @@ std::map<zmq::context_t*, std::weak_ptr<ZapHandler>>& Registry() {
 
 }  // namespace
 
+std::string Z85KeyToBinary(const std::string& z85) {
+  std::string binary(32, '\0');
+  zmq_z85_decode(reinterpret_cast<uint8_t*>(binary.data()), z85.c_str());
+  return binary;
+}
+
 absl::Status WriteCurveKeys(const std::string& dir) {
   if (::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST) {
     return absl::InternalError(
@@ -211,11 +217,7 @@ absl::StatusOr<std::shared_ptr<ZapHandler>> ZapHandler::Acquire(
         }
         return existing;
       }
-      std::shared_ptr<ZapHandler> handler(new ZapHandler(&context, keys));
-      handler->client_public_binary_.resize(32);
-      zmq_z85_decode(
-          reinterpret_cast<uint8_t*>(handler->client_public_binary_.data()),
-          keys->client.public_z85.c_str());
+      std::shared_ptr<ZapHandler> handler(new ZapHandler(keys));
       try {
         zmq::socket_t socket(context, zmq::socket_type::rep);
         socket.set(zmq::sockopt::linger, 0);
@@ -283,9 +285,7 @@ void ZapHandler::Serve(zmq::socket_t socket) {
       };
       const bool admit = request.size() >= 7 && text(0) == "1.0" &&
                          text(5) == "CURVE" && text(6) == client_public_binary_;
-      if (admit) {
-        accepted_.fetch_add(1);
-      } else if (refused_.fetch_add(1) < 10) {
+      if (!admit && refused_.fetch_add(1) < 10) {
         std::fprintf(stderr,
                      "zap: refused a %s connection from %s (not this run's "
                      "client key)\n",

@@ -39,6 +39,10 @@ struct CurveKeys {
   CurveKeyPair client;
 };
 
+// The 32 bytes of a 40-character Z85 key (LoadCurveKeys checked that the
+// keys it returns decode).
+std::string Z85KeyToBinary(const std::string& z85);
+
 // Writes a fresh server and client pair into `dir` (created 0700 if
 // missing). AlreadyExists when key files are there (keys of a running run
 // must not change under it); FailedPrecondition when libzmq lacks CURVE.
@@ -69,19 +73,18 @@ class ZapHandler {
   ZapHandler(const ZapHandler&) = delete;
   ZapHandler& operator=(const ZapHandler&) = delete;
 
-  int64_t accepted() const { return accepted_.load(); }
+  // Handshakes refused (the first few are logged).
   int64_t refused() const { return refused_.load(); }
 
  private:
-  ZapHandler(zmq::context_t* context, std::shared_ptr<const CurveKeys> keys)
-      : context_(context), keys_(std::move(keys)) {}
+  explicit ZapHandler(std::shared_ptr<const CurveKeys> keys)
+      : keys_(std::move(keys)),
+        client_public_binary_(Z85KeyToBinary(keys_->client.public_z85)) {}
   void Serve(zmq::socket_t socket);
 
-  zmq::context_t* context_;
   std::shared_ptr<const CurveKeys> keys_;
   std::string client_public_binary_;  // 32 bytes
   std::atomic<bool> stop_{false};
-  std::atomic<int64_t> accepted_{0};
   std::atomic<int64_t> refused_{0};
   std::thread thread_;
 };

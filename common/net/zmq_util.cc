@@ -52,13 +52,6 @@ ZmqTarget ZmqTargetOf(const Endpoint& parsed, const std::string& endpoint) {
   return {endpoint, parsed.host.find(':') != std::string::npos};
 }
 
-// LoadCurveKeys checked that the key decodes.
-std::string Z85Binary(const std::string& z85) {
-  std::string binary(32, '\0');
-  zmq_z85_decode(reinterpret_cast<uint8_t*>(binary.data()), z85.c_str());
-  return binary;
-}
-
 }  // namespace
 
 absl::StatusOr<Endpoint> ParseEndpoint(std::string_view endpoint) {
@@ -190,7 +183,7 @@ absl::StatusOr<std::string> Socket::Bind(const std::string& endpoint) {
     if (curve_ != nullptr) {
       socket_->set(zmq::sockopt::curve_server, true);
       socket_->set(zmq::sockopt::curve_secretkey,
-                   Z85Binary(curve_->server.secret_z85));
+                   Z85KeyToBinary(curve_->server.secret_z85));
       socket_->set(zmq::sockopt::zap_domain, "luxrl");
     }
     socket_->set(zmq::sockopt::ipv6, target.ipv6);
@@ -212,11 +205,11 @@ absl::Status Socket::Connect(const std::string& endpoint) {
   try {
     if (curve_ != nullptr) {
       socket_->set(zmq::sockopt::curve_serverkey,
-                   Z85Binary(curve_->server.public_z85));
+                   Z85KeyToBinary(curve_->server.public_z85));
       socket_->set(zmq::sockopt::curve_publickey,
-                   Z85Binary(curve_->client.public_z85));
+                   Z85KeyToBinary(curve_->client.public_z85));
       socket_->set(zmq::sockopt::curve_secretkey,
-                   Z85Binary(curve_->client.secret_z85));
+                   Z85KeyToBinary(curve_->client.secret_z85));
     }
     socket_->set(zmq::sockopt::ipv6, target.ipv6);
     socket_->connect(target.endpoint);
