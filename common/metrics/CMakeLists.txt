@@ -1,0 +1,1 @@
+# TensorBoard event files and the metrics log (issue 16).

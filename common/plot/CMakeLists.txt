@@ -1,0 +1,1 @@
+# luxrl_plot: PNG curves from metrics.csv (issue 16). Filled in by its author.
