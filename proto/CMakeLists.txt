@@ -1,8 +1,10 @@
 # Generated C++ for the .proto files, one library per schema so that a module
 # links only what it reads: luxrl_config_proto (config.proto, the run
 # configuration: every process), luxrl_league_proto (league.proto, the league
-# protocol: the league's service, client and tools) and luxrl_trajectory_proto
-# (trajectory.proto: segments and parameters, actors <-> learner). Consumers
+# protocol: the league's service, client and tools), luxrl_trajectory_proto
+# (trajectory.proto: segments and parameters, actors <-> learner) and
+# luxrl_tensorboard_proto (tensorboard.proto: TensorBoard's Event and Summary,
+# for common/metrics). Consumers
 # include "proto/<name>.pb.h" (generated into <build>/proto/).
 set(LUXRL_PROTO_OUT "${PROJECT_BINARY_DIR}/proto")
 
@@ -22,3 +24,4 @@ endfunction()
 luxrl_proto_library(luxrl_config_proto config.proto)
 luxrl_proto_library(luxrl_league_proto league.proto)
 luxrl_proto_library(luxrl_trajectory_proto trajectory.proto)
+luxrl_proto_library(luxrl_tensorboard_proto tensorboard.proto)
