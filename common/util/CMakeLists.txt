@@ -17,8 +17,10 @@ luxrl_cc_library(
 
 luxrl_cc_test(
   NAME util_test
-  SRCS status_test.cc png_writer_test.cc testing/shared_data_test.cc
-  DEPS luxrl_status luxrl_status_matchers luxrl_png luxrl_shared_data_testing
+  SRCS status_test.cc png_writer_test.cc progress_test.cc
+       testing/shared_data_test.cc
+  DEPS luxrl_status luxrl_status_matchers luxrl_png luxrl_progress
+       luxrl_shared_data_testing
 )
 
 luxrl_cc_library(
@@ -96,4 +98,13 @@ luxrl_cc_library(
 luxrl_cc_library(
   NAME luxrl_clock
   HDRS clock.h
+)
+
+# Progress bars (a terminal) and progress lines (logs) on stderr for the
+# long tools.
+luxrl_cc_library(
+  NAME luxrl_progress
+  SRCS progress.cc
+  HDRS progress.h
+  DEPS luxrl_clock absl::strings absl::str_format
 )
