@@ -5,7 +5,7 @@
 //   lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] [--threads T]
 //             [--csv FILE] [--replay DIR] [--png DIR [--every K] [--scale S]]
 //             [--a_config FILE] [--b_config FILE] [--league ENDPOINT]
-//             [--deterministic]
+//             [--deterministic] [--progress auto|bar|lines|off]
 //
 // SPEC is a scripted agent's name (common/agents/scripted_agent.h), a
 // checkpoint (its folder or model.pt; the run config is found beside it, as
@@ -23,11 +23,10 @@
 // --replay DIR writes each game as DIR/game-G-seed-S.json in the official
 // runner's replay format (the Lux Eye viewer opens it); --png DIR draws every
 // K-th main-phase turn (and the last) of each game as
-// DIR/game-G-seed-S/turn-TTTT.png (common/lux/render.h; S pixels a tile). A
-// progress bar goes to stderr when it is a terminal.
+// DIR/game-G-seed-S/turn-TTTT.png (common/lux/render.h; S pixels a tile).
+// Progress goes to stderr (--progress, common/util/progress.h): a bar on a
+// terminal, else a line every 10 s.
 // Exit codes: 0 done, 1 a game could not be played, 2 bad arguments.
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
@@ -35,7 +34,6 @@
 #include <fstream>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -56,6 +54,7 @@
 #include "common/config/run_config.h"
 #include "common/lux/render.h"
 #include "common/nn/policy_net.h"
+#include "common/util/progress.h"
 #include "league/anchors.h"
 #include "league/client.h"
 #include "torch/torch.h"
@@ -68,6 +67,7 @@ struct Flags {
   int games = 20, threads = 1, every = 50, scale = 6;
   int64_t seeds = 0;
   bool deterministic = false;
+  util::ProgressMode progress = util::ProgressMode::kAuto;
 };
 
 // What one side's SPEC names, resolved once (files read, league entry
@@ -217,7 +217,8 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
     };
     if (std::string(argv[i]) == "--deterministic") {
       f.deterministic = true;
-    } else if (text("--a", &f.a) || text("--b", &f.b) ||
+    } else if (util::ConsumeProgressFlag(argc, argv, i, &f.progress, error) ||
+               text("--a", &f.a) || text("--b", &f.b) ||
                text("--csv", &f.csv) || text("--replay", &f.replay) ||
                text("--a_config", &f.a_config) ||
                text("--b_config", &f.b_config) || text("--png", &f.png) ||
@@ -247,17 +248,28 @@ struct Played {
   std::string agent_errors;  // why an external agent failed
 };
 
+void PrintUsage(FILE* out) {
+  std::fprintf(
+      out,
+      "usage: lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] "
+      "[--threads T] [--csv FILE] [--a_config F] [--b_config F] "
+      "[--replay DIR] [--png DIR [--every K] [--scale S]] "
+      "[--league ENDPOINT] [--deterministic] [--progress MODE]\n  %s\n",
+      util::kProgressFlagHelp);
+}
+
 int Main(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
+      PrintUsage(stdout);
+      return 0;
+    }
+  }
   Flags flags;
   std::string error;
   if (!Parse(argc, argv, flags, &error)) {
-    std::fprintf(
-        stderr,
-        "lux_match: %s\nusage: lux_match --a SPEC --b SPEC [--games N] "
-        "[--seeds FROM] [--threads T] [--csv FILE] [--a_config F] "
-        "[--b_config F] [--replay DIR] [--png DIR [--every K] "
-        "[--scale S]] [--deterministic]\n",
-        error.c_str());
+    std::fprintf(stderr, "lux_match: %s\n", error.c_str());
+    PrintUsage(stderr);
     return 2;
   }
   // One torch thread per game thread.
@@ -287,10 +299,12 @@ int Main(int argc, char** argv) {
       return 1;
     }
   }
-  // A progress bar only for a person watching.
-  const bool progress = isatty(STDERR_FILENO) != 0;
-  std::mutex progress_mutex;
-  int finished = 0;
+  util::ProgressOptions progress_options;
+  progress_options.label = "lux_match";
+  progress_options.total = flags.games;
+  progress_options.unit = "games";
+  progress_options.mode = flags.progress;
+  util::Progress progress(progress_options);
   std::vector<Played> games(static_cast<size_t>(flags.games));
   std::atomic<int> next{0};
   auto worker = [&] {
@@ -339,16 +353,7 @@ int Main(int argc, char** argv) {
         file << replay.dump() << "\n";
         if (!file) p.write_error = "cannot write " + path;
       }
-      if (progress) {
-        std::lock_guard<std::mutex> lock(progress_mutex);
-        ++finished;
-        const int width = 30;
-        const int filled = finished * width / flags.games;
-        std::fprintf(
-            stderr, "\r[%s%s] %d/%d games", std::string(filled, '#').c_str(),
-            std::string(width - filled, '.').c_str(), finished, flags.games);
-        if (finished == flags.games) std::fputc('\n', stderr);
-      }
+      progress.Add(1);
     }
   };
   std::vector<std::thread> threads;
@@ -356,6 +361,7 @@ int Main(int argc, char** argv) {
     threads.emplace_back(worker);
   }
   for (std::thread& t : threads) t.join();
+  progress.Finish();
 
   std::ofstream csv;
   if (!flags.csv.empty()) {
