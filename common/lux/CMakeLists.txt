@@ -31,7 +31,7 @@ luxrl_cc_library(
 luxrl_cc_binary(
   NAME lux_trace_check
   SRCS lux_trace_check.cc
-  DEPS lux_conformance
+  DEPS lux_conformance luxrl_progress
 )
 
 # Random boards, random (valid and malformed) actions and random games, for property tests and
@@ -85,7 +85,7 @@ luxrl_cc_test(
 luxrl_cc_binary(
   NAME bench_engine
   SRCS bench_engine.cc
-  DEPS lux_conformance
+  DEPS lux_conformance luxrl_progress
 )
 
 luxrl_cc_library(
@@ -116,13 +116,13 @@ luxrl_cc_library(
 luxrl_cc_binary(
   NAME lux_map
   SRCS lux_map.cc
-  DEPS lux_mapgen lux_map_corpus lux_render
+  DEPS lux_mapgen lux_map_corpus lux_render luxrl_progress
 )
 
 luxrl_cc_binary(
   NAME bench_mapgen
   SRCS bench_mapgen.cc
-  DEPS lux_mapgen
+  DEPS lux_mapgen luxrl_progress
 )
 
 luxrl_cc_test(

@@ -1,4 +1,5 @@
 // bench_engine [TRACES_DIR_OR_FILES...] [--min-seconds S] [--filter SUBSTR]
+//              [--progress auto|bar|lines|off]
 //
 // Replays the recorded actions of conformance traces through the C++ engine,
 // single-threaded, with action-space validation on (as in competition). Actions
@@ -6,6 +7,7 @@
 // (the bid and placement steps are replayed untimed to reach turn 0). Prints
 // main-phase steps/s and ns per step per trace and in total, and the speed-up
 // over the Python engine when reference_speed.txt sits beside the traces.
+// Progress goes to stderr (common/util/progress.h), between timed loops only.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -13,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -21,6 +24,7 @@
 #include "common/lux/game.h"
 #include "common/lux/obs_json.h"
 #include "common/lux/trace.h"
+#include "common/util/progress.h"
 
 namespace {
 
@@ -60,16 +64,25 @@ int main(int argc, char** argv) {
   std::vector<std::string> inputs;
   double min_seconds = 0.3;
   std::string filter;
+  luxrl::util::ProgressMode progress_mode = luxrl::util::ProgressMode::kAuto;
+  std::string error;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--min-seconds" && i + 1 < argc) {
+    if (luxrl::util::ConsumeProgressFlag(argc, argv, i, &progress_mode,
+                                         &error)) {
+      if (!error.empty()) {
+        std::fprintf(stderr, "bench_engine: %s\n", error.c_str());
+        return 2;
+      }
+    } else if (a == "--min-seconds" && i + 1 < argc) {
       min_seconds = std::atof(argv[++i]);
     } else if (a == "--filter" && i + 1 < argc) {
       filter = argv[++i];
     } else if (a == "--help" || a == "-h") {
       std::printf(
-          "usage: %s [DIR|FILE...] [--min-seconds S] [--filter SUBSTR]\n",
-          argv[0]);
+          "usage: %s [DIR|FILE...] [--min-seconds S] [--filter SUBSTR] "
+          "[--progress MODE]\n  %s\n",
+          argv[0], luxrl::util::kProgressFlagHelp);
       return 0;
     } else {
       inputs.push_back(a);
@@ -106,12 +119,22 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  luxrl::util::ProgressOptions progress_options;
+  progress_options.label = "bench_engine reading";
+  progress_options.total = static_cast<int64_t>(files.size());
+  progress_options.unit = "traces";
+  progress_options.mode = progress_mode;
+  auto reading = std::make_unique<luxrl::util::Progress>(progress_options);
   std::vector<Prepared> prepared;
-  for (const std::string& file : files) {
+  // Every file counts, skipped ones too ("continue" runs the increment).
+  for (size_t f = 0; f < files.size(); ++f, reading->Add(1)) {
+    const std::string& file = files[f];
     const std::string name = std::filesystem::path(file).filename().string();
     if (!filter.empty() && name.find(filter) == std::string::npos) continue;
+    reading->SetItem(name);
     absl::StatusOr<luxrl::lux::Trace> trace = luxrl::lux::ReadTrace(file);
     if (!trace.ok()) {
+      reading->Stop();
       std::fprintf(stderr, "bench_engine: %s\n",
                    std::string(trace.status().message()).c_str());
       return 1;
@@ -119,6 +142,7 @@ int main(int argc, char** argv) {
     absl::StatusOr<Game> game =
         luxrl::lux::GameFromObservation(trace->initial_obs, trace->config);
     if (!game.ok()) {
+      reading->Stop();
       std::fprintf(stderr, "bench_engine: %s: %s\n", file.c_str(),
                    std::string(game.status().message()).c_str());
       return 1;
@@ -154,13 +178,19 @@ int main(int argc, char** argv) {
         p.main_actions.empty() ? 0 : units / p.main_actions.size();
     prepared.push_back(std::move(p));
   }
+  reading.reset();  // its summary before the table
 
   std::printf("%-24s %2s %6s %9s %12s %9s %10s\n", "trace", "N", "main",
               "units/t", "steps/s", "ns/step", "vs python");
   double total_seconds = 0;
   int64_t total_steps = 0;
   std::map<std::string, std::pair<double, int64_t>> by_family;
+  std::fflush(stdout);  // the header before the bar
+  progress_options.label = "bench_engine timing";
+  progress_options.total = static_cast<int64_t>(prepared.size());
+  luxrl::util::Progress timing(progress_options);
   for (const Prepared& p : prepared) {
+    timing.SetItem(p.name);
     using Clock = std::chrono::steady_clock;
     std::vector<double> per_rep;
     double spent = 0;
@@ -188,11 +218,15 @@ int main(int argc, char** argv) {
     if (ref != reference.end() && ref->second > 0) {
       std::snprintf(vs, sizeof(vs), "x%.0f", ref->second * 1e6 / ns);
     }
+    timing.Clear();  // the row on a line of its own on a terminal
     std::printf("%-24s %2d %6lld %9.1f %12.0f %9.0f %10s%s\n", p.name.c_str(),
                 p.factories_per_team, static_cast<long long>(steps),
                 p.units_per_turn, steps / median, ns, vs,
                 checksum == 42 ? " " : "");
+    std::fflush(stdout);
+    timing.Add(1);
   }
+  timing.Finish();
   std::printf("\n%-10s %10s %12s %9s\n", "family", "main", "steps/s",
               "ns/step");
   for (const auto& [family, v] : by_family) {

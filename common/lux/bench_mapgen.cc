@@ -1,27 +1,40 @@
-// bench_mapgen [--seeds N] [--first S]: generates the maps of N consecutive
-// seeds (default 2000 from 0) single-threaded and prints resets/s and ms per
-// map, per map type and in total. The seed-independent noise fields are
-// computed once per process; their one-off cost is printed separately ("first
-// map").
+// bench_mapgen [--seeds N] [--first S] [--progress auto|bar|lines|off]:
+// generates the maps of N consecutive seeds (default 2000 from 0)
+// single-threaded and prints resets/s and ms per map, per map type and in
+// total. The seed-independent noise fields are computed once per process;
+// their one-off cost is printed separately ("first map"). Progress goes to
+// stderr (common/util/progress.h), outside the timed calls.
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 
 #include "common/lux/mapgen.h"
+#include "common/util/progress.h"
 
 int main(int argc, char** argv) {
   using luxrl::lux::MapType;
   int64_t seeds = 2000;
   int64_t first = 0;
+  luxrl::util::ProgressMode progress_mode = luxrl::util::ProgressMode::kAuto;
+  std::string error;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (luxrl::util::ConsumeProgressFlag(argc, argv, i, &progress_mode,
+                                         &error) &&
+        error.empty()) {
+      continue;
+    }
     if (a == "--seeds" && i + 1 < argc) {
       seeds = std::atoll(argv[++i]);
     } else if (a == "--first" && i + 1 < argc) {
       first = std::atoll(argv[++i]);
     } else {
-      std::printf("usage: %s [--seeds N] [--first S]\n", argv[0]);
+      if (!error.empty()) {
+        std::fprintf(stderr, "bench_mapgen: %s\n", error.c_str());
+      }
+      std::printf("usage: %s [--seeds N] [--first S] [--progress MODE]\n  %s\n",
+                  argv[0], luxrl::util::kProgressFlagHelp);
       return a == "--help" || a == "-h" ? 0 : 2;
     }
   }
@@ -40,7 +53,13 @@ int main(int argc, char** argv) {
   double seconds[2] = {0, 0};
   int64_t count[2] = {0, 0};
   int64_t checksum = 0;
-  for (int64_t s = first; s < first + seeds; ++s) {
+  luxrl::util::ProgressOptions progress_options;
+  progress_options.label = "bench_mapgen";
+  progress_options.total = seeds;
+  progress_options.unit = "maps";
+  progress_options.mode = progress_mode;
+  luxrl::util::Progress progress(progress_options);
+  for (int64_t s = first; s < first + seeds; progress.Add(1), ++s) {
     const auto t0 = Clock::now();
     auto m = luxrl::lux::GenerateMap(config, s);
     const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -50,6 +69,7 @@ int main(int argc, char** argv) {
     count[type] += 1;
     checksum += m->board.rubble[0];
   }
+  progress.Finish();
   std::printf("first map (noise fields computed once): %.2f ms\n", first_ms);
   std::printf("%-10s %8s %12s %10s\n", "type", "maps", "resets/s", "ms/map");
   for (int t = 0; t < 2; ++t) {

@@ -6,13 +6,14 @@
 //       counts, and an ASCII picture of rubble, ice and ore
 //   lux_map SEED --png OUT.png [--scale K]
 //       also writes a picture (K pixels per cell, default 8)
-//   lux_map --check FILE
+//   lux_map --check FILE [--progress auto|bar|lines|off]
 //       generates every seed of a map corpus (gzip JSON lines, see
 //       shared/conformance/lux/README.md section 8), prints how many match
 //       exactly and the first mismatching seeds with the number of differing
 //       cells per field; exits 1 on any mismatch, 2 when the file cannot be
 //       read whole (missing, damaged, truncated) or a record is malformed
-//       (the message names the file, line and field)
+//       (the message names the file, line and field); progress goes to
+//       stderr (common/util/progress.h)
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -23,6 +24,7 @@
 #include "common/lux/map_corpus.h"
 #include "common/lux/mapgen.h"
 #include "common/lux/render.h"
+#include "common/util/progress.h"
 
 namespace luxrl::lux {
 namespace {
@@ -30,7 +32,9 @@ namespace {
 int Usage() {
   std::fprintf(stderr,
                "usage: lux_map SEED [--png OUT.png] [--scale K]\n"
-               "       lux_map --check MAPS.jsonl.gz\n");
+               "       lux_map --check MAPS.jsonl.gz [--progress MODE]\n"
+               "  %s\n",
+               util::kProgressFlagHelp);
   return 2;
 }
 
@@ -83,7 +87,7 @@ void PrintMap(const GeneratedMap& m) {
   }
 }
 
-int Check(const std::string& path) {
+int Check(const std::string& path, util::ProgressMode mode) {
   absl::StatusOr<std::vector<MapRecord>> records = ReadMapCorpus(path);
   if (!records.ok()) {
     std::fprintf(stderr, "lux_map: %s\n",
@@ -92,6 +96,12 @@ int Check(const std::string& path) {
   }
   int exact = 0, shown = 0;
   const EnvConfig config;
+  util::ProgressOptions progress_options;
+  progress_options.label = "lux_map";
+  progress_options.total = static_cast<int64_t>(records->size());
+  progress_options.unit = "maps";
+  progress_options.mode = mode;
+  util::Progress progress(progress_options);
   for (const MapRecord& record : *records) {
     absl::StatusOr<GeneratedMap> m = GenerateMap(config, record.seed);
     std::string diff;
@@ -103,10 +113,14 @@ int Check(const std::string& path) {
     if (diff.empty()) {
       ++exact;
     } else if (shown++ < 20) {
+      progress.Clear();
       std::printf("MISMATCH seed %lld: %s\n",
                   static_cast<long long>(record.seed), diff.c_str());
+      std::fflush(stdout);
     }
+    progress.Add(1);
   }
+  progress.Finish();
   const int total = static_cast<int>(records->size());
   std::printf("%d of %d seeds match exactly\n", exact, total);
   return exact == total && total > 0 ? 0 : 1;
@@ -124,8 +138,22 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (first == "--check") {
-    if (argc != 3) return Usage();
-    return Check(argv[2]);
+    std::string path, error;
+    luxrl::util::ProgressMode mode = luxrl::util::ProgressMode::kAuto;
+    for (int i = 2; i < argc; ++i) {
+      if (luxrl::util::ConsumeProgressFlag(argc, argv, i, &mode, &error)) {
+        if (!error.empty()) {
+          std::fprintf(stderr, "lux_map: %s\n", error.c_str());
+          return Usage();
+        }
+      } else if (path.empty()) {
+        path = argv[i];
+      } else {
+        return Usage();
+      }
+    }
+    if (path.empty()) return Usage();
+    return Check(path, mode);
   }
   int64_t seed = 0;
   if (!ParseInt(first, seed)) {

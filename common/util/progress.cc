@@ -186,6 +186,11 @@ std::string Progress::Numbers(double now, bool bar) const {
 
 void Progress::Draw(double now) {
   if (mode_ == ProgressMode::kLines) {
+    // All done: the summary of Finish says it.
+    if (options_.total > 0 &&
+        done_.load(std::memory_order_relaxed) >= options_.total) {
+      return;
+    }
     std::string line = absl::StrCat(options_.label, ": ", Numbers(now, false));
     if (!item_.empty()) absl::StrAppend(&line, "  ", item_);
     std::fprintf(options_.out, "%s\n", line.c_str());
@@ -204,8 +209,9 @@ void Progress::Draw(double now) {
   absl::StrAppend(&line, "  ", Numbers(now, true));
   // The line must fit the terminal, or the '\r' redraws go down the screen;
   // an item's end (a file's name) says more than its start.
+  // An item cut to fewer than 8 columns would say nothing.
   const size_t fit = static_cast<size_t>(std::max(width_ - 1, 10));
-  if (!item_.empty() && line.size() + 2 + 4 <= fit) {
+  if (!item_.empty() && line.size() + 2 + 8 <= fit) {
     const size_t room = fit - line.size() - 2;
     absl::StrAppend(&line, "  ",
                     item_.size() <= room

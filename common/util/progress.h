@@ -51,11 +51,12 @@ bool ParseProgressMode(const std::string& text, ProgressMode* mode);
 bool ConsumeProgressFlag(int argc, char** argv, int& i, ProgressMode* mode,
                          std::string* error);
 
-// The flag's line for a tool's usage text (no trailing newline).
+// The flag's lines for a tool's usage text, to print after two spaces (no
+// trailing newline).
 inline constexpr char kProgressFlagHelp[] =
-    "--progress auto|bar|lines|off  progress on stderr: a bar on a terminal, "
-    "else a line every 10 s (auto, the default), always the bar, always "
-    "lines, or none; --no_progress is --progress off";
+    "--progress MODE  progress on stderr; MODE is auto (the default: a bar on\n"
+    "                   a terminal, else a line every 10 s), bar, lines or\n"
+    "                   off; --no_progress is --progress off";
 
 struct ProgressOptions {
   std::string label;           // the tool's name, starts every line

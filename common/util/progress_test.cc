@@ -75,16 +75,17 @@ TEST(ProgressTest, LinesAtMostEveryIntervalWithRateAndEta) {
   now = 115;
   progress.Add(10);  // within 10 s of the last line
   now = 120;
-  progress.Add(20);
+  progress.Add(10);
+  now = 135;
+  progress.Add(10);  // all done: no line, the summary follows
   progress.Finish();
   progress.Add(1);  // after Finish: counted, not shown
   now = 200;
   progress.Finish();
-  EXPECT_THAT(
-      out.Lines(),
-      ElementsAre("tool: 20/50 (40%) 2.0 files/s ETA 15 s  c.jsonl.gz",
-                  "tool: 50/50 (100%) 2.5 files/s ETA 0.0 s  c.jsonl.gz",
-                  "tool: 50/50 files in 20 s (2.5 files/s)"));
+  EXPECT_THAT(out.Lines(),
+              ElementsAre("tool: 20/50 (40%) 2.0 files/s ETA 15 s  c.jsonl.gz",
+                          "tool: 40/50 (80%) 2.0 files/s ETA 5.0 s  c.jsonl.gz",
+                          "tool: 50/50 files in 35 s (1.4 files/s)"));
   EXPECT_EQ(progress.done(), 51);
 }
 
