@@ -5,7 +5,8 @@
 #
 #   deploy/launch.sh local RUN_DIR [--actors N] [--learners W] [--curve] [--config FILE] [--set F=V]...
 #   deploy/launch.sh hosts HOSTS_FILE RUN_DIR [--config FILE] [--set F=V]...
-#   deploy/launch.sh status RUN_DIR     # which processes live, last lines, league stats
+#   deploy/launch.sh status RUN_DIR     # which processes live, last lines, league stats;
+#                                       # draws RUN_DIR/curves.png (luxrl_plot)
 #   deploy/launch.sh stop RUN_DIR       # SIGTERM actors, then all learner ranks, then the league
 #   deploy/launch.sh wait RUN_DIR [--restarts N]
 #                                       # wait for learner rank 0 to finish, then stop the rest;
@@ -47,7 +48,7 @@ STOP_SECONDS="${LUXRL_STOP_SECONDS:-30}"
 # "Performance"). A value set by the caller is kept.
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 
-usage() { sed -n '2,29p' "${SELF}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,30p' "${SELF}" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 1; }
 
 case "${1:-}" in
@@ -304,6 +305,24 @@ folder_status() {
       sed 's/^/    /' || true
   fi
   [[ "${any}" == 1 ]]
+}
+
+# The learner's curves: RUN_DIR/curves.png drawn by luxrl_plot from RUN_DIR/learner/metrics.csv
+# (where that file is on this machine), and its path. A missing luxrl_plot or a failure is a
+# one-line warning, never a failed status.
+plot_curves() {
+  local plot="${BUILD_DIR}/common/plot/luxrl_plot" out
+  [[ -f "${run_dir}/learner/metrics.csv" ]] || return 0
+  if [[ ! -x "${plot}" ]]; then
+    echo "[launch] warning: no curves.png: ${plot} is not built" >&2
+    return 0
+  fi
+  if out="$("${plot}" "${run_dir}" -o "${run_dir}/curves.png" 2>&1)"; then
+    echo "curves: ${run_dir}/curves.png"
+  else
+    echo "[launch] warning: no curves.png: $(tail -n 1 <<<"${out}")" >&2
+  fi
+  return 0
 }
 
 # --config FILE, --set F=V and the options named in $1 ("--actors --learners", or "");
@@ -888,11 +907,17 @@ case "${command}" in
       # rc 0 when a process runs on some host (each_host's rc says whether all do).
       report="$(each_host status_host || true)"
       echo "${report}"
+      plot_curves
       grep -q ': running (pid ' <<<"${report}"
       exit
     fi
     [[ -d "${run_dir}/pids" ]] || die "${run_dir} has no run (no pids/ or hosts.conf)"
-    folder_status "${LEAGUE_CTL}" "$([[ -e "${run_dir}/curve.on" ]] && echo "${run_dir}/keys")"
+    # rc 0 when a process runs (folder_status's), whatever the curves do.
+    rc=0
+    folder_status "${LEAGUE_CTL}" "$([[ -e "${run_dir}/curve.on" ]] && echo "${run_dir}/keys")" ||
+      rc=$?
+    plot_curves
+    exit "${rc}"
     ;;
   stop)
     if [[ -f "${run_dir}/hosts.conf" ]]; then load_hosts_run; stop_hosts; exit; fi
