@@ -42,7 +42,7 @@ luxrl_cc_library(
   SRCS trainer.cc
   HDRS trainer.h
   DEPS luxrl_clock learner_checkpoint learner_pool_opponents learner_ppo rollout_worker
-       config_run config_text league_pool luxrl_csv_log luxrl_seed
+       config_run config_text league_pool luxrl_metrics_log luxrl_seed
        luxrl_file_system absl::str_format
 )
 
@@ -53,7 +53,7 @@ luxrl_cc_library(
   HDRS distributed_learner.h
   DEPS agents_match league_anchors learner_checkpoint learner_collectives learner_ppo
        learner_segment_batch learner_trainer rollout_worker trajectory_parameters trajectory_segment config_run
-       config_text league_client luxrl_net luxrl_clock luxrl_csv_log luxrl_seed
+       config_text league_client luxrl_net luxrl_clock luxrl_metrics_log luxrl_seed
        luxrl_file_system absl::str_format absl::strings
 )
 
@@ -92,7 +92,7 @@ luxrl_cc_test(
        segment_batch_test.cc trainer_test.cc testing/on_ranks.h
   DEPS learner_trainer learner_collectives learner_distributed learner_segment_batch
        rollout_segment_sink league_test_util luxrl_status_matchers
-       luxrl_file_system_testing
+       luxrl_file_system_testing luxrl_event_file_reader_testing
   TIMEOUT 600
 )
 

@@ -23,12 +23,12 @@
 #include "common/agents/match.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
+#include "common/metrics/metrics_log.h"
 #include "common/net/zmq_util.h"
 #include "common/rollout/policy.h"
 #include "common/trajectory/parameters.h"
 #include "common/trajectory/segment.h"
 #include "common/util/clock.h"
-#include "common/util/csv_log.h"
 #include "common/util/fnv.h"
 #include "common/util/seed.h"
 #include "common/util/status_macros.h"
@@ -45,8 +45,8 @@ namespace {
 
 // Drop reasons, in metrics.csv's column order.
 constexpr const char* kDropReasons[] = {
-    "unparsable", "protocol_version", "run_id",    "fingerprint",
-    "future_version", "policy_lag",   "malformed", "bad_state",
+    "unparsable",     "protocol_version", "run_id",    "fingerprint",
+    "future_version", "policy_lag",       "malformed", "bad_state",
     "end_hash",       "lost_version"};
 
 enum SeedPurpose : uint64_t { kSeedShuffle = 10, kSeedWeights = 3 };
@@ -92,6 +92,11 @@ struct LearnerLog {
   UpdateStats ppo;
   double value_norm_mean = 0, value_norm_std = 1;
   int64_t learner_entry = -1;
+  // The league after the newest snapshot (rank 0; NaN until known): its
+  // entries, the expose (mu - 3 sigma) of the best non-anchor and of the
+  // newest snapshot.
+  double league_pool_size = kNaN, league_top_expose = kNaN,
+         league_newest_expose = kNaN;
   double wait_seconds = 0, replay_seconds = 0, replay_us_per_step = 0,
          update_seconds = 0;
   // Evaluation against the scripted anchors (their names fix the columns):
@@ -120,8 +125,9 @@ std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
       {"actors_live", static_cast<double>(l.actors_live)}};
   for (const char* reason : kDropReasons) {
     auto it = l.dropped.find(reason);
-    m.push_back({absl::StrCat("dropped_", reason),
-                 it == l.dropped.end() ? 0.0 : static_cast<double>(it->second)});
+    m.push_back(
+        {absl::StrCat("dropped_", reason),
+         it == l.dropped.end() ? 0.0 : static_cast<double>(it->second)});
   }
   const std::vector<std::pair<std::string, double>> rest = {
       {"episodes", static_cast<double>(l.episodes)},
@@ -141,6 +147,9 @@ std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
       {"value_norm_mean", l.value_norm_mean},
       {"value_norm_std", l.value_norm_std},
       {"learner_entry", static_cast<double>(l.learner_entry)},
+      {"league_pool_size", l.league_pool_size},
+      {"league_top_expose", l.league_top_expose},
+      {"league_newest_expose", l.league_newest_expose},
       {"wait_seconds", l.wait_seconds},
       {"replay_seconds", l.replay_seconds},
       {"replay_us_per_step", l.replay_us_per_step},
@@ -225,15 +234,14 @@ absl::StatusOr<std::string> RankEndpoint(const std::string& endpoint,
   int port = 0;
   if (!absl::SimpleAtoi(endpoint.substr(colon + 1), &port) || port < 0 ||
       port > 65535) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("cluster.segment_endpoint \"", endpoint,
-                     "\" has no valid port"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        "cluster.segment_endpoint \"", endpoint, "\" has no valid port"));
   }
   if (port == 0) return endpoint;
   if (port + offset > 65535) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "cluster.segment_endpoint port ", port, " + local rank ", offset,
-        " is above 65535"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("cluster.segment_endpoint port ", port, " + local rank ",
+                     offset, " is above 65535"));
   }
   return absl::StrCat(endpoint.substr(0, colon + 1), port + offset);
 }
@@ -289,7 +297,10 @@ struct DistributedLearner::Impl {
   lux::EnvConfig env_config;
   std::unique_ptr<SegmentBatcher> batcher;
   std::unique_ptr<RolloutStorage> storage;
-  std::unique_ptr<util::CsvLog> csv;
+  std::unique_ptr<metrics::MetricsLog> metrics_log;
+  // The league's figures for metrics.csv, refreshed after each snapshot.
+  double league_pool_size = kNaN, league_top_expose = kNaN,
+         league_newest_expose = kNaN;
   int64_t last_checkpoint_update = -1;
   bool snapshot_pending = false;
   double last_update_end = 0;
@@ -358,6 +369,8 @@ struct DistributedLearner::Impl {
   void HandleRequest(net::Frames& frames);
   absl::Status Publish();
   absl::Status RegisterSnapshot();
+  // Best effort: a league that does not answer keeps the last figures.
+  void RefreshLeagueRatings();
   absl::Status AdoptSnapshot();
   // Registers the evaluation anchors missing from the league.
   absl::Status EnsureAnchors();
@@ -397,9 +410,9 @@ absl::Status DistributedLearner::Impl::InitRunDir(bool* has_checkpoint) {
   const std::string probe = checkpoint_dir + "/.write_probe";
   if (absl::Status written = files->WriteFileAtomic(probe, "probe\n");
       !written.ok()) {
-    return absl::PermissionDeniedError(absl::StrCat(
-        "checkpoint folder ", checkpoint_dir, " is not writable: ",
-        written.message()));
+    return absl::PermissionDeniedError(
+        absl::StrCat("checkpoint folder ", checkpoint_dir,
+                     " is not writable: ", written.message()));
   }
   files->Delete(probe).IgnoreError();
   return absl::OkStatus();
@@ -411,8 +424,8 @@ absl::Status DistributedLearner::Impl::Init() {
   rank = options.rendezvous.rank;
   world = options.rendezvous.world_size;
   if (world < 1 || rank < 0 || rank >= world) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "rank ", rank, " is not in [0, world size ", world, ")"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("rank ", rank, " is not in [0, world size ", world, ")"));
   }
   run_dir = rank == 0 ? c.logging().run_dir()
                       : absl::StrCat(c.logging().run_dir(), "/rank", rank);
@@ -446,10 +459,10 @@ absl::Status DistributedLearner::Impl::Init() {
   state.model_fingerprint = config::ModelFingerprint(c);
   state.config_hash = config::ConfigHash(c);
   if (has_checkpoint) {
-    ASSIGN_OR_RETURN(LoadedCheckpoint loaded,
-                     ReadLatestCheckpoint(run_dir + "/checkpoints", net,
-                                          *optimizer, state.model_fingerprint,
-                                          files));
+    ASSIGN_OR_RETURN(
+        LoadedCheckpoint loaded,
+        ReadLatestCheckpoint(run_dir + "/checkpoints", net, *optimizer,
+                             state.model_fingerprint, files));
     for (const std::string& why : loaded.skipped) {
       Say(absl::StrCat("skipped a damaged checkpoint: ", why));
     }
@@ -480,7 +493,8 @@ absl::Status DistributedLearner::Impl::Init() {
   start_update = state.update;
 
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env, config::BatchedEnvConfigOf(c));
-  ASSIGN_OR_RETURN(rl::Spec made, rl::Spec::Create(env.env.map_size, env.features));
+  ASSIGN_OR_RETURN(rl::Spec made,
+                   rl::Spec::Create(env.env.map_size, env.features));
   spec.emplace(std::move(made));
   step_options = rl::GameStepOptions{env.decode, env.masks, env.curriculum};
   env_config = env.env;
@@ -495,14 +509,17 @@ absl::Status DistributedLearner::Impl::Init() {
   rollout::NetPolicy::ValueTransform to_env_scale;
   if (value_norm != nullptr) {
     ValueNormalizer* norm = value_norm.get();
-    to_env_scale = [norm](const torch::Tensor& v) { return norm->Denormalize(v); };
+    to_env_scale = [norm](const torch::Tensor& v) {
+      return norm->Denormalize(v);
+    };
   }
   policy = std::make_unique<rollout::NetPolicy>(
       net, c.ppo().sum_all_components(), std::move(to_env_scale), "learner");
 
   // Sockets.
   const bool allow_public = c.cluster().allow_public_bind();
-  ASSIGN_OR_RETURN(curve, net::LoadCurveKeysIfSet(c.cluster().curve_keys_dir()));
+  ASSIGN_OR_RETURN(curve,
+                   net::LoadCurveKeysIfSet(c.cluster().curve_keys_dir()));
   for (const std::string* e :
        {&c.cluster().segment_endpoint(), &c.cluster().parameter_endpoint(),
         &c.cluster().parameter_request_endpoint()}) {
@@ -514,9 +531,9 @@ absl::Status DistributedLearner::Impl::Init() {
   // A short receive queue: back-pressure reaches the actors soon.
   pull_options.receive_high_water_mark = 4;
   pull_options.receive_buffer_bytes = 4096;
-  ASSIGN_OR_RETURN(net::Socket pull_socket,
-                   net::Socket::Create(context, zmq::socket_type::pull,
-                                       pull_options));
+  ASSIGN_OR_RETURN(
+      net::Socket pull_socket,
+      net::Socket::Create(context, zmq::socket_type::pull, pull_options));
   ASSIGN_OR_RETURN(const std::string segment_endpoint,
                    RankEndpoint(c.cluster().segment_endpoint(),
                                 options.rendezvous.local_rank));
@@ -537,18 +554,19 @@ absl::Status DistributedLearner::Impl::Init() {
   net::SocketOptions router_options;
   router_options.max_message_bytes = 4096;
   router_options.curve = curve;
-  ASSIGN_OR_RETURN(net::Socket router_socket,
-                   net::Socket::Create(context, zmq::socket_type::router,
-                                       router_options));
-  ASSIGN_OR_RETURN(endpoints.parameter_requests,
-                   router_socket.Bind(c.cluster().parameter_request_endpoint()));
+  ASSIGN_OR_RETURN(
+      net::Socket router_socket,
+      net::Socket::Create(context, zmq::socket_type::router, router_options));
+  ASSIGN_OR_RETURN(
+      endpoints.parameter_requests,
+      router_socket.Bind(c.cluster().parameter_request_endpoint()));
   router.emplace(std::move(router_socket));
   net::SocketOptions pub_options;
   pub_options.send_high_water_mark = 4;  // versions, not a history
   pub_options.curve = curve;
-  ASSIGN_OR_RETURN(net::Socket pub_socket,
-                   net::Socket::Create(context, zmq::socket_type::pub,
-                                       pub_options));
+  ASSIGN_OR_RETURN(
+      net::Socket pub_socket,
+      net::Socket::Create(context, zmq::socket_type::pub, pub_options));
   ASSIGN_OR_RETURN(endpoints.parameters,
                    pub_socket.Bind(c.cluster().parameter_endpoint()));
   pub.emplace(std::move(pub_socket));
@@ -558,7 +576,8 @@ absl::Status DistributedLearner::Impl::Init() {
   league_options.timeout_ms = 3000;
   league_options.curve = curve;
   league_options.client_name = "learner";
-  ASSIGN_OR_RETURN(league, league::LeagueClient::Connect(context, league_options));
+  ASSIGN_OR_RETURN(league,
+                   league::LeagueClient::Connect(context, league_options));
 
   RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
                                          config::ToTextConfig(c)));
@@ -579,26 +598,25 @@ absl::Status DistributedLearner::Impl::FinishInit() {
   LearnerLog header;
   FillEvaluation(header);
   for (auto& [name, value] : Metrics(header)) columns.push_back(name);
-  const std::string csv_path = run_dir + "/metrics.csv";
-  absl::StatusOr<std::unique_ptr<util::CsvLog>> opened =
-      util::CsvLog::Open(csv_path, columns, /*append=*/options.resume);
-  if (absl::IsFailedPrecondition(opened.status())) {
-    RETURN_IF_ERROR(files->Rename(csv_path, csv_path + ".old"));
-    Say(absl::StrCat(csv_path, " had other columns; moved to ", csv_path,
-                     ".old"));
-    opened = util::CsvLog::Open(csv_path, columns, /*append=*/false);
-  }
-  RETURN_IF_ERROR(opened.status());
-  csv = *std::move(opened);
+  metrics::MetricsLogOptions log_options;
+  log_options.csv_path = run_dir + "/metrics.csv";
+  log_options.columns = std::move(columns);
+  log_options.append = options.resume;
+  if (c.logging().tensorboard()) log_options.tensorboard_dir = run_dir + "/tb";
+  log_options.files = files;
+  std::string note;
+  ASSIGN_OR_RETURN(metrics_log, metrics::MetricsLog::Open(log_options, &note));
+  if (!note.empty()) Say(note);
 
   // The league: this update's snapshot (adopted when a crash came after
   // registering it), the first opponent of a fresh run.
-  if (rank == 0 &&
-      state.update % c.self_play().snapshot_every_updates() == 0) {
+  if (rank == 0 && state.update % c.self_play().snapshot_every_updates() == 0) {
     if (absl::Status s = AdoptSnapshot(); !s.ok()) {
       Say(absl::StrCat("league not reachable yet (", s.message(),
                        "); the snapshot is registered when it is"));
       snapshot_pending = true;
+    } else {
+      RefreshLeagueRatings();
     }
   }
   if (rank == 0 && !eval_anchors.empty()) {
@@ -654,8 +672,8 @@ absl::Status DistributedLearner::Impl::ConnectRanks() {
                    rv.master_port == 0 ? std::string("(any port)")
                                        : absl::StrCat(rv.master_port),
                    " (", rv.source, ")"));
-  absl::StatusOr<std::unique_ptr<Collectives>> connected = Collectives::Connect(
-      rv, timeout_ms, [&](int port) {
+  absl::StatusOr<std::unique_ptr<Collectives>> connected =
+      Collectives::Connect(rv, timeout_ms, [&](int port) {
         file_status = files->WriteFileAtomic(
             rendezvous_file, absl::StrCat("master_addr=", rv.master_addr,
                                           "\nmaster_port=", port, "\n"));
@@ -689,12 +707,14 @@ absl::Status DistributedLearner::Impl::ShareStartState() {
   } else {
     RETURN_IF_ERROR(collectives->SetShared(absl::StrCat("segments/", rank),
                                            endpoints.segments));
-    ASSIGN_OR_RETURN(std::string rank0_config, collectives->GetShared("config"));
+    ASSIGN_OR_RETURN(std::string rank0_config,
+                     collectives->GetShared("config"));
     if (rank0_config != training_config) {
       return absl::FailedPreconditionError(absl::StrCat(
-          "rank ", rank, "'s run config differs from rank 0's (only cluster, "
-          "logging and league may differ); rank 0 has:\n", rank0_config,
-          "\nrank ", rank, " has:\n", training_config));
+          "rank ", rank,
+          "'s run config differs from rank 0's (only cluster, "
+          "logging and league may differ); rank 0 has:\n",
+          rank0_config, "\nrank ", rank, " has:\n", training_config));
     }
     ASSIGN_OR_RETURN(std::string bytes, collectives->GetShared("state"));
     const std::string config_hash = state.config_hash;
@@ -705,7 +725,8 @@ absl::Status DistributedLearner::Impl::ShareStartState() {
     if (value_norm != nullptr) value_norm->set_moments(state.value_norm);
     version.store(state.update);
     start_update = state.update;
-    ASSIGN_OR_RETURN(std::string start, collectives->GetShared("learner_start"));
+    ASSIGN_OR_RETURN(std::string start,
+                     collectives->GetShared("learner_start"));
     if (!absl::SimpleAtoi(start, &learner_start)) {
       return absl::InternalError(
           absl::StrCat("rank 0's learner_start \"", start, "\" is no number"));
@@ -723,8 +744,8 @@ absl::Status DistributedLearner::Impl::CheckReplicas(bool report) {
   std::vector<std::string> differ;
   for (int r = 1; r < world; ++r) {
     if ((*all)[r] != (*all)[0]) {
-      differ.push_back(absl::StrCat("rank ", r, " ",
-                                    Hex(static_cast<uint64_t>((*all)[r]))));
+      differ.push_back(
+          absl::StrCat("rank ", r, " ", Hex(static_cast<uint64_t>((*all)[r]))));
     }
   }
   if (!differ.empty()) {
@@ -749,7 +770,8 @@ absl::Status DistributedLearner::Impl::PeerFailure(const absl::Status& status) {
   const double until =
       // The verdict comes within the timeout plus two heartbeat intervals;
       // a loaded machine gets a margin.
-      util::MonotonicSeconds() + options.config.learner().peer_timeout_seconds() + 10;
+      util::MonotonicSeconds() +
+      options.config.learner().peer_timeout_seconds() + 10;
   std::unique_lock<std::mutex> lock(mu);
   while (!peer_lost.load() && util::MonotonicSeconds() < until) {
     queue_cv.wait_for(lock, std::chrono::milliseconds(200));
@@ -846,9 +868,8 @@ void DistributedLearner::Impl::HandleSegment(const net::Frames& frames) {
 void DistributedLearner::Impl::HandleEvaluation(const proto::Segment& s) {
   const proto::EvaluationGame& e = s.evaluation();
   const int every = options.config.evaluation().every_updates();
-  const bool known =
-      std::find(eval_anchors.begin(), eval_anchors.end(), e.anchor()) !=
-      eval_anchors.end();
+  const bool known = std::find(eval_anchors.begin(), eval_anchors.end(),
+                               e.anchor()) != eval_anchors.end();
   if (!known || every <= 0 || s.num_steps() != 0 || e.winner() < -1 ||
       e.winner() > 1 || (s.learner_sides() != 1 && s.learner_sides() != 2) ||
       s.policy_version() < 0 || s.policy_version() > version.load()) {
@@ -880,7 +901,8 @@ void DistributedLearner::Impl::FillEvaluation(LearnerLog& log) {
   for (auto it = eval_rounds.rbegin(); it != eval_rounds.rend(); ++it) {
     shown = it;
     auto older = std::next(it);
-    if (older == eval_rounds.rend() || it->second.games >= older->second.games) {
+    if (older == eval_rounds.rend() ||
+        it->second.games >= older->second.games) {
       break;
     }
   }
@@ -934,7 +956,8 @@ void DistributedLearner::Impl::HandleRequest(net::Frames& frames) {
   reply.push_back(std::move(frames[0]));
   reply.emplace_back();
   if (current != nullptr) {
-    for (const std::string& f : *current) reply.emplace_back(f.data(), f.size());
+    for (const std::string& f : *current)
+      reply.emplace_back(f.data(), f.size());
   }
   router->Send(reply, 0).IgnoreError();  // a peer that left is not an error
 }
@@ -953,8 +976,9 @@ absl::Status DistributedLearner::Impl::Publish() {
   info.eval_every_updates = options.config.evaluation().every_updates();
   info.learner_start = learner_start;
   auto frames = std::make_shared<const std::vector<std::string>>(
-      trajectory::EncodeParameters(info, nn::SerializeWeights(net),
-                                   options.config.learner().parameter_chunk_bytes()));
+      trajectory::EncodeParameters(
+          info, nn::SerializeWeights(net),
+          options.config.learner().parameter_chunk_bytes()));
   {
     std::lock_guard<std::mutex> lock(mu);
     parameter_frames = frames;
@@ -981,6 +1005,25 @@ absl::Status DistributedLearner::Impl::RegisterSnapshot() {
   return absl::OkStatus();
 }
 
+void DistributedLearner::Impl::RefreshLeagueRatings() {
+  absl::StatusOr<std::vector<proto::LeaderboardRow>> rows =
+      league->Leaderboard(0);
+  if (!rows.ok()) return;
+  league_pool_size = static_cast<double>(rows->size());
+  league_top_expose = kNaN;
+  league_newest_expose = kNaN;
+  int64_t newest_id = -1;
+  for (const proto::LeaderboardRow& row : *rows) {  // by expose, descending
+    const proto::EntryMsg& e = row.entry();
+    if (e.anchor()) continue;
+    if (std::isnan(league_top_expose)) league_top_expose = e.expose();
+    if (e.id() > newest_id) {
+      newest_id = e.id();
+      league_newest_expose = e.expose();
+    }
+  }
+}
+
 // A resumed run may find its own update's snapshot (registered after the
 // checkpoint was written) or entries of later updates (checkpoints lost):
 // the first is adopted, the others reported.
@@ -989,7 +1032,8 @@ absl::Status DistributedLearner::Impl::AdoptSnapshot() {
   std::optional<int64_t> own;
   for (const proto::EntryMsg& e : pool) {
     if (e.anchor() || e.player_id() != kLearnerPlayerId) continue;
-    if (e.policy_version() == state.update && e.config_hash() == state.config_hash) {
+    if (e.policy_version() == state.update &&
+        e.config_hash() == state.config_hash) {
       own = e.id();
     } else if (e.policy_version() > state.update && options.resume) {
       Say(absl::StrCat("league entry ", e.id(), " is a snapshot of update ",
@@ -1020,9 +1064,9 @@ absl::Status DistributedLearner::Impl::EnsureAnchors() {
     league::CheckpointInfo info;
     info.player_id = player;
     info.config_hash = "scripted";
-    ASSIGN_OR_RETURN(proto::EntryMsg entry,
-                     league->AddAnchor(info, "",
-                                       league::ScriptedAnchorRating(name)));
+    ASSIGN_OR_RETURN(
+        proto::EntryMsg entry,
+        league->AddAnchor(info, "", league::ScriptedAnchorRating(name)));
     Say(absl::StrFormat("league anchor %d: %s (mu %.0f)", entry.id(), player,
                         entry.rating().mu()));
   }
@@ -1163,9 +1207,9 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   ASSIGN_OR_RETURN(torch::Tensor next_value, batcher->Fill(*storage, value_of));
   state.env_steps += need * world;
   log.learning_rate = AnnealedLearningRate(c.ppo(), state.env_steps);
-  at::Generator generator = at::make_generator<at::CPUGeneratorImpl>(
-      util::MixSeed(c.env().seed(), static_cast<uint64_t>(state.update),
-                    kSeedShuffle));
+  at::Generator generator =
+      at::make_generator<at::CPUGeneratorImpl>(util::MixSeed(
+          c.env().seed(), static_cast<uint64_t>(state.update), kSeedShuffle));
   absl::StatusOr<UpdateStats> learned = LearnFromStorage(
       net, *optimizer, *storage, next_value, c.ppo(), log.learning_rate,
       generator, value_norm.get(), collectives.get());
@@ -1179,8 +1223,15 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   log.ppo = *learned;
   // The figures of all ranks' games (identical on every rank, so the
   // counters in the checkpoint are too).
-  std::vector<double> sums = {episodes, return_sum, returns_n, length_sum,
-                              win_sum, ice_sum, ice_n, water_sum, water_n,
+  std::vector<double> sums = {episodes,
+                              return_sum,
+                              returns_n,
+                              length_sum,
+                              win_sum,
+                              ice_sum,
+                              ice_n,
+                              water_sum,
+                              water_n,
                               static_cast<double>(segments),
                               static_cast<double>(segment_bytes),
                               static_cast<double>(segment_steps)};
@@ -1216,11 +1267,12 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   }
   if (snapshot_pending) {
     if (absl::Status s = RegisterSnapshot(); !s.ok()) {
-      Say(absl::StrCat("snapshot of update ", state.update,
-                       " not registered, retrying after the next update: ",
-                       s.message()));
+      Say(absl::StrCat(
+          "snapshot of update ", state.update,
+          " not registered, retrying after the next update: ", s.message()));
     }
   }
+  if (snapshot && !snapshot_pending) RefreshLeagueRatings();
   if (anchors_pending) EnsureAnchors().IgnoreError();  // said at start-up
   if (rank == 0) {
     RETURN_IF_ERROR(Publish());
@@ -1243,9 +1295,10 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   log.bytes_per_step = ratio(sums[10], sums[11]);
   log.lag_p50 = Percentile(lags, 0.5);
   log.lag_p95 = Percentile(lags, 0.95);
-  log.lag_max = lags.empty() ? std::numeric_limits<double>::quiet_NaN()
-                             : static_cast<double>(
-                                   *std::max_element(lags.begin(), lags.end()));
+  log.lag_max =
+      lags.empty()
+          ? std::numeric_limits<double>::quiet_NaN()
+          : static_cast<double>(*std::max_element(lags.begin(), lags.end()));
   {
     std::lock_guard<std::mutex> lock(mu);
     log.queue_depth = static_cast<int64_t>(queue.size());
@@ -1267,6 +1320,9 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
     log.value_norm_std = value_norm->std();
   }
   log.learner_entry = state.latest_snapshot_id;
+  log.league_pool_size = league_pool_size;
+  log.league_top_expose = league_top_expose;
+  log.league_newest_expose = league_newest_expose;
   log.wait_seconds = wait;
   log.replay_seconds = replay;
   log.replay_us_per_step =
@@ -1275,7 +1331,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   WriteLog(log);
   std::vector<double> values;
   for (auto& [name, value] : Metrics(log)) values.push_back(value);
-  return csv->Append(values);
+  return metrics_log->Append(values);
 }
 
 void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
@@ -1286,7 +1342,8 @@ void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
   int64_t dropped = 0;
   for (auto& [reason, n] : l.dropped) dropped += n;
   std::string actors;
-  for (uint64_t a : l.actors) absl::StrAppend(&actors, actors.empty() ? "" : ",", a);
+  for (uint64_t a : l.actors)
+    absl::StrAppend(&actors, actors.empty() ? "" : ",", a);
   if (rank > 0) *options.console << "learner rank " << rank << ": ";
   *options.console << absl::StrFormat(
       "update %4d | steps %8d | %5.0f sps | seg/s %5.1f %4.0f B/step | lag "
@@ -1299,8 +1356,8 @@ void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {
       l.episode_return, l.episode_length, l.win_rate, l.ice_dug, l.water_made,
       l.ppo.policy_loss, l.ppo.value_loss, l.ppo.entropy, l.ppo.approx_kl,
       l.ppo.clip_fraction, l.ppo.explained_variance, l.wait_seconds,
-      l.replay_seconds, l.update_seconds, l.actors_live, l.actors_known,
-      actors, EvalText(l));
+      l.replay_seconds, l.update_seconds, l.actors_live, l.actors_known, actors,
+      EvalText(l));
   options.console->flush();
 }
 

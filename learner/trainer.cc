@@ -76,8 +76,24 @@ std::vector<std::pair<std::string, double>> Metrics(const UpdateLog& log) {
           {"value_norm_std", log.value_norm_std},
           {"sparse", log.sparse ? 1.0 : 0.0},
           {"pool_size", static_cast<double>(log.pool_size)},
+          {"league_top_expose", log.league_top_expose},
+          {"league_newest_expose", log.league_newest_expose},
           {"rollout_seconds", log.rollout_seconds},
           {"update_seconds", log.update_seconds}};
+}
+
+void FillLeagueRatings(const league::League& league, UpdateLog* log) {
+  const league::TrueSkillEnv& env = league.config().trueskill;
+  int64_t newest_id = -1;
+  for (const league::Entry& e : league.Leaderboard()) {
+    if (e.anchor) continue;
+    const double expose = league::Expose(env, e.rating);
+    if (std::isnan(log->league_top_expose)) log->league_top_expose = expose;
+    if (e.id > newest_id) {
+      newest_id = e.id;
+      log->league_newest_expose = expose;
+    }
+  }
 }
 
 std::vector<std::string> MetricsColumns() {
@@ -144,7 +160,8 @@ absl::Status Trainer::Init() {
         "cannot create run folder ", checkpoint_dir, ": ", made.message()));
   }
   const bool has_checkpoint = HasCheckpoint(checkpoint_dir, files());
-  const bool has_league = files()->FileSize(run_dir + "/league/index.json").ok();
+  const bool has_league =
+      files()->FileSize(run_dir + "/league/index.json").ok();
   if (learning() && !options_.resume && (has_checkpoint || has_league)) {
     return absl::FailedPreconditionError(
         has_checkpoint
@@ -185,10 +202,9 @@ absl::Status Trainer::Init() {
   }
 
   if (options_.resume && has_checkpoint) {
-    ASSIGN_OR_RETURN(
-        LoadedCheckpoint loaded,
-        ReadLatestCheckpoint(checkpoint_dir, net_, *optimizer_,
-                             state_.model_fingerprint, files()));
+    ASSIGN_OR_RETURN(LoadedCheckpoint loaded,
+                     ReadLatestCheckpoint(checkpoint_dir, net_, *optimizer_,
+                                          state_.model_fingerprint, files()));
     if (!loaded.skipped.empty() && options_.console != nullptr) {
       *options_.console << "train_local: resuming from " << loaded.path
                         << ", the newest intact checkpoint; skipped:\n";
@@ -202,9 +218,9 @@ absl::Status Trainer::Init() {
     state_.config_hash = config::ConfigHash(c);
     last_checkpoint_update_ = state_.update;
   } else if (options_.resume && !(learning() && has_league)) {
-    return absl::NotFoundError(absl::StrCat(
-        "nothing to resume in ", run_dir, ": no checkpoint (no ",
-        checkpoint_dir, "/LATEST) and no league"));
+    return absl::NotFoundError(
+        absl::StrCat("nothing to resume in ", run_dir, ": no checkpoint (no ",
+                     checkpoint_dir, "/LATEST) and no league"));
   } else if (options_.resume && options_.console != nullptr) {
     *options_.console << "train_local: " << run_dir
                       << " has no checkpoint yet; starting from update 0 on "
@@ -270,27 +286,23 @@ absl::Status Trainer::Init() {
   worker_ = std::make_unique<rollout::RolloutWorker>(
       std::move(env), learner_policy_.get(), opponents_.get());
 
-  const std::string csv_path =
-      run_dir +
-      (learning() ? std::string("/metrics.csv")
-                  : absl::StrCat("/metrics_",
-                                 std::string(BaselineName(options_.baseline)),
-                                 ".csv"));
-  absl::StatusOr<std::unique_ptr<util::CsvLog>> csv = util::CsvLog::Open(
-      csv_path, MetricsColumns(), /*append=*/options_.resume);
-  if (absl::IsFailedPrecondition(csv.status())) {
-    // A run from a build with other columns: keep its rows beside the new
-    // log rather than refuse to resume.
-    const std::string aside = csv_path + ".old";
-    RETURN_IF_ERROR(util::PosixFileSystem()->Rename(csv_path, aside));
-    if (options_.console != nullptr) {
-      *options_.console << "train_local: " << csv_path
-                        << " had other columns; moved to " << aside << "\n";
-    }
-    csv = util::CsvLog::Open(csv_path, MetricsColumns(), /*append=*/false);
+  const std::string suffix =
+      learning()
+          ? std::string()
+          : absl::StrCat("_", std::string(BaselineName(options_.baseline)));
+  metrics::MetricsLogOptions log_options;
+  log_options.csv_path = absl::StrCat(run_dir, "/metrics", suffix, ".csv");
+  log_options.columns = MetricsColumns();
+  log_options.append = options_.resume;
+  if (c.logging().tensorboard()) {
+    log_options.tensorboard_dir = absl::StrCat(run_dir, "/tb", suffix);
   }
-  RETURN_IF_ERROR(csv.status());
-  csv_ = *std::move(csv);
+  log_options.files = files();
+  std::string note;
+  ASSIGN_OR_RETURN(metrics_log_, metrics::MetricsLog::Open(log_options, &note));
+  if (!note.empty() && options_.console != nullptr) {
+    *options_.console << "train_local: " << note << "\n";
+  }
   return worker_->Reset(c.env().stagger_turns());
 }
 
@@ -362,10 +374,10 @@ absl::Status Trainer::Update() {
   if (learning()) {
     const torch::Tensor next_value =
         learner_policy_->Value(worker_->LearnerView());
-    ASSIGN_OR_RETURN(log.ppo, LearnFromStorage(net_, *optimizer_, *storage_,
-                                                next_value, c.ppo(),
-                                                log.learning_rate, generator,
-                                                value_norm_.get()));
+    ASSIGN_OR_RETURN(
+        log.ppo,
+        LearnFromStorage(net_, *optimizer_, *storage_, next_value, c.ppo(),
+                         log.learning_rate, generator, value_norm_.get()));
     if (value_norm_ != nullptr) state_.value_norm = value_norm_->moments();
   } else {
     // No critic is trained: say so rather than log a perfect-looking 0.
@@ -396,15 +408,17 @@ absl::Status Trainer::Update() {
     log.value_norm_mean = value_norm_->mean();
     log.value_norm_std = value_norm_->std();
   }
-  log.pool_size =
-      league_ == nullptr ? 0 : static_cast<int64_t>(league_->size());
+  if (league_ != nullptr) {
+    log.pool_size = static_cast<int64_t>(league_->size());
+    FillLeagueRatings(*league_, &log);
+  }
   logs_.push_back(log);
   WriteLog(log);
   if (learning() && !snapshot &&
       state_.update % c.logging().checkpoint_every_updates() == 0) {
     RETURN_IF_ERROR(SaveCheckpoint());
   }
-  return csv_->Append(MetricsValues(log));
+  return metrics_log_->Append(MetricsValues(log));
 }
 
 void Trainer::WriteLog(const UpdateLog& log) {

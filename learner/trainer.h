@@ -6,8 +6,10 @@
 // configured mixture; the paper's mode by default); PPO (learner/ppo.h)
 // learns from the learner side's steps.
 //
-// Outputs under run_dir: metrics.csv (one row per update), config.textproto
-// (the resolved config), checkpoints/ (learner/checkpoint.h), league/.
+// Outputs under run_dir: metrics.csv (one row per update) and, with
+// logging.tensorboard, the same rows as TensorBoard scalars in tb/ (baselines:
+// tb_<name>/), config.textproto (the resolved config), checkpoints/
+// (learner/checkpoint.h), league/.
 // Resume: the newest checkpoint restores weights, optimizer, value
 // normalisation and counters (the curriculum follows the restored env-step
 // count). Crash safety: an update that registers a snapshot writes its
@@ -16,9 +18,9 @@
 // adopted (or registered, when the crash came first), and entries of later
 // updates (left by older builds) are removed with a message. A run that died
 // before its first checkpoint resumes from update 0 on its league. Games in
-// progress are not saved, so a resumed run starts new games, seeded from (env.seed, update), and matches an
-// uninterrupted run at that update boundary in counters, curriculum phase and
-// learning rate, not in the games after it.
+// progress are not saved, so a resumed run starts new games, seeded from
+// (env.seed, update), and matches an uninterrupted run at that update boundary
+// in counters, curriculum phase and learning rate, not in the games after it.
 //
 // Baselines (no learning, no league, no checkpoints; metrics_<name>.csv):
 // kUniform plays UniformPolicy (uniform over each robot's allowed actions)
@@ -35,6 +37,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <ostream>
 #include <string>
@@ -43,10 +46,10 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "common/metrics/metrics_log.h"
 #include "common/nn/policy_net.h"
 #include "common/rollout/opponents.h"
 #include "common/rollout/rollout_worker.h"
-#include "common/util/csv_log.h"
 #include "common/util/file_system.h"
 #include "league/league.h"
 #include "learner/checkpoint.h"
@@ -92,6 +95,10 @@ struct UpdateLog {
   double value_norm_mean = 0, value_norm_std = 1;  // with ppo.value_norm
   bool sparse = false;  // the curriculum phase of the update's last step
   int64_t pool_size = 0;
+  // Expose (mu - 3 sigma) of the best non-anchor entry and of the newest
+  // snapshot in the league (NaN without a league).
+  double league_top_expose = std::numeric_limits<double>::quiet_NaN();
+  double league_newest_expose = std::numeric_limits<double>::quiet_NaN();
 };
 
 class Trainer {
@@ -144,7 +151,7 @@ class Trainer {
   PoolOpponentSource* pool_opponents_ = nullptr;  // opponents_ when learning
   std::unique_ptr<rollout::RolloutWorker> worker_;
   std::unique_ptr<RolloutStorage> storage_;
-  std::unique_ptr<util::CsvLog> csv_;
+  std::unique_ptr<metrics::MetricsLog> metrics_log_;
   std::vector<UpdateLog> logs_;
   int64_t last_checkpoint_update_ = -1;
 };

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "common/config/run_config.h"
+#include "common/metrics/testing/event_file_reader.h"
 #include "common/util/status_matchers.h"
 #include "common/util/testing/file_systems.h"
 #include "gmock/gmock.h"
@@ -17,8 +18,10 @@ namespace luxrl::learner {
 namespace {
 
 namespace fs = std::filesystem;
-using ::testing::HasSubstr;
 using ::luxrl::StatusIs;
+using ::testing::ElementsAre;
+using ::testing::HasSubstr;
+using ::testing::Pair;
 
 std::string NewRunDir(const std::string& name) {
   const ::testing::TestInfo* info =
@@ -82,6 +85,16 @@ TEST(TrainerTest, UpdatesLogSnapshotAndCheckpoint) {
   EXPECT_GT(trainer->logs()[1].ppo.minibatches, 0);
   EXPECT_TRUE(std::isfinite(trainer->logs()[1].ppo.value_loss));
   EXPECT_EQ(CountLines(run_dir + "/metrics.csv"), 3);  // header + 2 rows
+  // The same rows as TensorBoard scalars, stepped by the update.
+  const auto scalars = metrics::testing::ScalarsInFolder(run_dir + "/tb");
+  ASSERT_TRUE(scalars.count("progress/update")) << scalars.size();
+  EXPECT_THAT(scalars.at("progress/update"),
+              ElementsAre(Pair(1, 1.0f), Pair(2, 2.0f)));
+  for (const char* tag : {"ppo/value_loss", "ppo/entropy", "throughput/sps",
+                          "league/pool_size", "league/top_expose"}) {
+    EXPECT_EQ(scalars.count(tag), 1u) << tag;
+  }
+  EXPECT_TRUE(std::isfinite(trainer->logs()[1].league_top_expose));
   EXPECT_TRUE(fs::exists(run_dir + "/checkpoints/LATEST"));
   EXPECT_TRUE(fs::exists(run_dir + "/checkpoints/ckpt-00000002/model.pt"));
   EXPECT_TRUE(fs::exists(run_dir + "/config.textproto"));

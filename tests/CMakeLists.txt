@@ -36,7 +36,8 @@ add_dependencies(process_test lux_map lux_trace_check lux_match lux_agent
 luxrl_cc_test(
   NAME distributed_test
   SRCS distributed_test.cc
-  DEPS luxrl_subprocess_testing lux_gzip_testing cppzmq absl::strings
+  DEPS luxrl_subprocess_testing lux_gzip_testing luxrl_event_file_reader_testing
+       cppzmq absl::strings
        absl::str_format
   LABELS process
   TIMEOUT 600
@@ -49,7 +50,8 @@ target_compile_definitions(distributed_test PRIVATE
   "ACTOR_BIN=\"$<TARGET_FILE:actor>\""
   "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
 # The programs under test are built with it.
-add_dependencies(distributed_test league_server learner actor league_ctl)
+add_dependencies(distributed_test league_server learner actor league_ctl
+                 luxrl_plot)
 
 # What the launchers across machines share in their tests: shared-
 # infrastructure checks, free ports, tools under a time limit, the learner's

@@ -44,6 +44,7 @@
 #include "absl/strings/string_view.h"
 #include "absl/strings/strip.h"
 #include "common/lux/testing/gzip_files.h"
+#include "common/metrics/testing/event_file_reader.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/testing/subprocess.h"
@@ -807,6 +808,23 @@ TEST(DistributedTest, TwoActorsTrainSurviveAKillAndStopCleanly) {
   }
   ASSERT_GT(counted, 0);
   EXPECT_LT(sum / static_cast<double>(counted), 1024.0);
+  // The league's figures, known from the first snapshot on.
+  EXPECT_GE(metrics["league_pool_size"].back(), 1.0);
+  EXPECT_TRUE(std::isfinite(metrics["league_top_expose"].back()));
+
+  // Every row is also a TensorBoard event, stepped by the update.
+  const auto scalars = metrics::testing::ScalarsInFolder(run_dir + "/tb");
+  ASSERT_EQ(scalars.count("progress/update"), 1u) << scalars.size();
+  const auto& updates = scalars.at("progress/update");
+  ASSERT_EQ(static_cast<int64_t>(updates.size()), final_update);
+  EXPECT_EQ(updates.back().first, final_update);
+  EXPECT_EQ(updates.back().second, static_cast<float>(final_update));
+  for (const char* tag :
+       {"throughput/sps", "actors/lag_p95", "actors/queue_depth",
+        "actors/actors_live", "dropped/policy_lag", "ppo/entropy",
+        "ppo/approx_kl", "ppo/clip_fraction", "league/pool_size"}) {
+    EXPECT_EQ(scalars.count(tag), 1u) << tag;
+  }
 }
 
 // SIGTERM while the learner starts (its endpoints are written, it still
@@ -908,6 +926,10 @@ TEST(DistributedTest, LaunchScriptStartsShowsAndStopsALocalRun) {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
   EXPECT_THAT(status, HasSubstr("league.registered ")) << status;
+  // status draws the curves (luxrl_plot) and says where.
+  EXPECT_THAT(status, HasSubstr("curves: " + run_dir + "/curves.png"))
+      << status;
+  EXPECT_TRUE(std::filesystem::exists(run_dir + "/curves.png"));
   // The keys are the owner's; without them the league answers nothing.
   EXPECT_EQ(std::filesystem::status(run_dir + "/keys").permissions(),
             std::filesystem::perms::owner_all);
@@ -1345,8 +1367,9 @@ TEST(DistributedTest, LivenessIsShownOnBothSides) {
   learner->Signal(SIGKILL);
   ASSERT_TRUE(learner->Finish(In(kStopSeconds)).has_value());
   const size_t from = actor->NumLines();
-  EXPECT_TRUE(actor->WaitForLineWith("no word from the learner for ", from,
-                                     In(kPhaseSeconds))
+  EXPECT_TRUE(actor
+                  ->WaitForLineWith("no word from the learner for ", from,
+                                    In(kPhaseSeconds))
                   .has_value())
       << "the actor's status did not say that the learner went silent";
   ExpectStopsOnSigterm(*actor);

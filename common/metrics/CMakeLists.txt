@@ -25,6 +25,14 @@ luxrl_cc_library(
 luxrl_cc_test(
   NAME metrics_test
   SRCS event_writer_test.cc
-  DEPS luxrl_metrics_log luxrl_event_writer luxrl_crc32c
+  DEPS luxrl_metrics_log luxrl_event_writer luxrl_crc32c luxrl_event_file_reader_testing
        luxrl_file_system_testing luxrl_status_matchers
+)
+
+# Test support: an independent reader of event files.
+luxrl_cc_library(
+  NAME luxrl_event_file_reader_testing
+  SRCS testing/event_file_reader.cc
+  HDRS testing/event_file_reader.h
+  DEPS GTest::gtest
 )

@@ -25,6 +25,7 @@
 #include "absl/strings/str_cat.h"
 #include "common/metrics/crc32c.h"
 #include "common/metrics/metrics_log.h"
+#include "common/metrics/testing/event_file_reader.h"
 #include "common/util/file_system.h"
 #include "common/util/status_matchers.h"
 #include "common/util/testing/file_systems.h"
@@ -34,186 +35,20 @@
 namespace luxrl::metrics {
 namespace {
 
+using testing::BitwiseCrc32c;
+using testing::DecodedEvent;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::Pair;
-
-// --- The independent reader. ---
-
-uint32_t BitwiseCrc32c(std::string_view data) {
-  uint32_t crc = 0xffffffffu;
-  for (const char ch : data) {
-    crc ^= static_cast<uint8_t>(ch);
-    for (int bit = 0; bit < 8; ++bit) {
-      crc = (crc & 1u) != 0 ? (crc >> 1) ^ 0x82F63B78u : crc >> 1;
-    }
-  }
-  return crc ^ 0xffffffffu;
-}
-
-uint32_t Masked(uint32_t crc) {
-  const uint32_t rotated = (crc >> 15) | (crc << 17);
-  return rotated + 0xa282ead8u;
-}
-
-uint64_t LittleEndian(std::string_view bytes) {
-  uint64_t value = 0;
-  for (size_t i = bytes.size(); i-- > 0;) {
-    value = (value << 8) | static_cast<uint8_t>(bytes[i]);
-  }
-  return value;
-}
-
-struct Records {
-  std::vector<std::string> records;
-  bool torn_tail = false;  // trailing bytes that are not a whole record
-};
-
-// Fails the test on a CRC mismatch.
-Records ReadTfRecords(const std::string& bytes) {
-  Records out;
-  size_t at = 0;
-  while (at < bytes.size()) {
-    if (bytes.size() - at < 12) {
-      out.torn_tail = true;
-      break;
-    }
-    const std::string_view header(bytes.data() + at, 8);
-    const uint64_t length = LittleEndian(header);
-    EXPECT_EQ(LittleEndian(std::string_view(bytes.data() + at + 8, 4)),
-              Masked(BitwiseCrc32c(header)))
-        << "length CRC at byte " << at;
-    if (bytes.size() - at - 12 < length + 4) {
-      out.torn_tail = true;
-      break;
-    }
-    const std::string data = bytes.substr(at + 12, length);
-    EXPECT_EQ(
-        LittleEndian(std::string_view(bytes.data() + at + 12 + length, 4)),
-        Masked(BitwiseCrc32c(data)))
-        << "data CRC at byte " << at;
-    out.records.push_back(data);
-    at += 12 + length + 4;
-  }
-  return out;
-}
-
-struct WireField {
-  int number = 0;
-  int wire_type = 0;
-  uint64_t varint = 0;  // types 0, 1 (the 8 bytes), 5 (the 4 bytes)
-  std::string bytes;    // type 2
-};
-
-std::vector<WireField> ParseWire(std::string_view data) {
-  std::vector<WireField> fields;
-  size_t at = 0;
-  auto varint = [&](uint64_t* value) {
-    *value = 0;
-    for (int shift = 0; shift < 64 && at < data.size(); shift += 7) {
-      const uint8_t b = static_cast<uint8_t>(data[at++]);
-      *value |= static_cast<uint64_t>(b & 0x7f) << shift;
-      if ((b & 0x80) == 0) return true;
-    }
-    return false;
-  };
-  while (at < data.size()) {
-    uint64_t key = 0;
-    if (!varint(&key)) {
-      ADD_FAILURE() << "bad key varint";
-      break;
-    }
-    WireField f;
-    f.number = static_cast<int>(key >> 3);
-    f.wire_type = static_cast<int>(key & 7);
-    if (f.wire_type == 0) {
-      EXPECT_TRUE(varint(&f.varint));
-    } else if (f.wire_type == 1 || f.wire_type == 5) {
-      const size_t n = f.wire_type == 1 ? 8 : 4;
-      if (data.size() - at < n) {
-        ADD_FAILURE() << "truncated fixed field";
-        break;
-      }
-      f.varint = LittleEndian(data.substr(at, n));
-      at += n;
-    } else if (f.wire_type == 2) {
-      uint64_t n = 0;
-      if (!varint(&n) || data.size() - at < n) {
-        ADD_FAILURE() << "bad length-delimited field";
-        break;
-      }
-      f.bytes = std::string(data.substr(at, n));
-      at += n;
-    } else {
-      ADD_FAILURE() << "unexpected wire type " << f.wire_type;
-      break;
-    }
-    fields.push_back(std::move(f));
-  }
-  return fields;
-}
-
-// An Event as TensorFlow's event.proto/summary.proto number its fields.
-struct DecodedEvent {
-  double wall_time = 0;
-  int64_t step = 0;
-  std::optional<std::string> file_version;
-  std::vector<std::pair<std::string, float>> scalars;
-};
-
-DecodedEvent DecodeEvent(std::string_view data) {
-  DecodedEvent e;
-  for (const WireField& f : ParseWire(data)) {
-    if (f.number == 1 && f.wire_type == 1) {
-      std::memcpy(&e.wall_time, &f.varint, sizeof(double));
-    } else if (f.number == 2 && f.wire_type == 0) {
-      e.step = static_cast<int64_t>(f.varint);
-    } else if (f.number == 3 && f.wire_type == 2) {
-      e.file_version = f.bytes;
-    } else if (f.number == 5 && f.wire_type == 2) {
-      for (const WireField& v : ParseWire(f.bytes)) {
-        EXPECT_EQ(v.number, 1);  // Summary.value
-        std::string tag;
-        std::optional<float> simple;
-        for (const WireField& g : ParseWire(v.bytes)) {
-          if (g.number == 1 && g.wire_type == 2) tag = g.bytes;
-          if (g.number == 2 && g.wire_type == 5) {
-            const uint32_t bits = static_cast<uint32_t>(g.varint);
-            float value = 0;
-            std::memcpy(&value, &bits, sizeof(value));
-            simple = value;
-          }
-        }
-        EXPECT_TRUE(simple.has_value()) << tag;
-        e.scalars.emplace_back(tag, simple.value_or(0));
-      }
-    } else {
-      ADD_FAILURE() << "unexpected Event field " << f.number;
-    }
-  }
-  return e;
-}
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::ReadAll;
+using testing::ReadEvents;
+using testing::ReadTfRecords;
 
 std::string TempDir(const std::string& name) {
   const std::string dir =
       absl::StrCat(::testing::TempDir(), "/metrics_test_", name, "_", getpid());
   EXPECT_OK(util::PosixFileSystem()->DeleteRecursively(dir));
   return dir;
-}
-
-std::vector<DecodedEvent> ReadEvents(const std::string& path) {
-  const Records records = ReadTfRecords(ReadAll(path));
-  EXPECT_FALSE(records.torn_tail);
-  std::vector<DecodedEvent> events;
-  for (const std::string& r : records.records) events.push_back(DecodeEvent(r));
-  return events;
 }
 
 // --- Tests. ---
@@ -226,7 +61,7 @@ TEST(Crc32cTest, MatchesTheStandardCheckValueAndTheBitwiseForm) {
   EXPECT_EQ(Crc32c(bytes), BitwiseCrc32c(bytes));
   EXPECT_EQ(Crc32cExtend(Crc32c(bytes.substr(0, 333)), bytes.substr(333)),
             Crc32c(bytes));
-  EXPECT_EQ(MaskCrc32c(0x12345678u), Masked(0x12345678u));
+  EXPECT_EQ(MaskCrc32c(0x12345678u), testing::MaskedCrc(0x12345678u));
 }
 
 TEST(EventWriterTest, FileDecodesWithVersionThenScalars) {
