@@ -160,7 +160,8 @@ luxrl_cc_binary(
 luxrl_cc_binary(
   NAME bench_league
   SRCS bench_league.cc
-  DEPS league_server_lib league_client absl::flags absl::flags_parse
+  DEPS league_server_lib league_client luxrl_progress absl::flags
+       absl::flags_parse absl::strings
 )
 
 luxrl_cc_test(

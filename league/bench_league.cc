@@ -4,10 +4,13 @@
 //
 //   bench_league [--pool 100] [--clients 1,8] [--requests 2000]
 //                [--mixture 0.5:pfsp_hard,0.5:paper] [--league_dir DIR]
+//                [--progress auto|bar|lines|off] [--no_progress]
 //
 // The server runs in this process on its own thread (the same code as
 // league_server) with a fresh league in a temp folder (or --league_dir,
 // which must not exist yet), so reports pay the real durable write (fsync).
+// Progress (rows measured) goes to stderr between measurements, never while
+// requests are timed (common/util/progress.h).
 #include <unistd.h>
 
 #include <algorithm>
@@ -22,7 +25,9 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "common/util/progress.h"
 #include "league/client.h"
 #include "league/league.h"
 #include "league/server.h"
@@ -35,6 +40,10 @@ ABSL_FLAG(std::string, mixture, "0.5:pfsp_hard,0.5:paper",
 ABSL_FLAG(int, warmup_games, 5000,
           "reports played before measuring, so the payoff table is full");
 ABSL_FLAG(std::string, league_dir, "", "league folder (default: a temp dir)");
+ABSL_FLAG(std::string, progress, "auto",
+          "progress on stderr: auto (a bar on a terminal, else a line every "
+          "10 s), bar, lines or off");
+ABSL_FLAG(bool, no_progress, false, "no progress (--progress=off)");
 
 namespace {
 
@@ -123,6 +132,16 @@ double Percentile(const std::vector<double>& sorted, double p) {
 int main(int argc, char** argv) {
   absl::ParseCommandLine(argc, argv);
   using namespace luxrl::league;
+  luxrl::util::ProgressMode progress_mode = luxrl::util::ProgressMode::kOff;
+  if (!absl::GetFlag(FLAGS_no_progress) &&
+      !luxrl::util::ParseProgressMode(absl::GetFlag(FLAGS_progress),
+                                      &progress_mode)) {
+    std::fprintf(stderr,
+                 "bench_league: --progress is auto, bar, lines or off, not "
+                 "\"%s\"\n",
+                 absl::GetFlag(FLAGS_progress).c_str());
+    return 2;
+  }
   std::vector<int> client_counts;
   for (absl::string_view part :
        absl::StrSplit(absl::GetFlag(FLAGS_clients), ',')) {
@@ -193,11 +212,20 @@ int main(int argc, char** argv) {
       (*server)->endpoint().c_str(), folder.c_str());
   std::printf("%-14s %7s %12s %9s %9s %9s\n", "operation", "clients",
               "requests/s", "p50 us", "p99 us", "max us");
+  std::fflush(stdout);  // the header before the bar
+  luxrl::util::Progress progress("bench_league",
+                                 2 * static_cast<int64_t>(client_counts.size()),
+                                 "rows", progress_mode);
   for (int clients : client_counts) {
     for (Op op : {Op::kSample, Op::kReport}) {
+      progress.SetItem(
+          absl::StrCat(op == Op::kSample ? "SampleOpponent" : "ReportResult",
+                       ", ", clients, clients == 1 ? " client" : " clients"));
       const Result result =
           Measure(context, (*server)->endpoint(), ids, op, clients, requests,
                   absl::GetFlag(FLAGS_mixture));
+      progress.Add(1);
+      progress.Clear();  // the row on a line of its own on a terminal
       std::printf("%-14s %7d %12.0f %9.0f %9.0f %9.0f\n",
                   op == Op::kSample ? "SampleOpponent" : "ReportResult",
                   clients, result.latencies_us.size() / result.seconds,
@@ -207,6 +235,7 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
   }
+  progress.Finish();
   (*server)->Stop();
   serving.join();
   const auto& counters = (*server)->service().counters();

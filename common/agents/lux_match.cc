@@ -299,12 +299,7 @@ int Main(int argc, char** argv) {
       return 1;
     }
   }
-  util::ProgressOptions progress_options;
-  progress_options.label = "lux_match";
-  progress_options.total = flags.games;
-  progress_options.unit = "games";
-  progress_options.mode = flags.progress;
-  util::Progress progress(progress_options);
+  util::Progress progress("lux_match", flags.games, "games", flags.progress);
   std::vector<Played> games(static_cast<size_t>(flags.games));
   std::atomic<int> next{0};
   auto worker = [&] {

@@ -119,12 +119,9 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  luxrl::util::ProgressOptions progress_options;
-  progress_options.label = "bench_engine reading";
-  progress_options.total = static_cast<int64_t>(files.size());
-  progress_options.unit = "traces";
-  progress_options.mode = progress_mode;
-  auto reading = std::make_unique<luxrl::util::Progress>(progress_options);
+  auto reading = std::make_unique<luxrl::util::Progress>(
+      "bench_engine reading", static_cast<int64_t>(files.size()), "traces",
+      progress_mode);
   std::vector<Prepared> prepared;
   // Every file counts, skipped ones too ("continue" runs the increment).
   for (size_t f = 0; f < files.size(); ++f, reading->Add(1)) {
@@ -186,9 +183,9 @@ int main(int argc, char** argv) {
   int64_t total_steps = 0;
   std::map<std::string, std::pair<double, int64_t>> by_family;
   std::fflush(stdout);  // the header before the bar
-  progress_options.label = "bench_engine timing";
-  progress_options.total = static_cast<int64_t>(prepared.size());
-  luxrl::util::Progress timing(progress_options);
+  luxrl::util::Progress timing("bench_engine timing",
+                               static_cast<int64_t>(prepared.size()), "traces",
+                               progress_mode);
   for (const Prepared& p : prepared) {
     timing.SetItem(p.name);
     using Clock = std::chrono::steady_clock;

@@ -53,12 +53,7 @@ int main(int argc, char** argv) {
   double seconds[2] = {0, 0};
   int64_t count[2] = {0, 0};
   int64_t checksum = 0;
-  luxrl::util::ProgressOptions progress_options;
-  progress_options.label = "bench_mapgen";
-  progress_options.total = seeds;
-  progress_options.unit = "maps";
-  progress_options.mode = progress_mode;
-  luxrl::util::Progress progress(progress_options);
+  luxrl::util::Progress progress("bench_mapgen", seeds, "maps", progress_mode);
   for (int64_t s = first; s < first + seeds; progress.Add(1), ++s) {
     const auto t0 = Clock::now();
     auto m = luxrl::lux::GenerateMap(config, s);

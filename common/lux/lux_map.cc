@@ -96,12 +96,8 @@ int Check(const std::string& path, util::ProgressMode mode) {
   }
   int exact = 0, shown = 0;
   const EnvConfig config;
-  util::ProgressOptions progress_options;
-  progress_options.label = "lux_map";
-  progress_options.total = static_cast<int64_t>(records->size());
-  progress_options.unit = "maps";
-  progress_options.mode = mode;
-  util::Progress progress(progress_options);
+  util::Progress progress("lux_map", static_cast<int64_t>(records->size()),
+                          "maps", mode);
   for (const MapRecord& record : *records) {
     absl::StatusOr<GeneratedMap> m = GenerateMap(config, record.seed);
     std::string diff;

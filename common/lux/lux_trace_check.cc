@@ -35,12 +35,8 @@ int main(int argc, char** argv) {
                  argv[0], luxrl::util::kProgressFlagHelp);
     return 2;
   }
-  luxrl::util::ProgressOptions progress_options;
-  progress_options.label = "lux_trace_check";
-  progress_options.total = static_cast<int64_t>(paths.size());
-  progress_options.unit = "files";
-  progress_options.mode = mode;
-  luxrl::util::Progress progress(progress_options);
+  luxrl::util::Progress progress(
+      "lux_trace_check", static_cast<int64_t>(paths.size()), "files", mode);
   int bad = 0;
   int steps = 0;
   for (const std::string& path : paths) {

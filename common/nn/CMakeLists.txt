@@ -22,5 +22,5 @@ luxrl_cc_test(
 luxrl_cc_binary(
   NAME bench_nn
   SRCS bench_nn.cc
-  DEPS nn_policy
+  DEPS nn_policy luxrl_progress absl::strings
 )

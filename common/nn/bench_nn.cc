@@ -4,11 +4,12 @@
 //   bench_nn [--presets small,paper] [--batches 8,64] [--iters N]
 //            [--warmup N] [--dist_batches 64,256] [--size 48] [--planes 17]
 //            [--devices cpu,cuda] [--threads N] [--retain_memory 0|1]
-//            [--mkldnn 0|1]
+//            [--mkldnn 0|1] [--progress auto|bar|lines|off]
 //
 // Each row is the median over --iters timed iterations (default: 5 for
 // small; for paper on CPU 2 at batch < 32, else 1; 20 on CUDA) after --warmup
 // untimed ones. The default run takes under two minutes on 2 CPU cores.
+// Progress (rows done) goes to stderr between rows (common/util/progress.h).
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -19,11 +20,13 @@
 #include <vector>
 
 #include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "common/nn/distributions.h"
 #include "common/nn/model_shape.h"
 #include "common/nn/policy_net.h"
 #include "common/rl/spec.h"
+#include "common/util/progress.h"
 #include "proto/config.pb.h"
 #include "torch/torch.h"
 
@@ -42,7 +45,16 @@ struct Flags {
   int threads = 0;        // 0: torch's default
   int mkldnn = -1;        // -1: torch's default, 0: off, 1: on
   int retain_memory = 1;  // RetainFreedCpuMemory()
+  util::ProgressMode progress = util::ProgressMode::kAuto;
+  bool help = false;
 };
+
+constexpr char kUsage[] =
+    "usage: bench_nn [--presets small,paper] [--batches 8,64] [--iters N]\n"
+    "                [--warmup N] [--dist_batches 64,256] [--size 48] "
+    "[--planes 17]\n"
+    "                [--devices cpu,cuda] [--threads N] [--retain_memory 0|1]\n"
+    "                [--mkldnn 0|1] [--progress MODE]\n";
 
 bool ParseInts(const std::string& text, std::vector<int>& out) {
   out.clear();
@@ -57,6 +69,18 @@ bool ParseInts(const std::string& text, std::vector<int>& out) {
 bool ParseFlags(int argc, char** argv, Flags& flags) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
+    std::string error;
+    if (arg == "--help" || arg == "-h") {
+      flags.help = true;
+      return true;
+    }
+    if (util::ConsumeProgressFlag(argc, argv, i, &flags.progress, &error)) {
+      if (!error.empty()) {
+        std::fprintf(stderr, "%s\n", error.c_str());
+        return false;
+      }
+      continue;
+    }
     const size_t eq = arg.find('=');
     std::string name = arg.substr(0, eq);
     std::string value;
@@ -126,18 +150,23 @@ double TimeIt(const torch::Device& device, int warmup, int iters,
   return n % 2 == 1 ? times[n / 2] : 0.5 * (times[n / 2 - 1] + times[n / 2]);
 }
 
-void PrintRow(const char* device, const std::string& what, int64_t params,
-              double gmac, int batch, const char* mode, double seconds) {
+// Also counts the row in `progress` (on stderr, drawn between rows only).
+void PrintRow(util::Progress& progress, const char* device,
+              const std::string& what, int64_t params, double gmac, int batch,
+              const char* mode, double seconds) {
   const double macs_per_s = gmac * batch / seconds;  // GMAC/s
+  progress.Clear();  // the row on a line of its own on a terminal
   std::printf("%-5s %-6s %9lld %7.3f %6d  %-8s %10.2f %11.1f %8.1f %4d\n",
               device, what.c_str(), static_cast<long long>(params), gmac, batch,
               mode, seconds * 1e3, batch / seconds,
               std::string(mode) == "fwd+bwd" ? 3 * macs_per_s : macs_per_s,
               torch::get_num_threads());
   std::fflush(stdout);
+  progress.Add(1);
 }
 
-void BenchNets(const Flags& flags, const torch::Device& device) {
+void BenchNets(const Flags& flags, const torch::Device& device,
+               util::Progress& progress) {
   const char* dev = device.is_cuda() ? "cuda" : "cpu";
   for (const std::string& preset : flags.presets) {
     proto::ModelConfig config;
@@ -160,6 +189,7 @@ void BenchNets(const Flags& flags, const torch::Device& device) {
       if (iters == 0) {
         iters = device.is_cuda() ? 20 : !heavy ? 5 : batch >= 32 ? 1 : 2;
       }
+      progress.SetItem(absl::StrCat(dev, " ", preset, " batch ", batch));
       const torch::Tensor obs =
           torch::randn({batch, flags.planes, flags.size, flags.size},
                        torch::TensorOptions().device(device));
@@ -178,23 +208,25 @@ void BenchNets(const Flags& flags, const torch::Device& device) {
         torch::NoGradGuard no_grad;
         PolicyOutput out = net->forward(obs);
       });
-      PrintRow(dev, preset, params, gmac, batch, "fwd", fwd);
+      PrintRow(progress, dev, preset, params, gmac, batch, "fwd", fwd);
       const double fwd_bwd = TimeIt(device, flags.warmup, iters, [&] {
         net->zero_grad();
         PolicyOutput out = net->forward(obs);
         (out.robot_logits.mean() + out.factory_logits.mean() + out.value.mean())
             .backward();
       });
-      PrintRow(dev, preset, params, gmac, batch, "fwd+bwd", fwd_bwd);
+      PrintRow(progress, dev, preset, params, gmac, batch, "fwd+bwd", fwd_bwd);
     }
   }
 }
 
-void BenchDistributions(const Flags& flags, const torch::Device& device) {
+void BenchDistributions(const Flags& flags, const torch::Device& device,
+                        util::Progress& progress) {
   const char* dev = device.is_cuda() ? "cuda" : "cpu";
   const int64_t cells = int64_t{flags.size} * flags.size;
   const int iters = flags.iters > 0 ? flags.iters : device.is_cuda() ? 20 : 3;
   for (int batch : flags.dist_batches) {
+    progress.SetItem(absl::StrCat(dev, " distributions batch ", batch));
     torch::manual_seed(0);
     const auto opts = torch::TensorOptions().device(device);
     const torch::Tensor robot_logits =
@@ -215,7 +247,7 @@ void BenchDistributions(const Flags& flags, const torch::Device& device) {
       SampledActions a = SampleActions(robot_logits, factory_logits, robot_mask,
                                        factory_mask, false);
     });
-    PrintRow(dev, "sample", 0, 0, batch, "fwd", sample);
+    PrintRow(progress, dev, "sample", 0, 0, batch, "fwd", sample);
     const torch::Tensor robot = robot_logits.clone().requires_grad_(true);
     const torch::Tensor factory = factory_logits.clone().requires_grad_(true);
     const double evaluate = TimeIt(device, flags.warmup, iters, [&] {
@@ -223,7 +255,7 @@ void BenchDistributions(const Flags& flags, const torch::Device& device) {
           EvaluateActions(robot, factory, robot_mask, factory_mask, actions);
       (e.log_prob.sum() + e.entropy.sum()).backward();
     });
-    PrintRow(dev, "eval", 0, 0, batch, "fwd+bwd", evaluate);
+    PrintRow(progress, dev, "eval", 0, 0, batch, "fwd+bwd", evaluate);
   }
 }
 
@@ -231,6 +263,10 @@ int Main(int argc, char** argv) {
   const auto start = std::chrono::steady_clock::now();
   Flags flags;
   if (!ParseFlags(argc, argv, flags)) return 2;
+  if (flags.help) {
+    std::printf("%s  %s\n", kUsage, util::kProgressFlagHelp);
+    return 0;
+  }
   const bool retained = flags.retain_memory != 0 && RetainFreedCpuMemory();
   if (flags.threads > 0) torch::set_num_threads(flags.threads);
   if (flags.mkldnn >= 0) at::globalContext().setUserEnabledMkldnn(flags.mkldnn);
@@ -242,19 +278,31 @@ int Main(int argc, char** argv) {
   std::printf("%-5s %-6s %9s %7s %6s  %-8s %10s %11s %8s %4s\n", "dev", "what",
               "params", "GMAC/s.", "batch", "mode", "ms/batch", "samples/s",
               "GMAC/s", "thr");
+  // Two rows (fwd, fwd+bwd or sample, eval) per batch.
+  int64_t rows = 0;
+  for (const std::string& name : flags.devices) {
+    if (name == "cpu" || (name == "cuda" && torch::cuda::is_available())) {
+      rows +=
+          2 * static_cast<int64_t>(flags.presets.size() * flags.batches.size() +
+                                   flags.dist_batches.size());
+    }
+  }
+  util::Progress progress("bench_nn", rows, "rows", flags.progress);
   for (const std::string& name : flags.devices) {
     if (name == "cuda" && !torch::cuda::is_available()) {
       std::printf("cuda: CUDA is not available\n");
       continue;
     }
     if (name != "cpu" && name != "cuda") {
+      progress.Stop();
       std::fprintf(stderr, "unknown device %s\n", name.c_str());
       return 2;
     }
     const torch::Device device(name == "cuda" ? torch::kCUDA : torch::kCPU);
-    BenchNets(flags, device);
-    BenchDistributions(flags, device);
+    BenchNets(flags, device, progress);
+    BenchDistributions(flags, device, progress);
   }
+  progress.Finish();
   std::printf(
       "GMAC/s. = GMAC per sample (forward); GMAC/s counts fwd+bwd as 3x "
       "forward; sample/eval: masked distributions at 10%% robot, 1%% factory "

@@ -73,5 +73,5 @@ luxrl_cc_test(
 luxrl_cc_binary(
   NAME bench_rl
   SRCS bench_rl.cc
-  DEPS rl_batched_env lux_conformance
+  DEPS rl_batched_env lux_conformance luxrl_progress absl::strings
 )

@@ -1,5 +1,5 @@
 // bench_rl [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] [--reps R]
-// [--part a|b|c|...]
+// [--part a|b|c|...] [--progress auto|bar|lines|off]
 //
 // (a) Featurize + masks per player-step: replays the miner conformance traces
 // (default
@@ -15,8 +15,11 @@
 //     ComputeMasks (with and without the owned-lichen scan), DecodeActions with
 //     random masked choices, and WritePlanes / EncodePlanes / DecodePlanes with
 //     their sizes. Best of 10 batches (the machine is shared).
+// Progress (traces, thread counts and (c)'s two parts done) goes to stderr
+// between timed parts only (common/util/progress.h).
 #include <algorithm>
 #include <chrono>
+#include <cstdarg>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -27,6 +30,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "common/lux/action_json.h"
 #include "common/lux/game.h"
 #include "common/lux/mapgen.h"
@@ -37,6 +41,7 @@
 #include "common/rl/features.h"
 #include "common/rl/placement.h"
 #include "common/rl/spec.h"
+#include "common/util/progress.h"
 
 namespace {
 
@@ -364,6 +369,17 @@ std::vector<int> ParseList(const std::string& s) {
   return out;
 }
 
+// std::printf after erasing the bar, so that a terminal shows both.
+__attribute__((format(printf, 2, 3))) void Print(
+    luxrl::util::Progress& progress, const char* format, ...) {
+  progress.Clear();
+  va_list args;
+  va_start(args, format);
+  std::vprintf(format, args);
+  va_end(args);
+  std::fflush(stdout);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -373,9 +389,17 @@ int main(int argc, char** argv) {
   int reps = 3;
   std::vector<int> thread_counts = {1, 2};
   std::string part = "abc";
+  luxrl::util::ProgressMode progress_mode = luxrl::util::ProgressMode::kAuto;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--envs" && i + 1 < argc) {
+    std::string error;
+    if (luxrl::util::ConsumeProgressFlag(argc, argv, i, &progress_mode,
+                                         &error)) {
+      if (!error.empty()) {
+        std::fprintf(stderr, "bench_rl: %s\n", error.c_str());
+        return 2;
+      }
+    } else if (a == "--envs" && i + 1 < argc) {
       envs = std::atoi(argv[++i]);
     } else if (a == "--steps" && i + 1 < argc) {
       steps = std::atoi(argv[++i]);
@@ -388,9 +412,8 @@ int main(int argc, char** argv) {
     } else if (a == "--help" || a == "-h") {
       std::printf(
           "usage: %s [TRACES_DIR] [--envs E] [--steps N] [--threads T,...] "
-          "[--reps R] "
-          "[--part a|b|c|abc]\n",
-          argv[0]);
+          "[--reps R] [--part a|b|c|abc] [--progress MODE]\n  %s\n",
+          argv[0], luxrl::util::kProgressFlagHelp);
       return 0;
     } else {
       traces_dir = a;
@@ -425,29 +448,43 @@ int main(int argc, char** argv) {
     }
   }
   std::sort(files.begin(), files.end());
-  if (part.find('a') != std::string::npos) {
-    std::printf("(a) featurize + masks, %d planes, %dx%d, per player-step\n",
-                spec->num_planes(), spec->map_size(), spec->map_size());
+  const bool part_a = part.find('a') != std::string::npos;
+  const bool part_b = part.find('b') != std::string::npos;
+  const bool part_c = part.find('c') != std::string::npos;
+  luxrl::util::Progress progress(
+      "bench_rl",
+      (part_a ? static_cast<int64_t>(files.size()) : 0) +
+          (part_b ? static_cast<int64_t>(thread_counts.size()) : 0) +
+          (part_c ? 2 : 0),
+      "parts", progress_mode);
+  if (part_a) {
+    Print(progress,
+          "(a) featurize + masks, %d planes, %dx%d, per player-step\n",
+          spec->num_planes(), spec->map_size(), spec->map_size());
     if (files.empty()) {
-      std::printf("    no miner traces in %s: skipped\n", traces_dir.c_str());
+      Print(progress, "    no miner traces in %s: skipped\n",
+            traces_dir.c_str());
     } else {
-      std::printf("    %-20s %8s %8s %10s %10s %12s\n", "trace", "states",
-                  "units", "planes us", "masks us", "planes+masks");
+      Print(progress, "    %-20s %8s %8s %10s %10s %12s\n", "trace", "states",
+            "units", "planes us", "masks us", "planes+masks");
       FeatureTiming total;
       for (const std::string& file : files) {
+        progress.SetItem(std::filesystem::path(file).filename().string());
         FeatureTiming t;
         if (absl::Status s = TimeTrace(file, *spec, reps, t); !s.ok()) {
+          progress.Stop();
           std::fprintf(stderr, "bench_rl: %s\n",
                        std::string(s.message()).c_str());
           return 1;
         }
         const double n =
             static_cast<double>(std::max<int64_t>(t.player_steps, 1));
-        std::printf("    %-20s %8lld %8.1f %10.2f %10.2f %12.2f\n",
-                    std::filesystem::path(file).filename().string().c_str(),
-                    static_cast<long long>(t.player_steps / (2 * reps)),
-                    t.units_per_state, t.planes_s * 1e6 / n,
-                    t.masks_s * 1e6 / n, t.both_s * 1e6 / n);
+        progress.Add(1);
+        Print(progress, "    %-20s %8lld %8.1f %10.2f %10.2f %12.2f\n",
+              std::filesystem::path(file).filename().string().c_str(),
+              static_cast<long long>(t.player_steps / (2 * reps)),
+              t.units_per_state, t.planes_s * 1e6 / n, t.masks_s * 1e6 / n,
+              t.both_s * 1e6 / n);
         total.player_steps += t.player_steps;
         total.planes_s += t.planes_s;
         total.masks_s += t.masks_s;
@@ -455,61 +492,74 @@ int main(int argc, char** argv) {
       }
       const double n =
           static_cast<double>(std::max<int64_t>(total.player_steps, 1));
-      std::printf(
-          "    %-20s %8lld %8s %10.2f %10.2f %12.2f   (target <= 20 us)\n",
-          "TOTAL", static_cast<long long>(total.player_steps / (2 * reps)), "",
-          total.planes_s * 1e6 / n, total.masks_s * 1e6 / n,
-          total.both_s * 1e6 / n);
+      Print(progress,
+            "    %-20s %8lld %8s %10.2f %10.2f %12.2f   (target <= 20 us)\n",
+            "TOTAL", static_cast<long long>(total.player_steps / (2 * reps)),
+            "", total.planes_s * 1e6 / n, total.masks_s * 1e6 / n,
+            total.both_s * 1e6 / n);
     }
   }
-  if (part.find('b') != std::string::npos) {
+  if (part_b) {
     // (b) Batched env.
-    std::printf("\n(b) batched env, E=%d, %d steps, random masked choices\n",
-                envs, steps);
-    std::printf("    %-8s %12s %14s %14s %12s %10s %8s %14s\n", "threads",
-                "game-steps", "game-steps/s", "per thread/s", "us/game-step",
-                "finished", "robots", "Reset ms/env");
+    Print(progress,
+          "\n(b) batched env, E=%d, %d steps, random masked choices\n", envs,
+          steps);
+    Print(progress, "    %-8s %12s %14s %14s %12s %10s %8s %14s\n", "threads",
+          "game-steps", "game-steps/s", "per thread/s", "us/game-step",
+          "finished", "robots", "Reset ms/env");
     for (int threads : thread_counts) {
+      progress.SetItem(absl::StrCat("(b) ", threads, " threads"));
       EnvTiming t;
       if (absl::Status s = TimeBatchedEnv(envs, threads, steps, t); !s.ok()) {
+        progress.Stop();
         std::fprintf(stderr, "bench_rl: %s\n",
                      std::string(s.message()).c_str());
         return 1;
       }
       const double rate = t.game_steps / t.step_s;
-      std::printf("    %-8d %12lld %14.0f %14.0f %12.2f %10lld %8.1f %14.3f\n",
-                  threads, static_cast<long long>(t.game_steps), rate,
-                  rate / threads, t.step_s * 1e6 / t.game_steps,
-                  static_cast<long long>(t.finished), t.robots_per_game,
-                  t.reset_s * 1e3 * threads / envs);
+      progress.Add(1);
+      Print(progress,
+            "    %-8d %12lld %14.0f %14.0f %12.2f %10lld %8.1f %14.3f\n",
+            threads, static_cast<long long>(t.game_steps), rate, rate / threads,
+            t.step_s * 1e6 / t.game_steps, static_cast<long long>(t.finished),
+            t.robots_per_game, t.reset_s * 1e3 * threads / envs);
     }
-    std::printf(
-        "    (game-steps/s counts Step only: engine + decode + features + "
-        "masks +\n"
-        "     auto-resets; robots = mean living robots per game; Reset "
-        "ms/env =\n"
-        "     a second Reset()'s wall time x threads / E: map generation + "
-        "bid +\n"
-        "     placement + features + masks)\n"
-        "    (target >= 20000 game-steps/s per core; the machine has %u "
-        "hardware threads)\n",
-        std::thread::hardware_concurrency());
+    Print(progress,
+          "    (game-steps/s counts Step only: engine + decode + features + "
+          "masks +\n"
+          "     auto-resets; robots = mean living robots per game; Reset "
+          "ms/env =\n"
+          "     a second Reset()'s wall time x threads / E: map generation + "
+          "bid +\n"
+          "     placement + features + masks)\n"
+          "    (target >= 20000 game-steps/s per core; the machine has %u "
+          "hardware threads)\n",
+          std::thread::hardware_concurrency());
   }
 
   // (c) Placement, decode and encoding.
-  if (part.find('c') != std::string::npos) {
-    std::printf("\n(c) placement, decode and encoding (best of 10 batches)\n");
+  if (part_c) {
+    // These print as they go: no bar while they run.
+    Print(progress,
+          "\n(c) placement, decode and encoding (best of 10 batches)\n");
     if (absl::Status s = TimePlacement(); !s.ok()) {
+      progress.Stop();
       std::fprintf(stderr, "bench_rl: %s\n", std::string(s.message()).c_str());
       return 1;
     }
+    progress.Add(1);
+    progress.Clear();
     if (files.empty()) {
-      std::printf("    no miner traces in %s: busiest-state figures skipped\n",
-                  traces_dir.c_str());
+      Print(progress,
+            "    no miner traces in %s: busiest-state figures skipped\n",
+            traces_dir.c_str());
     } else if (absl::Status s = TimeBusiestState(files); !s.ok()) {
+      progress.Stop();
       std::fprintf(stderr, "bench_rl: %s\n", std::string(s.message()).c_str());
       return 1;
     }
+    progress.Add(1);
   }
+  progress.Finish();
   return 0;
 }

@@ -128,6 +128,17 @@ Progress::Progress(ProgressOptions options)
   }
 }
 
+Progress::Progress(std::string label, int64_t total, std::string unit,
+                   ProgressMode mode)
+    : Progress([&] {
+        ProgressOptions options;
+        options.label = std::move(label);
+        options.total = total;
+        options.unit = std::move(unit);
+        options.mode = mode;
+        return options;
+      }()) {}
+
 Progress::~Progress() { Finish(); }
 
 double Progress::Now() const { return options_.clock(); }

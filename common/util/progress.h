@@ -1,9 +1,7 @@
 // Progress of a long tool on stderr: a bar redrawn in place on a terminal,
 // a plain line every few seconds otherwise (logs, CI), or nothing.
 //
-//   util::ProgressOptions o;
-//   o.label = "lux_trace_check"; o.total = n; o.unit = "files"; o.mode = mode;
-//   util::Progress progress(o);
+//   util::Progress progress("lux_trace_check", n, "files", mode);
 //   for (...) { progress.SetItem(path); ...; progress.Clear();
 //               std::printf(result); progress.Add(1); }
 //   progress.Finish();  // "lux_trace_check: 53/53 files in 12 s (4.3 files/s)"
@@ -73,6 +71,9 @@ struct ProgressOptions {
 class Progress {
  public:
   explicit Progress(ProgressOptions options);
+  // The usual case: on stderr, the monotonic clock, the default intervals.
+  Progress(std::string label, int64_t total, std::string unit,
+           ProgressMode mode);
   ~Progress();  // Finish()es if neither Finish nor Stop was called.
 
   Progress(const Progress&) = delete;
