@@ -13,7 +13,8 @@ luxrl_cc_test(
   NAME process_test
   SRCS lux_tools_test.cc league_server_process_test.cc league_script_test.cc
   DEPS luxrl_subprocess_testing lux_conformance lux_gzip_testing
-       luxrl_shared_data_testing luxrl_status_matchers absl::strings
+       luxrl_shared_data_testing luxrl_status_matchers
+       luxrl_event_file_reader_testing absl::strings
   LABELS process
   TIMEOUT 300
 )

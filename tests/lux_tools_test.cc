@@ -6,10 +6,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
@@ -18,6 +17,7 @@
 #include "absl/strings/str_split.h"
 #include "common/lux/testing/gzip_files.h"
 #include "common/lux/trace.h"
+#include "common/metrics/testing/event_file_reader.h"
 #include "common/util/status_matchers.h"
 #include "common/util/testing/shared_data.h"
 #include "gmock/gmock.h"
@@ -33,9 +33,11 @@ using ::luxrl::testing::ProcessResult;
 using ::luxrl::testing::RunProcess;
 using ::luxrl::testing::Subprocess;
 using ::testing::AllOf;
+using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 using ::testing::IsEmpty;
 using ::testing::Not;
+using ::testing::Pair;
 
 TEST(LuxTraceCheckProcessTest, WrongTypedHeaderIsAnErrorNotAnAbort) {
   ScopedTestFolder folder;
@@ -109,11 +111,12 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
   const std::string csv = folder.path() + "/games.csv";
   const std::string replays = folder.path() + "/replays";
   const std::string frames = folder.path() + "/frames";
-  ProcessResult r = RunProcess({LUX_MATCH_BIN, "--a", "ice_miner", "--b",
-                                "idle", "--games", "4", "--seeds", "3",
-                                "--threads", "2", "--csv", csv, "--replay",
-                                replays, "--png", frames, "--every", "60",
-                                "--scale", "2"});
+  const std::string tb = folder.path() + "/tb";
+  ProcessResult r = RunProcess(
+      {LUX_MATCH_BIN, "--a",     "ice_miner", "--b",       "idle",  "--games",
+       "4",           "--seeds", "3",         "--threads", "2",     "--csv",
+       csv,           "--tb",    tb,          "--replay",  replays, "--png",
+       frames,        "--every", "60",        "--scale",   "2"});
   EXPECT_EQ(r.exit_code, 0) << r;
   EXPECT_THAT(r.out, HasSubstr("ice_miner vs idle: 4 games (seeds 3..4, both "
                                "sides)"))
@@ -127,6 +130,15 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
   ASSERT_EQ(rows.size(), 5u);
   EXPECT_THAT(rows[1], ::testing::StartsWith("0,3,0,a,"));
   EXPECT_THAT(rows[2], ::testing::StartsWith("1,3,1,a,"));
+  // The games as TensorBoard scalars, one event per game.
+  const auto scalars = metrics::testing::ScalarsInFolder(tb);
+  EXPECT_THAT(
+      scalars.at("match/a_score"),
+      ElementsAre(Pair(0, 1.0f), Pair(1, 1.0f), Pair(2, 1.0f), Pair(3, 1.0f)));
+  ASSERT_EQ(scalars.at("match/a_win_rate_low").size(), 4u);
+  EXPECT_NEAR(scalars.at("match/a_win_rate_low")[3].second, 0.510, 0.0005);
+  EXPECT_EQ(scalars.at("match/turns").size(), 4u);
+  EXPECT_EQ(scalars.at("match/b_factories").size(), 4u);
   // One replay per game, in the runner's format (agents_test replays one).
   for (const char* name : {"game-0-seed-3.json", "game-1-seed-3.json",
                            "game-2-seed-4.json", "game-3-seed-4.json"}) {
@@ -180,8 +192,9 @@ std::string TrainTinyCheckpoint(const std::string& run_dir) {
         std::string("ppo.update_epochs=1"),
         std::string("model.stage_channels=4"),
         std::string("model.blocks_per_stage=1"),
-        std::string("model.head_hidden=8"), std::string("model.critic_hidden=8"),
-        std::string("torch_threads=1"), "logging.run_dir=" + run_dir}) {
+        std::string("model.head_hidden=8"),
+        std::string("model.critic_hidden=8"), std::string("torch_threads=1"),
+        "logging.run_dir=" + run_dir}) {
     args.push_back("--set");
     args.push_back(setting);
   }
@@ -213,9 +226,8 @@ TEST(LuxAgentProcessTest, GamesThroughTheProtocolEqualGamesInProcess) {
     std::filesystem::remove_all(mine);
     std::filesystem::remove_all(theirs);
     ProcessResult r =
-        RunProcess({LUX_MATCH_BIN, "--a", pair.in_process, "--b",
-                    pair.opponent, "--games", "2", "--seeds", "5", "--replay",
-                    mine});
+        RunProcess({LUX_MATCH_BIN, "--a", pair.in_process, "--b", pair.opponent,
+                    "--games", "2", "--seeds", "5", "--replay", mine});
     ASSERT_EQ(r.exit_code, 0) << r;
     r = RunProcess({LUX_MATCH_BIN, "--a", pair.external, "--b", pair.opponent,
                     "--games", "2", "--seeds", "5", "--replay", theirs});
@@ -238,11 +250,11 @@ TEST(LuxAgentProcessTest, GamesThroughTheProtocolEqualGamesInProcess) {
 // input; bad arguments exit 2.
 TEST(LuxAgentProcessTest, BadInputGetsAnswersAndBadArgumentsExit2) {
   const std::string agent = LUX_AGENT_BIN;
-  ProcessResult r = RunProcess(
-      {"sh", "-c",
-       "printf 'garbage\\n{\"step\": 3, \"player\": \"player_0\", "
-       "\"obs\": {}}\\n' | " +
-           agent + " --agent idle"});
+  ProcessResult r =
+      RunProcess({"sh", "-c",
+                  "printf 'garbage\\n{\"step\": 3, \"player\": \"player_0\", "
+                  "\"obs\": {}}\\n' | " +
+                      agent + " --agent idle"});
   EXPECT_EQ(r.exit_code, 0) << r;
   EXPECT_EQ(r.out, "{}\n{}\n") << r;
   EXPECT_THAT(r.err, HasSubstr("not a JSON object")) << r;
@@ -295,18 +307,18 @@ TEST(LuxMatchProcessTest, PlaysLeagueEntries) {
       RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a",
                   "league:" + anchor_id, "--b", "idle", "--games", "2"});
   ASSERT_EQ(by_entry.exit_code, 0) << by_entry;
-  EXPECT_EQ(summary(absl::StrReplaceAll(by_entry.out,
-                                        {{"league:" + anchor_id, "ice_miner"}})),
+  EXPECT_EQ(summary(absl::StrReplaceAll(
+                by_entry.out, {{"league:" + anchor_id, "ice_miner"}})),
             summary(by_name.out));
   const std::string config = folder.path() + "/run/config.textproto";
   ASSERT_EQ(RunProcess({LUX_MATCH_BIN, "--a", ckpt, "--b", "random", "--games",
                         "1", "--replay", folder.path() + "/r0"})
                 .exit_code,
             0);
-  by_entry = RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a",
-                         "league:" + net_id, "--a_config", config, "--b",
-                         "random", "--games", "1", "--replay",
-                         folder.path() + "/r1"});
+  by_entry =
+      RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a",
+                  "league:" + net_id, "--a_config", config, "--b", "random",
+                  "--games", "1", "--replay", folder.path() + "/r1"});
   ASSERT_EQ(by_entry.exit_code, 0) << by_entry;
   EXPECT_EQ(ReadJson(folder.path() + "/r1/game-0-seed-0.json")["actions"],
             ReadJson(folder.path() + "/r0/game-0-seed-0.json")["actions"]);
@@ -315,8 +327,8 @@ TEST(LuxMatchProcessTest, PlaysLeagueEntries) {
                                 "league:" + net_id, "--b", "idle"});
   EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_THAT(r.err, HasSubstr("needs its run's config")) << r;
-  r = RunProcess(
-      {LUX_MATCH_BIN, "--league", endpoint, "--a", "league:999", "--b", "idle"});
+  r = RunProcess({LUX_MATCH_BIN, "--league", endpoint, "--a", "league:999",
+                  "--b", "idle"});
   EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_THAT(r.err, HasSubstr("league entry 999")) << r;
   r = RunProcess({LUX_MATCH_BIN, "--a", "league:1", "--b", "idle"});
@@ -336,17 +348,16 @@ TEST(PackageAgentTest, PackedCheckpointPlaysAsTheRunnerAndKaggleStartIt) {
   const std::string archive = folder.path() + "/submission.tar.gz";
   const std::string script = LUXRL_REPO_DIR "/deploy/package_agent.sh";
   const std::vector<std::string> env = {"LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR};
-  ProcessResult r =
-      RunProcess({"env", env[0], "bash", script, ckpt, archive,
-                  "--deterministic"});
+  ProcessResult r = RunProcess(
+      {"env", env[0], "bash", script, ckpt, archive, "--deterministic"});
   ASSERT_EQ(r.exit_code, 0) << r;
   EXPECT_THAT(r.out, HasSubstr("libraries")) << r;
   const std::string unpacked = folder.path() + "/submission";
   std::filesystem::create_directories(unpacked);
   r = RunProcess({"tar", "-xzf", archive, "-C", unpacked});
   ASSERT_EQ(r.exit_code, 0) << r;
-  for (const char* file : {"main.py", "agent.out", "lux_agent", "model.pt",
-                           "config.textproto"}) {
+  for (const char* file :
+       {"main.py", "agent.out", "lux_agent", "model.pt", "config.textproto"}) {
     EXPECT_TRUE(std::filesystem::exists(unpacked + "/" + file)) << file;
   }
   // Every library but the C library's own resolves inside lib/.
@@ -405,8 +416,8 @@ TEST(PackageAgentTest, PackedCheckpointPlaysAsTheRunnerAndKaggleStartIt) {
   }
 
   // An agent that does not start, or an archive of another kind, is refused.
-  r = RunProcess({"env", env[0], "bash", script, "genius",
-                  folder.path() + "/x.tar.gz"});
+  r = RunProcess(
+      {"env", env[0], "bash", script, "genius", folder.path() + "/x.tar.gz"});
   EXPECT_EQ(r.exit_code, 1) << r;
   EXPECT_THAT(r.err, HasSubstr("does not start")) << r;
   r = RunProcess({"env", env[0], "bash", script, ckpt, "x.zip"});

@@ -54,7 +54,7 @@ luxrl_cc_binary(
   SRCS lux_match.cc
   DEPS agents_kit_protocol agents_match agents_policy agents_scripted
        config_run config_run_args league_anchors league_client lux_render
-       nn_policy luxrl_progress absl::strings absl::str_format
+       nn_policy luxrl_progress luxrl_event_writer absl::strings absl::str_format
 )
 
 luxrl_cc_binary(

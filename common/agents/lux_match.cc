@@ -3,7 +3,8 @@
 // Wilson 95% interval.
 //
 //   lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] [--threads T]
-//             [--csv FILE] [--replay DIR] [--png DIR [--every K] [--scale S]]
+//             [--csv FILE] [--tb DIR] [--replay DIR]
+//             [--png DIR [--every K] [--scale S]]
 //             [--a_config FILE] [--b_config FILE] [--league ENDPOINT]
 //             [--deterministic] [--progress auto|bar|lines|off]
 //
@@ -20,6 +21,9 @@
 // Networks sample their actions (seeded per game) unless --deterministic.
 // --games N plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0
 // on even games and as player_1 on odd ones. --csv writes one row per game;
+// --tb DIR the same per game as TensorBoard scalars (step = game; match/:
+// A's score, its running win rate with the Wilson bounds, turns, lichen and
+// factories of both sides) in a new event file in DIR;
 // --replay DIR writes each game as DIR/game-G-seed-S.json in the official
 // runner's replay format (the Lux Eye viewer opens it); --png DIR draws every
 // K-th main-phase turn (and the last) of each game as
@@ -53,6 +57,7 @@
 #include "common/config/run_args.h"
 #include "common/config/run_config.h"
 #include "common/lux/render.h"
+#include "common/metrics/event_writer.h"
 #include "common/nn/policy_net.h"
 #include "common/util/progress.h"
 #include "league/anchors.h"
@@ -63,7 +68,7 @@ namespace luxrl::agents {
 namespace {
 
 struct Flags {
-  std::string a, b, csv, replay, a_config, b_config, png, league;
+  std::string a, b, csv, tb, replay, a_config, b_config, png, league;
   int games = 20, threads = 1, every = 50, scale = 6;
   int64_t seeds = 0;
   bool deterministic = false;
@@ -121,31 +126,32 @@ absl::StatusOr<Side> Resolve(const std::string& spec,
     proto::EntryMsg entry;
     absl::StatusOr<std::string> blob = (*client)->GetCheckpoint(id, &entry);
     if (!blob.ok()) {
-      return absl::Status(blob.status().code(),
-                          absl::StrCat("league entry ", id, " at ",
-                                       league_endpoint, ": ",
-                                       blob.status().message()));
+      return absl::Status(
+          blob.status().code(),
+          absl::StrCat("league entry ", id, " at ", league_endpoint, ": ",
+                       blob.status().message()));
     }
     std::optional<std::string> agent =
         league::ScriptedAgentOfPlayerId(entry.player_id());
     if (entry.anchor() && agent.has_value()) {
       if (std::find(names.begin(), names.end(), *agent) == names.end()) {
         return absl::InvalidArgumentError(absl::StrCat(
-            "league entry ", id, " is the anchor of an unknown scripted agent \"",
-            *agent, "\""));
+            "league entry ", id,
+            " is the anchor of an unknown scripted agent \"", *agent, "\""));
       }
       side.scripted = *agent;
       return side;
     }
     if (blob->empty()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "league entry ", id, " (", entry.player_id(),
-          ") has no checkpoint to play"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("league entry ", id, " (", entry.player_id(),
+                       ") has no checkpoint to play"));
     }
     if (config_path.empty()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "league entry ", id, " needs its run's config (--a_config or "
-          "--b_config; the league keeps only its hash)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat("league entry ", id,
+                       " needs its run's config (--a_config or "
+                       "--b_config; the league keeps only its hash)"));
     }
     absl::StatusOr<proto::RunConfig> config = LoadConfig(config_path);
     if (!config.ok()) return config.status();
@@ -194,8 +200,8 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(const Side& side,
   nn::PolicyNet net(*shape);
   if (absl::Status s = nn::DeserializeWeights(net, side.weights); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        side.spec, ": its checkpoint does not fit the config's model: ",
-        s.message()));
+        side.spec,
+        ": its checkpoint does not fit the config's model: ", s.message()));
   }
   o.name = side.spec;
   return MakePolicyAgentOfNet(std::move(net), o);
@@ -219,8 +225,8 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
       f.deterministic = true;
     } else if (util::ConsumeProgressFlag(argc, argv, i, &f.progress, error) ||
                text("--a", &f.a) || text("--b", &f.b) ||
-               text("--csv", &f.csv) || text("--replay", &f.replay) ||
-               text("--a_config", &f.a_config) ||
+               text("--csv", &f.csv) || text("--tb", &f.tb) ||
+               text("--replay", &f.replay) || text("--a_config", &f.a_config) ||
                text("--b_config", &f.b_config) || text("--png", &f.png) ||
                text("--league", &f.league) ||
                number("--every", &f.every, 1, 1000) ||
@@ -252,7 +258,7 @@ void PrintUsage(FILE* out) {
   std::fprintf(
       out,
       "usage: lux_match --a SPEC --b SPEC [--games N] [--seeds FROM] "
-      "[--threads T] [--csv FILE] [--a_config F] [--b_config F] "
+      "[--threads T] [--csv FILE] [--tb DIR] [--a_config F] [--b_config F] "
       "[--replay DIR] [--png DIR [--every K] [--scale S]] "
       "[--league ENDPOINT] [--deterministic] [--progress MODE]\n  %s\n",
       util::kProgressFlagHelp);
@@ -280,8 +286,9 @@ int Main(int argc, char** argv) {
         Resolve(side == 0 ? flags.a : flags.b,
                 side == 0 ? flags.a_config : flags.b_config, flags.league);
     absl::StatusOr<std::unique_ptr<Agent>> probe =
-        resolved.ok() ? MakeAgent(*resolved, flags.deterministic, 0)
-                      : absl::StatusOr<std::unique_ptr<Agent>>(resolved.status());
+        resolved.ok()
+            ? MakeAgent(*resolved, flags.deterministic, 0)
+            : absl::StatusOr<std::unique_ptr<Agent>>(resolved.status());
     if (!probe.ok()) {
       std::fprintf(stderr, "lux_match: %s\n",
                    std::string(probe.status().message()).c_str());
@@ -298,6 +305,18 @@ int Main(int argc, char** argv) {
                    made.message().c_str());
       return 1;
     }
+  }
+  // Opened before the games, so that a bad folder costs no games.
+  std::unique_ptr<metrics::EventWriter> events;
+  if (!flags.tb.empty()) {
+    absl::StatusOr<std::unique_ptr<metrics::EventWriter>> opened =
+        metrics::EventWriter::Open(flags.tb);
+    if (!opened.ok()) {
+      std::fprintf(stderr, "lux_match: --tb: %s\n",
+                   opened.status().ToString().c_str());
+      return 1;
+    }
+    events = *std::move(opened);
   }
   util::Progress progress("lux_match", flags.games, "games", flags.progress);
   std::vector<Played> games(static_cast<size_t>(flags.games));
@@ -405,6 +424,27 @@ int Main(int argc, char** argv) {
       csv << g << "," << p.seed << "," << a << "," << winner << "," << o.turns
           << "," << o.lichen[a] << "," << o.lichen[b] << "," << o.factories[a]
           << "," << o.factories[b] << "\n";
+    }
+    if (events != nullptr) {
+      const double played = static_cast<double>(g + 1);
+      const double score_so_far = wins + 0.5 * draws;
+      const Interval so_far = WilsonInterval(score_so_far, played);
+      const double a_score = o.winner == -1 ? 0.5 : o.winner == a ? 1.0 : 0.0;
+      const absl::Status written = events->WriteScalars(
+          static_cast<int64_t>(g),
+          {{"match/a_score", a_score},
+           {"match/a_win_rate", score_so_far / played},
+           {"match/a_win_rate_low", so_far.low},
+           {"match/a_win_rate_high", so_far.high},
+           {"match/turns", static_cast<double>(o.turns)},
+           {"match/a_lichen", static_cast<double>(o.lichen[a])},
+           {"match/b_lichen", static_cast<double>(o.lichen[b])},
+           {"match/a_factories", static_cast<double>(o.factories[a])},
+           {"match/b_factories", static_cast<double>(o.factories[b])}});
+      if (!written.ok()) {
+        std::fprintf(stderr, "lux_match: %s\n", written.ToString().c_str());
+        return 1;
+      }
     }
   }
   const double n = static_cast<double>(games.size());
