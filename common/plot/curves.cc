@@ -309,15 +309,13 @@ std::vector<PanelSpec> ChoosePanels(const MetricsTable& table) {
     }
     add(std::move(dropped));
   }
-  {
-    PanelSpec league = Panel("League");
-    for (const std::string& column : table.columns) {
-      if (absl::StartsWith(column, "league_") && league.series.size() < 6) {
-        league.series.push_back(Series(column, column.substr(7)));
-      }
-    }
-    add(std::move(league));
-  }
+  // The league's expose (mu - 3 sigma): its best non-anchor entry and the
+  // newest snapshot; the pool size (train_local: pool_size).
+  add(Panel("League rating (mu-3sd)",
+            {Series("league_top_expose", "best"),
+             Series("league_newest_expose", "newest")}));
+  add(Panel("League pool", {Series("league_pool_size", "entries"),
+                            Series("pool_size", "entries")}));
   return panels;
 }
 

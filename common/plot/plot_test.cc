@@ -452,11 +452,16 @@ TEST(PanelsTest, FollowTheColumnsPresent) {
   EXPECT_EQ(win.series[2].label, "vs ice_miner");
   EXPECT_EQ(win.series[2].high_column, "eval_ice_miner_high");
   EXPECT_TRUE(win.unit_range);
-  // Unknown columns only: no panels; new league_* columns get one.
+  // Unknown columns get no panel; the league's columns get two.
   ASSERT_OK_AND_ASSIGN(
       MetricsTable other,
-      ParseMetricsCsv("update,league_rating,foo\n1,2,3\n", "m"));
-  EXPECT_THAT(Titles(ChoosePanels(other)), ElementsAre("League"));
+      ParseMetricsCsv(
+          "update,league_top_expose,league_pool_size,foo\n1,2,3,4\n", "m"));
+  EXPECT_THAT(Titles(ChoosePanels(other)),
+              ElementsAre("League rating (mu-3sd)", "League pool"));
+  ASSERT_OK_AND_ASSIGN(MetricsTable unknown,
+                       ParseMetricsCsv("update,foo\n1,2\n", "m"));
+  EXPECT_THAT(Titles(ChoosePanels(unknown)), ::testing::IsEmpty());
 }
 
 TEST(RenderTest, DrawsEverySeriesAtTheRequestedSize) {
