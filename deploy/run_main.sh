@@ -4,9 +4,9 @@
 # CPU model (deploy/configs/small.textproto): the league server, the learner
 # and 2 actor processes (deploy/launch.sh local), for at most 4 minutes of
 # training, printing the learner's progress line per update. The run folder
-# is runs/main-<date> (learner/metrics.csv, learner/checkpoints/, league/,
-# logs/). --train-local runs the single-process train_local instead (60
-# updates, about 4 minutes on 2 cores).
+# is runs/main-<date> (learner/metrics.csv, learner/tb/ for TensorBoard,
+# learner/checkpoints/, league/, logs/, curves.png). --train-local runs the
+# single-process train_local instead (60 updates, about 4 minutes on 2 cores).
 #
 # Extra arguments for every process after "--", e.g.
 #   deploy/run_main.sh -- --set max_minutes=30 --set max_updates=0
@@ -40,12 +40,21 @@ luxrl_setup "Then runs a short distributed run (league, learner, 2 actors) with 
   "${setup_args[@]+"${setup_args[@]}"}"
 
 RUN_DIR="${REPO_DIR}/runs/main-$(date +%Y%m%d-%H%M%S)"
+# The run's curves as a picture (luxrl_plot) and where TensorBoard finds them.
+draw_curves() {
+  if "${BUILD_DIR}/common/plot/luxrl_plot" "$1" -o "$1/curves.png" >/dev/null; then
+    echo "[run_main] curves: $1/curves.png (TensorBoard: tensorboard --logdir $2)"
+  else
+    echo "[run_main] warning: no curves drawn (luxrl_plot failed)" >&2
+  fi
+}
 CONFIG="${REPO_DIR}/deploy/configs/small.textproto"
 if [[ "${train_local}" == 1 ]]; then
   echo "[run_main] train_local into ${RUN_DIR}"
   "${BUILD_DIR}/learner/train_local" --config "${CONFIG}" \
     --set "logging.run_dir=${RUN_DIR}" "${train_args[@]+"${train_args[@]}"}"
   echo "[run_main] metrics: ${RUN_DIR}/metrics.csv"
+  draw_curves "${RUN_DIR}" "${RUN_DIR}/tb"
   exit 0
 fi
 
@@ -68,5 +77,6 @@ status=0
 echo "[run_main] actors' last lines:"
 tail -q -n 1 "${RUN_DIR}"/logs/actor-*.log | sed 's/^/  /'
 echo "[run_main] metrics: ${RUN_DIR}/learner/metrics.csv; league: ${RUN_DIR}/league"
+draw_curves "${RUN_DIR}" "${RUN_DIR}/learner/tb"
 echo "[run_main] continue it with: deploy/launch.sh local ${RUN_DIR} --actors 2 --config ${CONFIG} --set max_minutes=30"
 exit "${status}"
