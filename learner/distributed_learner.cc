@@ -93,8 +93,8 @@ struct LearnerLog {
   double value_norm_mean = 0, value_norm_std = 1;
   int64_t learner_entry = -1;
   // The league after the newest snapshot (rank 0; NaN until known): its
-  // entries, the expose (mu - 3 sigma) of the best non-anchor and of the
-  // newest snapshot.
+  // entries, the expose (mu - 3 sigma) of the best non-anchor and of this
+  // learner's newest snapshot.
   double league_pool_size = kNaN, league_top_expose = kNaN,
          league_newest_expose = kNaN;
   double wait_seconds = 0, replay_seconds = 0, replay_us_per_step = 0,
@@ -1012,15 +1012,11 @@ void DistributedLearner::Impl::RefreshLeagueRatings() {
   league_pool_size = static_cast<double>(rows->size());
   league_top_expose = kNaN;
   league_newest_expose = kNaN;
-  int64_t newest_id = -1;
   for (const proto::LeaderboardRow& row : *rows) {  // by expose, descending
     const proto::EntryMsg& e = row.entry();
     if (e.anchor()) continue;
     if (std::isnan(league_top_expose)) league_top_expose = e.expose();
-    if (e.id() > newest_id) {
-      newest_id = e.id();
-      league_newest_expose = e.expose();
-    }
+    if (e.id() == state.latest_snapshot_id) league_newest_expose = e.expose();
   }
 }
 
@@ -1270,9 +1266,12 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
       Say(absl::StrCat(
           "snapshot of update ", state.update,
           " not registered, retrying after the next update: ", s.message()));
+    } else {
+      // The league answered just now: one more request (at most its
+      // timeout if it died in between) for the figures of metrics.csv.
+      RefreshLeagueRatings();
     }
   }
-  if (snapshot && !snapshot_pending) RefreshLeagueRatings();
   if (anchors_pending) EnsureAnchors().IgnoreError();  // said at start-up
   if (rank == 0) {
     RETURN_IF_ERROR(Publish());
@@ -1331,7 +1330,10 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   WriteLog(log);
   std::vector<double> values;
   for (auto& [name, value] : Metrics(log)) values.push_back(value);
-  return metrics_log->Append(values);
+  std::string warning;
+  RETURN_IF_ERROR(metrics_log->Append(values, &warning));
+  if (!warning.empty()) Say(warning);
+  return absl::OkStatus();
 }
 
 void DistributedLearner::Impl::WriteLog(const LearnerLog& l) {

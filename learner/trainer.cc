@@ -82,17 +82,14 @@ std::vector<std::pair<std::string, double>> Metrics(const UpdateLog& log) {
           {"update_seconds", log.update_seconds}};
 }
 
-void FillLeagueRatings(const league::League& league, UpdateLog* log) {
+void FillLeagueRatings(const league::League& league, int64_t newest_snapshot,
+                       UpdateLog* log) {
   const league::TrueSkillEnv& env = league.config().trueskill;
-  int64_t newest_id = -1;
-  for (const league::Entry& e : league.Leaderboard()) {
+  for (const league::Entry& e : league.Leaderboard()) {  // by expose
     if (e.anchor) continue;
     const double expose = league::Expose(env, e.rating);
     if (std::isnan(log->league_top_expose)) log->league_top_expose = expose;
-    if (e.id > newest_id) {
-      newest_id = e.id;
-      log->league_newest_expose = expose;
-    }
+    if (e.id == newest_snapshot) log->league_newest_expose = expose;
   }
 }
 
@@ -410,7 +407,7 @@ absl::Status Trainer::Update() {
   }
   if (league_ != nullptr) {
     log.pool_size = static_cast<int64_t>(league_->size());
-    FillLeagueRatings(*league_, &log);
+    FillLeagueRatings(*league_, state_.latest_snapshot_id, &log);
   }
   logs_.push_back(log);
   WriteLog(log);
@@ -418,7 +415,12 @@ absl::Status Trainer::Update() {
       state_.update % c.logging().checkpoint_every_updates() == 0) {
     RETURN_IF_ERROR(SaveCheckpoint());
   }
-  return metrics_log_->Append(MetricsValues(log));
+  std::string warning;
+  RETURN_IF_ERROR(metrics_log_->Append(MetricsValues(log), &warning));
+  if (!warning.empty() && options_.console != nullptr) {
+    *options_.console << "train_local: " << warning << "\n";
+  }
+  return absl::OkStatus();
 }
 
 void Trainer::WriteLog(const UpdateLog& log) {

@@ -95,8 +95,8 @@ struct UpdateLog {
   double value_norm_mean = 0, value_norm_std = 1;  // with ppo.value_norm
   bool sparse = false;  // the curriculum phase of the update's last step
   int64_t pool_size = 0;
-  // Expose (mu - 3 sigma) of the best non-anchor entry and of the newest
-  // snapshot in the league (NaN without a league).
+  // Expose (mu - 3 sigma) of the best non-anchor entry and of the learner's
+  // newest snapshot in the league (NaN without a league).
   double league_top_expose = std::numeric_limits<double>::quiet_NaN();
   double league_newest_expose = std::numeric_limits<double>::quiet_NaN();
 };

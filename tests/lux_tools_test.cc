@@ -131,7 +131,13 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
   EXPECT_THAT(rows[1], ::testing::StartsWith("0,3,0,a,"));
   EXPECT_THAT(rows[2], ::testing::StartsWith("1,3,1,a,"));
   // The games as TensorBoard scalars, one event per game.
-  const auto scalars = metrics::testing::ScalarsInFolder(tb);
+  auto scalars = metrics::testing::ScalarsInFolder(tb);
+  for (const char* tag : {"match/a_score", "match/a_win_rate_low",
+                          "match/turns", "match/b_factories", "match/seed"}) {
+    ASSERT_EQ(scalars.count(tag), 1u) << tag;
+  }
+  EXPECT_THAT(scalars["match/seed"], ElementsAre(Pair(0, 3.0f), Pair(1, 3.0f),
+                                                 Pair(2, 4.0f), Pair(3, 4.0f)));
   EXPECT_THAT(
       scalars.at("match/a_score"),
       ElementsAre(Pair(0, 1.0f), Pair(1, 1.0f), Pair(2, 1.0f), Pair(3, 1.0f)));

@@ -22,8 +22,9 @@
 // --games N plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0
 // on even games and as player_1 on odd ones. --csv writes one row per game;
 // --tb DIR the same per game as TensorBoard scalars (step = game; match/:
-// A's score, its running win rate with the Wilson bounds, turns, lichen and
-// factories of both sides) in a new event file in DIR;
+// seed, A's player, A's score, its running win rate with the Wilson bounds,
+// turns, lichen and factories of both sides) in a new event file in DIR,
+// written when every game is over;
 // --replay DIR writes each game as DIR/game-G-seed-S.json in the official
 // runner's replay format (the Lux Eye viewer opens it); --png DIR draws every
 // K-th main-phase turn (and the last) of each game as
@@ -432,7 +433,9 @@ int Main(int argc, char** argv) {
       const double a_score = o.winner == -1 ? 0.5 : o.winner == a ? 1.0 : 0.0;
       const absl::Status written = events->WriteScalars(
           static_cast<int64_t>(g),
-          {{"match/a_score", a_score},
+          {{"match/seed", static_cast<double>(p.seed)},
+           {"match/a_player", static_cast<double>(a)},
+           {"match/a_score", a_score},
            {"match/a_win_rate", score_so_far / played},
            {"match/a_win_rate_low", so_far.low},
            {"match/a_win_rate_high", so_far.high},

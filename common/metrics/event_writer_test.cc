@@ -210,6 +210,50 @@ TEST(MetricsLogTest, OtherColumnsAreMovedAsideAndAResumeAppends) {
   EXPECT_EQ(ReadAll(options.csv_path), "update,x\n1,5\n2,6\n");
 }
 
+TEST(MetricsLogTest, AFailedEventWriteTurnsEventsOffAndTheCsvGoesOn) {
+  const std::string dir = TempDir("events_off");
+  ASSERT_OK(util::PosixFileSystem()->CreateDir(dir));
+  // CreateDir, NewAppendFile and the version event; then the disk "fails".
+  util::testing::CrashingFileSystem files(/*operations_before_crash=*/3);
+  MetricsLogOptions options;
+  options.csv_path = dir + "/metrics.csv";
+  options.columns = {"update", "x"};
+  options.tensorboard_dir = dir + "/tb";
+  options.files = &files;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<MetricsLog> log,
+                       MetricsLog::Open(options, nullptr));
+  std::string warning;
+  ASSERT_OK(log->Append({1, 5}, &warning));
+  EXPECT_THAT(warning, HasSubstr("TensorBoard event file turned off"));
+  EXPECT_EQ(log->events(), nullptr);
+  warning.clear();
+  ASSERT_OK(log->Append({2, 6}, &warning));
+  EXPECT_EQ(warning, "");
+  EXPECT_EQ(ReadAll(options.csv_path), "update,x\n1,5\n2,6\n");
+}
+
+TEST(MetricsLogTest, StepsAreRoundedAndClamped) {
+  const std::string dir = TempDir("steps");
+  ASSERT_OK(util::PosixFileSystem()->CreateDir(dir));
+  MetricsLogOptions options;
+  options.csv_path = dir + "/games.csv";
+  options.columns = {"x", "game"};
+  options.step_column = "game";
+  options.tensorboard_dir = dir + "/tb";
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<MetricsLog> log,
+                       MetricsLog::Open(options, nullptr));
+  for (double game : {2.6, -5.0, std::nan(""), 1e300}) {
+    ASSERT_OK(log->Append({1, game}));
+  }
+  const std::vector<DecodedEvent> events = ReadEvents(log->events()->path());
+  ASSERT_EQ(events.size(), 5u);
+  EXPECT_EQ(events[1].step, 3);
+  EXPECT_EQ(events[2].step, 0);
+  EXPECT_EQ(events[3].step, 0);
+  EXPECT_EQ(events[4].step, int64_t{1} << 53);
+  EXPECT_THAT(events[4].scalars, ElementsAre(Pair("metrics/x", 1.0f)));
+}
+
 TEST(MetricsLogTest, StepColumnMustBeAColumn) {
   MetricsLogOptions options;
   options.csv_path = TempDir("step") + ".csv";

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -108,7 +109,8 @@ absl::StatusOr<std::unique_ptr<MetricsLog>> MetricsLog::Open(
   return log;
 }
 
-absl::Status MetricsLog::Append(const std::vector<double>& values) {
+absl::Status MetricsLog::Append(const std::vector<double>& values,
+                                std::string* warning) {
   RETURN_IF_ERROR(csv_->Append(values));
   if (events_ == nullptr) return absl::OkStatus();
   std::vector<std::pair<std::string, double>> scalars;
@@ -117,8 +119,21 @@ absl::Status MetricsLog::Append(const std::vector<double>& values) {
     scalars.emplace_back(tags_[i], values[i]);
   }
   const double step = values[step_index_];
-  return events_->WriteScalars(
-      std::isfinite(step) ? static_cast<int64_t>(step) : 0, scalars);
+  const int64_t event_step = std::isnan(step)
+                                 ? 0
+                                 : static_cast<int64_t>(std::llround(std::clamp(
+                                       step, 0.0, 9007199254740992.0)));
+  const absl::Status written = events_->WriteScalars(event_step, scalars);
+  if (!written.ok()) {
+    // A full disk or a removed folder must not stop training: metrics.csv
+    // has the row.
+    if (warning != nullptr) {
+      *warning = absl::StrCat("TensorBoard event file turned off (",
+                              written.message(), "); metrics.csv goes on");
+    }
+    events_.reset();
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace luxrl::metrics

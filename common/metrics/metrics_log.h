@@ -52,8 +52,12 @@ class MetricsLog {
       const MetricsLogOptions& options, std::string* note);
 
   // One row (values.size() == columns().size()): a CSV line, then one
-  // Event with every finite value.
-  absl::Status Append(const std::vector<double>& values);
+  // Event with every finite value, at the step column's value (rounded,
+  // clamped to [0, 2^53]; NaN = 0). The CSV is the record: a failed CSV
+  // write is the error returned; a failed event write turns the event file
+  // off with a line in `*warning` (if not null) and the run goes on.
+  absl::Status Append(const std::vector<double>& values,
+                      std::string* warning = nullptr);
 
   const std::vector<std::string>& columns() const { return csv_->columns(); }
   // The event file, or null.

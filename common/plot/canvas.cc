@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "common/plot/font.h"
 #include "common/util/png_writer.h"
@@ -63,15 +64,31 @@ void Canvas::Blend(int x, int y, Rgb color, double alpha) {
   rgb_[i + 2] = mix(rgb_[i + 2], color.b);
 }
 
+// The part of `rect` inside the clip, so that a rectangle far off the
+// canvas costs nothing.
+Rect Canvas::Clipped(const Rect& rect) const {
+  const int64_t x0 = std::max<int64_t>(rect.x, clip_.x);
+  const int64_t y0 = std::max<int64_t>(rect.y, clip_.y);
+  const int64_t x1 =
+      std::min<int64_t>(int64_t{rect.x} + rect.width, clip_.right());
+  const int64_t y1 =
+      std::min<int64_t>(int64_t{rect.y} + rect.height, clip_.bottom());
+  if (x1 <= x0 || y1 <= y0) return {0, 0, 0, 0};
+  return {static_cast<int>(x0), static_cast<int>(y0), static_cast<int>(x1 - x0),
+          static_cast<int>(y1 - y0)};
+}
+
 void Canvas::FillRect(const Rect& rect, Rgb color) {
-  for (int y = rect.y; y < rect.bottom(); ++y) {
-    for (int x = rect.x; x < rect.right(); ++x) Set(x, y, color);
+  const Rect r = Clipped(rect);
+  for (int y = r.y; y < r.bottom(); ++y) {
+    for (int x = r.x; x < r.right(); ++x) Set(x, y, color);
   }
 }
 
 void Canvas::BlendRect(const Rect& rect, Rgb color, double alpha) {
-  for (int y = rect.y; y < rect.bottom(); ++y) {
-    for (int x = rect.x; x < rect.right(); ++x) Blend(x, y, color, alpha);
+  const Rect r = Clipped(rect);
+  for (int y = r.y; y < r.bottom(); ++y) {
+    for (int x = r.x; x < r.right(); ++x) Blend(x, y, color, alpha);
   }
 }
 

@@ -65,6 +65,7 @@ class Canvas {
   absl::Status WritePng(const std::string& path) const;
 
  private:
+  Rect Clipped(const Rect& rect) const;
   int width_, height_;
   Rect clip_;
   std::vector<uint8_t> rgb_;

@@ -28,7 +28,6 @@ bool ParseNumber(const std::string& field, double* value) {
   const std::string text(absl::StripAsciiWhitespace(field));
   if (text.empty()) return false;
   char* end = nullptr;
-  errno = 0;
   *value = std::strtod(text.c_str(), &end);
   return end == text.c_str() + text.size();
 }
@@ -97,11 +96,16 @@ absl::StatusOr<MetricsTable> ParseMetricsCsv(const std::string& text,
   table.values.resize(table.columns.size());
 
   std::vector<double> row(table.columns.size());
+  // CsvLog ends every row with a newline, so a last line without one was
+  // cut short, perhaps inside a number ("0.65" read as "0.6").
+  const bool last_line_cut = !text.empty() && text.back() != '\n';
   for (size_t i = 1; i < lines.size(); ++i) {
     if (absl::StripAsciiWhitespace(lines[i]).empty()) continue;
     const std::vector<std::string> fields = absl::StrSplit(lines[i], ',');
     std::string problem;
-    if (fields.size() != table.columns.size()) {
+    if (i + 1 == lines.size() && last_line_cut) {
+      problem = "no line end (a partial last line)";
+    } else if (fields.size() != table.columns.size()) {
       problem =
           absl::StrCat(fields.size(), " of ", table.columns.size(), " values");
     } else {
@@ -168,6 +172,12 @@ Ticks NiceTicks(double lo, double hi, int target_count) {
                       : normalized <= 5.0 ? 5.0
                                           : 10.0;
   ticks.step = nice * magnitude;
+  if (!(ticks.step > 0) || !std::isfinite(ticks.step)) {
+    // A span in the denormals (or overflowing): one tick, no division by 0.
+    ticks.step = 0;
+    ticks.values = {lo};
+    return ticks;
+  }
   ticks.values = TickValues(lo, hi, ticks.step);
   return ticks;
 }
@@ -190,12 +200,13 @@ std::string FormatTick(double value, double step) {
   const int decimals = std::max(
       0, static_cast<int>(std::ceil(-std::log10(step / scale) - 1e-9)));
   std::string text;
-  if (decimals > 4) {
-    // 0.000015: scientific, with the digits the step needs.
+  if (decimals > 4 && magnitude < 1e-3) {
+    // 0.000015: scientific, with the digits the step needs (so that ticks
+    // 1.5e-5 apart near 1e-4 still differ).
     const int digits =
         std::clamp(static_cast<int>(std::floor(std::log10(magnitude)) -
                                     std::floor(std::log10(step))),
-                   0, 3);
+                   0, 6);
     text = absl::StrFormat("%.*e", digits, value);
     // "1.50e-05" -> "1.5e-5".
     const size_t e = text.find('e');
@@ -209,7 +220,9 @@ std::string FormatTick(double value, double step) {
     while (exponent.size() > 1 && exponent[0] == '0') exponent.erase(0, 1);
     return absl::StrCat(mantissa, "e", negative ? "-" : "", exponent);
   }
-  text = absl::StrFormat("%.*f", decimals, value / scale);
+  // Fixed notation with every decimal the step needs: ticks 2e-5 apart
+  // around 0.5 read 0.50002, 0.50004, ... (at most 10 decimals).
+  text = absl::StrFormat("%.*f", std::min(decimals, 10), value / scale);
   if (text.find('.') != std::string::npos) {
     while (text.back() == '0') text.pop_back();
     if (text.back() == '.') text.pop_back();
@@ -579,8 +592,11 @@ bool PanelPainter::ChooseYRange(const PanelSpec& spec,
       hi = in_hi;
     }
   }
+  // Values beyond +-1e300 would make the span infinite.
+  lo = std::clamp(lo, -1e300, 1e300);
+  hi = std::clamp(hi, -1e300, 1e300);
   const double span = hi - lo;
-  if (span <= 1e-4 * std::max(std::fabs(lo), std::fabs(hi))) {
+  if (span <= 1e-4 * std::max(std::fabs(lo), std::fabs(hi)) || span < 1e-300) {
     // Constant, or as good as (a learning rate decaying 1e-6 of itself): a
     // band around it, never a zero division, and labels that differ.
     const double mid = (lo + hi) / 2;

@@ -50,8 +50,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
   for (size_t i = 0; i < args.size(); ++i) {
     std::string arg = args[i], value;
-    const bool valued =
-        arg == "-o" || arg == "--width" || arg == "--height" || arg == "--x";
+    const bool valued = arg == "-o" || arg == "--output" || arg == "--width" ||
+                        arg == "--height" || arg == "--x";
     const size_t eq = arg.find('=');
     if (arg.rfind("--", 0) == 0 && eq != std::string::npos) {
       value = arg.substr(eq + 1);

@@ -292,6 +292,13 @@ TEST(CanvasTest, LinesAreClippedAndFarPointsAreCheap) {
   blank.DrawLine(0, NAN, 10, 10, white);
   blank.DrawLine(0, 0, INFINITY, 10, white);
   EXPECT_EQ(CountPixels(DecodePng(blank.EncodePng()), white), 0);
+  // A rectangle far larger than the canvas: only its visible part is
+  // visited (4e18 pixels otherwise).
+  blank.SetClip({5, 5, 5, 5});
+  blank.FillRect({-2000000000, -2000000000, 2100000000, 2100000000}, white);
+  blank.BlendRect({-1000000000, -1000000000, 2000000000, 2000000000}, white,
+                  0.5);
+  EXPECT_EQ(CountPixels(DecodePng(blank.EncodePng()), white), 25);
 }
 
 TEST(CanvasTest, BlendAndLighten) {
@@ -348,6 +355,19 @@ TEST(TicksTest, LabelsAreCompact) {
   EXPECT_EQ(FormatTick(0.0016, 0.0001), "0.0016");
   EXPECT_EQ(FormatTick(1.5e-5, 5e-6), "1.5e-5");
   EXPECT_EQ(FormatTick(250, 50), "250");
+  // A narrow range far from 0: every label differs.
+  const Ticks narrow = NiceTicks(0.5, 0.50006, 4);
+  ASSERT_GE(narrow.values.size(), 3u);
+  std::set<std::string> labels;
+  for (double v : narrow.values) labels.insert(FormatTick(v, narrow.step));
+  EXPECT_EQ(labels.size(), narrow.values.size());
+  EXPECT_EQ(FormatTick(0.50002, 2e-5), "0.50002");
+  EXPECT_EQ(FormatTick(1.2e-4, 2e-5), "1.2e-4");
+  // Spans in the denormals or beyond double: a few ticks at most.
+  const Ticks denormal = NiceTicks(0, 1e-320, 4);
+  EXPECT_GE(denormal.values.size(), 1u);
+  EXPECT_LE(denormal.values.size(), 11u);
+  EXPECT_EQ(NiceTicks(-1e308, 1e308, 4).values.size(), 1u);
 }
 
 // ---------------------------------------------------------------------------
@@ -375,6 +395,10 @@ TEST(CsvTest, IgnoresAPartialLastLineAndCrLf) {
   // A truncated number in the last field fails to parse too ("1e").
   ASSERT_OK_AND_ASSIGN(table, ParseMetricsCsv("a,b\n1,2\n3,1e", "m"));
   EXPECT_EQ(table.rows, 1);
+  // So does one that still parses ("0.65" cut to "0.6"): no line end.
+  ASSERT_OK_AND_ASSIGN(table, ParseMetricsCsv("a,b\n1,2\n3,0.6", "m"));
+  EXPECT_EQ(table.rows, 1);
+  EXPECT_THAT(table.first_skipped, HasSubstr("partial last line"));
 }
 
 TEST(CsvTest, SkipsALineARestartAppendedTo) {
