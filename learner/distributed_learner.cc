@@ -94,9 +94,9 @@ struct LearnerLog {
   int64_t learner_entry = -1;
   // The league after the newest snapshot (rank 0; NaN until known): its
   // entries, the expose (mu - 3 sigma) of the best non-anchor and of this
-  // learner's newest snapshot.
+  // learner's newest snapshot that has played games.
   double league_pool_size = kNaN, league_top_expose = kNaN,
-         league_newest_expose = kNaN;
+         league_learner_expose = kNaN;
   double wait_seconds = 0, replay_seconds = 0, replay_us_per_step = 0,
          update_seconds = 0;
   // Evaluation against the scripted anchors (their names fix the columns):
@@ -149,7 +149,7 @@ std::vector<std::pair<std::string, double>> Metrics(const LearnerLog& l) {
       {"learner_entry", static_cast<double>(l.learner_entry)},
       {"league_pool_size", l.league_pool_size},
       {"league_top_expose", l.league_top_expose},
-      {"league_newest_expose", l.league_newest_expose},
+      {"league_learner_expose", l.league_learner_expose},
       {"wait_seconds", l.wait_seconds},
       {"replay_seconds", l.replay_seconds},
       {"replay_us_per_step", l.replay_us_per_step},
@@ -300,7 +300,7 @@ struct DistributedLearner::Impl {
   std::unique_ptr<metrics::MetricsLog> metrics_log;
   // The league's figures for metrics.csv, refreshed after each snapshot.
   double league_pool_size = kNaN, league_top_expose = kNaN,
-         league_newest_expose = kNaN;
+         league_learner_expose = kNaN;
   int64_t last_checkpoint_update = -1;
   bool snapshot_pending = false;
   double last_update_end = 0;
@@ -1011,12 +1011,19 @@ void DistributedLearner::Impl::RefreshLeagueRatings() {
   if (!rows.ok()) return;
   league_pool_size = static_cast<double>(rows->size());
   league_top_expose = kNaN;
-  league_newest_expose = kNaN;
+  league_learner_expose = kNaN;
+  int64_t newest_rated = -1;
   for (const proto::LeaderboardRow& row : *rows) {  // by expose, descending
     const proto::EntryMsg& e = row.entry();
     if (e.anchor()) continue;
     if (std::isnan(league_top_expose)) league_top_expose = e.expose();
-    if (e.id() == state.latest_snapshot_id) league_newest_expose = e.expose();
+    // A snapshot just registered has played nothing (its expose is 0 by
+    // construction): the newest one with games says how the learner rates.
+    if (e.player_id() == kLearnerPlayerId && e.games() > 0 &&
+        e.id() > newest_rated) {
+      newest_rated = e.id();
+      league_learner_expose = e.expose();
+    }
   }
 }
 
@@ -1321,7 +1328,7 @@ absl::Status DistributedLearner::Impl::Update(const std::atomic<bool>& stop) {
   log.learner_entry = state.latest_snapshot_id;
   log.league_pool_size = league_pool_size;
   log.league_top_expose = league_top_expose;
-  log.league_newest_expose = league_newest_expose;
+  log.league_learner_expose = league_learner_expose;
   log.wait_seconds = wait;
   log.replay_seconds = replay;
   log.replay_us_per_step =

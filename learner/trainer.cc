@@ -77,19 +77,24 @@ std::vector<std::pair<std::string, double>> Metrics(const UpdateLog& log) {
           {"sparse", log.sparse ? 1.0 : 0.0},
           {"pool_size", static_cast<double>(log.pool_size)},
           {"league_top_expose", log.league_top_expose},
-          {"league_newest_expose", log.league_newest_expose},
+          {"league_learner_expose", log.league_learner_expose},
           {"rollout_seconds", log.rollout_seconds},
           {"update_seconds", log.update_seconds}};
 }
 
-void FillLeagueRatings(const league::League& league, int64_t newest_snapshot,
-                       UpdateLog* log) {
+void FillLeagueRatings(const league::League& league, UpdateLog* log) {
   const league::TrueSkillEnv& env = league.config().trueskill;
+  int64_t newest_rated = -1;
   for (const league::Entry& e : league.Leaderboard()) {  // by expose
     if (e.anchor) continue;
     const double expose = league::Expose(env, e.rating);
     if (std::isnan(log->league_top_expose)) log->league_top_expose = expose;
-    if (e.id == newest_snapshot) log->league_newest_expose = expose;
+    // A snapshot just registered has played nothing (expose 0 by
+    // construction): the newest one with games says how the learner rates.
+    if (e.player_id == kLearnerPlayerId && e.games > 0 && e.id > newest_rated) {
+      newest_rated = e.id;
+      log->league_learner_expose = expose;
+    }
   }
 }
 
@@ -407,7 +412,7 @@ absl::Status Trainer::Update() {
   }
   if (league_ != nullptr) {
     log.pool_size = static_cast<int64_t>(league_->size());
-    FillLeagueRatings(*league_, state_.latest_snapshot_id, &log);
+    FillLeagueRatings(*league_, &log);
   }
   logs_.push_back(log);
   WriteLog(log);

@@ -96,9 +96,9 @@ struct UpdateLog {
   bool sparse = false;  // the curriculum phase of the update's last step
   int64_t pool_size = 0;
   // Expose (mu - 3 sigma) of the best non-anchor entry and of the learner's
-  // newest snapshot in the league (NaN without a league).
+  // newest snapshot that has played games (NaN without a league or games).
   double league_top_expose = std::numeric_limits<double>::quiet_NaN();
-  double league_newest_expose = std::numeric_limits<double>::quiet_NaN();
+  double league_learner_expose = std::numeric_limits<double>::quiet_NaN();
 };
 
 class Trainer {

@@ -323,10 +323,11 @@ std::vector<PanelSpec> ChoosePanels(const MetricsTable& table) {
     add(std::move(dropped));
   }
   // The league's expose (mu - 3 sigma): its best non-anchor entry and the
-  // newest snapshot; the pool size (train_local: pool_size).
+  // learner's newest snapshot that has played; the pool size (train_local:
+  // pool_size).
   add(Panel("League rating (mu-3sd)",
             {Series("league_top_expose", "best"),
-             Series("league_newest_expose", "newest")}));
+             Series("league_learner_expose", "learner")}));
   add(Panel("League pool", {Series("league_pool_size", "entries"),
                             Series("pool_size", "entries")}));
   return panels;
