@@ -13,7 +13,7 @@ const RunSetup& DefaultRun() {
         config::BatchedEnvConfigOf(*config);
     LUXRL_CHECK(env.ok());
     absl::StatusOr<rl::Spec> spec =
-        rl::Spec::Create(env->env.map_size, env->features);
+        rl::Spec::Create(env->env.map_size, env->features, env->actions);
     LUXRL_CHECK(spec.ok());
     rl::GameStepOptions options;
     options.decode = env->decode;

@@ -493,8 +493,8 @@ absl::Status DistributedLearner::Impl::Init() {
   start_update = state.update;
 
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env, config::BatchedEnvConfigOf(c));
-  ASSIGN_OR_RETURN(rl::Spec made,
-                   rl::Spec::Create(env.env.map_size, env.features));
+  ASSIGN_OR_RETURN(rl::Spec made, rl::Spec::Create(env.env.map_size,
+                                                   env.features, env.actions));
   spec.emplace(std::move(made));
   step_options = rl::GameStepOptions{env.decode, env.masks, env.curriculum};
   env_config = env.env;

@@ -3,9 +3,11 @@
 // back (rl::DecodeActions), as a rollout against a scripted opponent would
 // record and replay them. Checks that an encoded ice_miner still beats idle
 // with its factories alive, that the one big loss of the encoding is the
-// 95 % transfer cap (with whole-cargo transfers it survives a full game
-// against the plain ice_miner); a disabled sweep measures the win rates.
+// 95 % transfer cap (with whole-cargo transfers, rl::ActionSpaceOptions, it
+// survives a full game against the plain ice_miner); a disabled sweep
+// measures the win rates.
 
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -48,8 +50,10 @@ class EncodedAgent final : public Agent {
     if (game.phase() != lux::Phase::kMain) return action;
     const int size = game.state().board.size;
     if (!spec_.has_value() || spec_->map_size() != size) {
+      rl::ActionSpaceOptions actions;
+      actions.whole_cargo_transfers = full_cargo_transfers_;
       absl::StatusOr<rl::Spec> spec =
-          rl::Spec::Create(size, rl::DefaultFeatureNames());
+          rl::Spec::Create(size, rl::DefaultFeatureNames(), actions);
       EXPECT_TRUE(spec.ok()) << spec.status();
       spec_.emplace(*std::move(spec));
     }
@@ -59,21 +63,6 @@ class EncodedAgent final : public Agent {
                       factory_.data());
     lux::PlayerAction out =
         rl::DecodeActions(*spec_, game, player, robot_.data(), factory_.data());
-    if (full_cargo_transfers_) {
-      // What-if (measurements only): the 95 % bucket of ice / ore moves the
-      // whole cargo, so that the last unit can be handed over.
-      for (lux::ActionEntry& e : out.main.entries) {
-        if (e.target != lux::ActionEntry::Target::kUnit) continue;
-        lux::UnitAction& a = e.queue.front();
-        const lux::Unit& u = *game.FindUnit(player, e.id);
-        if (a.action_type() != lux::ActionType::kTransfer ||
-            (a.resource != 0 && a.resource != 1)) {
-          continue;
-        }
-        const int held = a.resource == 0 ? u.cargo.ice : u.cargo.ore;
-        if (a.amount == held * 95 / 100) a.amount = held;
-      }
-    }
     return out;
   }
 
@@ -140,8 +129,8 @@ TEST(EncodedAgentTest, EncodedIdleSendsNothing) {
 // Against a lasting opponent the encoded agents' factories die: their robots
 // hand over "all" of their ice, which the 95 % bucket cannot, and stay on the
 // factory forever handing over the last unit (actions.h). With the whole
-// cargo movable (the test-local what-if), the encoding keeps ice_miner's play:
-// it survives a full game against the plain ice_miner on either side.
+// cargo movable (env.whole_cargo_transfers), the encoding keeps ice_miner's
+// play: it survives a full game against the plain ice_miner on either side.
 TEST(EncodedAgentTest, WithFullCargoTransfersEncodedIceMinerKeepsItsFactories) {
   const int64_t seed = 1;
   for (int side = 0; side < 2; ++side) {
@@ -159,13 +148,107 @@ TEST(EncodedAgentTest, WithFullCargoTransfersEncodedIceMinerKeepsItsFactories) {
   }
 }
 
+// Behaviour cloning's premise: on the robots where CheckEncoding finds no
+// loss, the choices do what the scripted action does. Checked on the engine
+// itself: on every turn of two full games (ice_miner vs lichen_grower) where
+// no robot of either side loses anything, the step with the decoded choices
+// gives the same units (positions, cargo), factories and board as the step
+// with the scripted actions; power may differ only by queue costs. The loss
+// counts are printed (the report of what the space cannot express).
+TEST(EncodedAgentTest, ChoicesWithoutLossDoWhatTheScriptedActionsDo) {
+  rl::ActionSpaceOptions actions;
+  actions.whole_cargo_transfers = true;
+  const lux::EnvConfig config;
+  ASSERT_OK_AND_ASSIGN(
+      rl::Spec spec,
+      rl::Spec::Create(config.map_size, rl::DefaultFeatureNames(), actions));
+  int64_t robot_turns = 0, compared_turns = 0, main_turns = 0;
+  int64_t losses[rl::kNumEncodingLosses] = {};
+  std::vector<rl::RobotChoice> robot(spec.num_cells());
+  std::vector<int8_t> factory(spec.num_cells());
+  std::vector<rl::EncodingLoss> loss(spec.num_cells());
+  for (int64_t seed : {1, 2}) {
+    ASSERT_OK_AND_ASSIGN(lux::Game game, lux::ResetGame(config, seed));
+    std::unique_ptr<Agent> a = Scripted("ice_miner", seed);
+    std::unique_ptr<Agent> b = Scripted("lichen_grower", seed + 1);
+    while (!game.done()) {
+      const lux::JointAction joint = {a->Act(game, 0), b->Act(game, 1)};
+      if (game.phase() != lux::Phase::kMain) {
+        game.Step(joint);
+        continue;
+      }
+      ++main_turns;
+      lux::JointAction decoded;
+      bool lossless = true;
+      for (int p = 0; p < 2; ++p) {
+        rl::EncodeActions(spec, game, p, joint[p], robot.data(),
+                          factory.data());
+        rl::CheckEncoding(spec, game, p, joint[p], robot.data(), loss.data());
+        robot_turns += static_cast<int64_t>(game.state().units[p].size());
+        for (rl::EncodingLoss l : loss) {
+          if (l == rl::EncodingLoss::kNone) continue;
+          ++losses[static_cast<int>(l)];
+          lossless = false;
+        }
+        decoded[p] =
+            rl::DecodeActions(spec, game, p, robot.data(), factory.data());
+      }
+      if (lossless) {
+        ++compared_turns;
+        lux::Game with_choices = game;
+        with_choices.Step(decoded);
+        game.Step(joint);
+        const lux::State& want = game.state();
+        const lux::State& got = with_choices.state();
+        ASSERT_EQ(got.board.rubble, want.board.rubble)
+            << "turn " << want.env_steps;
+        ASSERT_EQ(got.board.lichen, want.board.lichen)
+            << "turn " << want.env_steps;
+        for (int p = 0; p < 2; ++p) {
+          ASSERT_EQ(got.units[p].size(), want.units[p].size())
+              << "turn " << want.env_steps;
+          for (const lux::Unit& u : want.units[p]) {
+            const lux::Unit* v = with_choices.FindUnit(p, u.id);
+            ASSERT_NE(v, nullptr)
+                << "turn " << want.env_steps << " unit " << u.id;
+            EXPECT_EQ(v->pos.x, u.pos.x) << "unit " << u.id;
+            EXPECT_EQ(v->pos.y, u.pos.y) << "unit " << u.id;
+            EXPECT_EQ(v->cargo, u.cargo) << "unit " << u.id;
+            EXPECT_LE(std::abs(v->power - u.power),
+                      config.Robot(u.type).action_queue_power_cost)
+                << "unit " << u.id;
+          }
+          ASSERT_EQ(got.factories[p].size(), want.factories[p].size());
+          for (size_t i = 0; i < want.factories[p].size(); ++i) {
+            EXPECT_EQ(got.factories[p][i].cargo, want.factories[p][i].cargo);
+          }
+        }
+      } else {
+        game.Step(joint);
+      }
+    }
+  }
+  std::printf(
+      "%lld main-phase turns, %lld robot-turns; %lld turns without "
+      "loss compared on the engine\n",
+      static_cast<long long>(main_turns), static_cast<long long>(robot_turns),
+      static_cast<long long>(compared_turns));
+  for (int l = 1; l < rl::kNumEncodingLosses; ++l) {
+    std::printf("  %s: %lld robot-turns\n",
+                rl::EncodingLossName(static_cast<rl::EncodingLoss>(l)),
+                static_cast<long long>(losses[l]));
+  }
+  // Most turns are exact: the comparison covers most of the games.
+  EXPECT_GT(compared_turns, main_turns / 2);
+}
+
 // The win-rate sweep of the report (not run by default: 80 games a pair):
 //   LUXRL_SWEEP_SEEDS=40 agents_test --gtest_also_run_disabled_tests
 //     --gtest_filter='*DISABLED_SweepEncoded*'
 // plays, on seeds 0..N-1 and both sides: encoded ice_miner vs idle, encoded
 // ice_miner vs ice_miner, encoded lichen_grower vs ice_miner, and the plain
 // lichen_grower vs ice_miner as the reference. LUXRL_SWEEP_FULL_TRANSFER=1
-// plays the encoded agents with the full-cargo what-if.
+// plays the encoded agents with whole-cargo transfers.
 TEST(EncodedAgentTest, DISABLED_SweepEncoded) {
   const char* env_seeds = std::getenv("LUXRL_SWEEP_SEEDS");
   const int seeds = env_seeds != nullptr ? std::atoi(env_seeds) : 40;

@@ -47,8 +47,8 @@ class PolicyAgent final : public Agent {
     }
     torch::NoGradGuard no_grad;
     const int cells = spec_.num_cells();
-    torch::Tensor obs = torch::empty(
-        {1, spec_.num_planes(), spec_.height(), spec_.width()});
+    torch::Tensor obs =
+        torch::empty({1, spec_.num_planes(), spec_.height(), spec_.width()});
     rl::WritePlanes(spec_, game, player, obs.data_ptr<float>());
     rl::ComputeMasks(spec_, game, player, masks_, env_.masks);
     torch::Tensor robot_mask = torch::empty({1, cells}, torch::kLong);
@@ -94,8 +94,9 @@ class PolicyAgent final : public Agent {
 
 std::string ModelFile(const std::string& path) {
   std::error_code ignored;
-  return fs::is_directory(path, ignored) ? (fs::path(path) / "model.pt").string()
-                                         : path;
+  return fs::is_directory(path, ignored)
+             ? (fs::path(path) / "model.pt").string()
+             : path;
 }
 
 }  // namespace
@@ -106,7 +107,7 @@ absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
       config::BatchedEnvConfigOf(options.config);
   if (!env.ok()) return env.status();
   absl::StatusOr<rl::Spec> spec =
-      rl::Spec::Create(env->env.map_size, env->features);
+      rl::Spec::Create(env->env.map_size, env->features, env->actions);
   if (!spec.ok()) return spec.status();
   if (net->shape().in_channels != spec->num_planes()) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -145,9 +146,9 @@ absl::StatusOr<std::string> FindRunConfig(const std::string& model_path) {
     if (fs::exists(candidate, ignored)) return candidate.string();
     p = p.parent_path();
   }
-  return absl::NotFoundError(absl::StrCat(
-      "no config.textproto beside or above ", model_path,
-      " (pass the run's config with --config)"));
+  return absl::NotFoundError(
+      absl::StrCat("no config.textproto beside or above ", model_path,
+                   " (pass the run's config with --config)"));
 }
 
 }  // namespace luxrl::agents

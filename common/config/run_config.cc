@@ -1,14 +1,14 @@
 #include "common/config/run_config.h"
 
+#include <algorithm>
 #include <cinttypes>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <algorithm>
 #include <set>
+#include <string>
 #include <string_view>
 #include <utility>
-#include <string>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -199,9 +199,10 @@ void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
   errors.IntAtLeast("evaluation.every_updates", e.every_updates(), 0);
   errors.IntAtLeast("evaluation.games_per_actor", e.games_per_actor(), 1);
   if (e.games_per_actor() > 1000) {
-    errors.Add(absl::StrCat("evaluation.games_per_actor must be at most 1000, "
-                            "got ",
-                            e.games_per_actor()));
+    errors.Add(
+        absl::StrCat("evaluation.games_per_actor must be at most 1000, "
+                     "got ",
+                     e.games_per_actor()));
   }
   const std::vector<std::string>& known = agents::ScriptedAgentNames();
   std::vector<std::string> anchors = absl::StrSplit(e.anchors(), ',');
@@ -212,8 +213,7 @@ void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
                               "\" is no scripted agent (",
                               absl::StrJoin(known, ", "), ")"));
     } else if (!seen.insert(name).second) {
-      errors.Add(absl::StrCat("evaluation.anchors names \"", name,
-                              "\" twice"));
+      errors.Add(absl::StrCat("evaluation.anchors names \"", name, "\" twice"));
     }
   }
 }
@@ -238,8 +238,8 @@ void CheckLearner(const proto::LearnerConfig& l, Errors& errors) {
         {"learner.collective_timeout_seconds",
          l.collective_timeout_seconds()}}) {
     if (value > 86400) {
-      errors.Add(absl::StrCat(field, " must be at most 86400 (a day), got ",
-                              value));
+      errors.Add(
+          absl::StrCat(field, " must be at most 86400 (a day), got ", value));
     }
   }
 }
@@ -251,7 +251,8 @@ void CheckCluster(const proto::ClusterConfig& c, Errors& errors) {
         {"cluster.parameter_endpoint", &c.parameter_endpoint()},
         {"cluster.parameter_request_endpoint",
          &c.parameter_request_endpoint()}}) {
-    if (value->empty()) errors.Add(absl::StrCat(std::string(name), " must not be empty"));
+    if (value->empty())
+      errors.Add(absl::StrCat(std::string(name), " must not be empty"));
   }
 }
 
@@ -358,6 +359,7 @@ absl::StatusOr<rl::BatchedEnvConfig> BatchedEnvConfigOf(
   out.placement.policy = *ParsePlacement(env.placement());
   out.decode.skip_unchanged_queue = env.skip_unchanged_queue();
   out.masks.forbid_pointless = env.mask_pointless_actions();
+  out.actions.whole_cargo_transfers = env.whole_cargo_transfers();
   out.seed = env.seed();
 
   rl::CurriculumConfig& curriculum = out.curriculum;

@@ -9,7 +9,9 @@
 //   transfer        [1, dir, res, amount, 0, 1]
 //                   dir: 0..4 = centre, up, right, down, left;
 //                   res: ice 0, ore 1, power 4;
-//                   amount = floor(frac * held), frac = 25/50/75/95 %,
+//                   amount = floor(frac * held), frac = 25/50/75/95 %
+//                   (95 -> 100 % for ice and ore with
+//                   ActionSpaceOptions.whole_cargo_transfers),
 //                   held = cargo.ice / cargo.ore / power at decode time
 //                   (before the queue cost), computed in integers
 //                   (held * pct / 100, the exact floor), clamped to
@@ -63,13 +65,14 @@
 //
 //   transfer dir d      t(d) is an own factory tile or holds an own unit
 //                       (never an opponent's robot: that gives it the cargo)
-//   resource r          held(r) * 95 / 100 >= 1 (some amount moves anything;
-//                       so ice / ore need >= 2 and power keeps p >= 5)
+//   resource r          held(r) * top / 100 >= 1, top = the largest bucket's
+//                       percent (some amount moves anything; so with 95 %
+//                       ice / ore need >= 2, and power keeps p >= 5)
 //   amount k            held(r) * pct(k) / 100 >= 1 for every allowed
 //                       resource r (components are drawn independently, so
 //                       an amount is allowed only if it moves something
-//                       whichever allowed resource is drawn); the 95 % bit
-//                       is always allowed
+//                       whichever allowed resource is drawn); the largest
+//                       bucket's bit is always allowed
 //   type pickup         also needs p < battery capacity
 //
 // Relation to the engine (lux-s2-rules.md 2.4, 3.2): an allowed robot action
@@ -90,6 +93,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
+#include <vector>
 
 #include "common/util/check.h"
 
@@ -98,7 +103,6 @@ namespace {
 
 // Lux resource index of each transfer-resource choice: ice, ore, power.
 constexpr int kLuxTransferResource[kTransferResources] = {0, 1, 4};
-constexpr int kAmountPercent[kTransferAmounts] = {25, 50, 75, 95};
 constexpr int kMinPowerTransfer = 5;
 
 constexpr uint32_t Bit(RobotComponent c, int i) {
@@ -113,8 +117,8 @@ int64_t ClampAmount(int64_t amount, const lux::EnvConfig& config) {
   return std::clamp<int64_t>(amount, 0, config.max_transfer_amount);
 }
 
-uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u,
-                   const MaskOptions& options) {
+uint32_t RobotMask(const Spec& spec, const lux::Game& game, int player,
+                   const lux::Unit& u, const MaskOptions& options) {
   const lux::State& s = game.state();
   const lux::Board& b = s.board;
   const lux::UnitConfig& uc = s.config.Robot(u.type);
@@ -154,9 +158,11 @@ uint32_t RobotMask(const lux::Game& game, int player, const lux::Unit& u,
     const int64_t minimum = r == 2 ? kMinPowerTransfer : 1;
     if (held[r] < minimum) continue;
     if (options.forbid_pointless) {
-      if (held[r] * kAmountPercent[kTransferAmounts - 1] / 100 < 1) continue;
+      if (held[r] * spec.TransferPercent(r, kTransferAmounts - 1) / 100 < 1) {
+        continue;
+      }
       for (int k = 0; k < kTransferAmounts; ++k) {
-        if (held[r] * kAmountPercent[k] / 100 < 1) {
+        if (held[r] * spec.TransferPercent(r, k) / 100 < 1) {
           amount_bits &= ~Bit(RobotComponent::kAmount, k);
         }
       }
@@ -191,13 +197,13 @@ int CeilDiv(int a, int b) { return (a + b - 1) / b; }
 
 // What a transfer choice of resource `r` and amount bucket `k` moves for
 // `unit` (the decoding table's amount).
-int64_t TransferAmount(const lux::Unit& unit, int r, int k,
+int64_t TransferAmount(const Spec& spec, const lux::Unit& unit, int r, int k,
                        const lux::EnvConfig& config) {
   const int res = kLuxTransferResource[r];
   const int64_t held = res == 0   ? unit.cargo.ice
                        : res == 1 ? unit.cargo.ore
                                   : unit.power;
-  return ClampAmount(held * kAmountPercent[k] / 100, config);
+  return ClampAmount(held * spec.TransferPercent(r, k) / 100, config);
 }
 
 }  // namespace
@@ -214,7 +220,7 @@ void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
 
   for (const lux::Unit& u : s.units[player]) {
     masks.robot[spec.Cell(u.pos.x, u.pos.y)] =
-        RobotMask(game, player, u, options);
+        RobotMask(spec, game, player, u, options);
   }
 
   const auto& factories = s.factories[player];
@@ -276,7 +282,8 @@ void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
   }
 }
 
-std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
+std::optional<lux::UnitAction> DecodeRobotChoice(const Spec& spec,
+                                                 const lux::Game& game,
                                                  const lux::Unit& unit,
                                                  const RobotChoice& choice) {
   const lux::EnvConfig& config = game.config();
@@ -296,7 +303,7 @@ std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
       }
       return lux::MakeTransfer(
           choice.transfer_direction, kLuxTransferResource[choice.resource],
-          TransferAmount(unit, choice.resource, choice.amount, config));
+          TransferAmount(spec, unit, choice.resource, choice.amount, config));
     }
     case kRobotPickup: {
       const int64_t amount =
@@ -325,7 +332,7 @@ lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
   entries.reserve(s.units[player].size() + s.factories[player].size());
   for (const lux::Unit& u : s.units[player]) {
     const std::optional<lux::UnitAction> a =
-        DecodeRobotChoice(game, u, robot[spec.Cell(u.pos.x, u.pos.y)]);
+        DecodeRobotChoice(spec, game, u, robot[spec.Cell(u.pos.x, u.pos.y)]);
     if (!a.has_value()) continue;
     if (options.skip_unchanged_queue && !u.action_queue.empty() &&
         u.action_queue.front() == *a) {
@@ -354,7 +361,8 @@ lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
   return out;
 }
 
-RobotChoice EncodeRobotAction(const lux::Game& game, const lux::Unit& unit,
+RobotChoice EncodeRobotAction(const Spec& spec, const lux::Game& game,
+                              const lux::Unit& unit,
                               const lux::UnitAction& action) {
   RobotChoice c;  // NOOP, unused components 0
   switch (action.type) {
@@ -377,10 +385,11 @@ RobotChoice EncodeRobotAction(const lux::Game& game, const lux::Unit& unit,
       c.transfer_direction = static_cast<int8_t>(action.direction);
       c.resource = static_cast<int8_t>(r);
       // The smallest bucket that moves at least what was asked: a scripted
-      // "all of it" becomes 95 %, the engine moves no more than is held.
+      // "all of it" becomes the largest (95 %, or 100 % with
+      // whole_cargo_transfers); the engine moves no more than is held.
       c.amount = kTransferAmounts - 1;
       for (int k = 0; k < kTransferAmounts; ++k) {
-        if (TransferAmount(unit, r, k, game.config()) >= action.amount) {
+        if (TransferAmount(spec, unit, r, k, game.config()) >= action.amount) {
           c.amount = static_cast<int8_t>(k);
           break;
         }
@@ -414,7 +423,7 @@ void EncodeActions(const Spec& spec, const lux::Game& game, int player,
   for (const lux::Unit& u : s.units[player]) {
     if (u.action_queue.empty()) continue;
     robot[spec.Cell(u.pos.x, u.pos.y)] =
-        EncodeRobotAction(game, u, u.action_queue.front());
+        EncodeRobotAction(spec, game, u, u.action_queue.front());
   }
   if (action.main.kind != lux::MainAction::Kind::kObject) return;
   for (const lux::ActionEntry& e : action.main.entries) {
@@ -424,7 +433,7 @@ void EncodeActions(const Spec& spec, const lux::Game& game, int player,
       if (u == nullptr) continue;
       robot[spec.Cell(u->pos.x, u->pos.y)] =
           e.queue.empty() ? RobotChoice{}
-                          : EncodeRobotAction(game, *u, e.queue.front());
+                          : EncodeRobotAction(spec, game, *u, e.queue.front());
     } else if (e.target == lux::ActionEntry::Target::kFactory) {
       const lux::Factory* f = game.FindFactory(player, e.id);
       if (f == nullptr) continue;
@@ -444,6 +453,102 @@ void EncodeActions(const Spec& spec, const lux::Game& game, int player,
       }
       factory[spec.Cell(f->pos.x, f->pos.y)] = choice;
     }
+  }
+}
+
+const char* EncodingLossName(EncodingLoss loss) {
+  switch (loss) {
+    case EncodingLoss::kNone:
+      return "none";
+    case EncodingLoss::kQueueCancel:
+      return "queue_cancel";
+    case EncodingLoss::kRecharge:
+      return "recharge";
+    case EncodingLoss::kMoveCentre:
+      return "move_centre";
+    case EncodingLoss::kTransferAmount:
+      return "transfer_amount";
+    case EncodingLoss::kTransferResource:
+      return "transfer_resource";
+    case EncodingLoss::kPickup:
+      return "pickup";
+    case EncodingLoss::kOther:
+      break;
+  }
+  return "other";
+}
+
+namespace {
+
+// What a robot does this turn with one-action semantics: n and repeat only
+// matter for later turns.
+bool SameThisTurn(const std::optional<lux::UnitAction>& a,
+                  const std::optional<lux::UnitAction>& b) {
+  if (a.has_value() != b.has_value()) return false;
+  if (!a.has_value()) return true;
+  return a->type == b->type && a->direction == b->direction &&
+         a->resource == b->resource && a->amount == b->amount;
+}
+
+EncodingLoss ClassifyLoss(const std::optional<lux::UnitAction>& wanted) {
+  if (!wanted.has_value()) return EncodingLoss::kQueueCancel;
+  switch (wanted->action_type()) {
+    case lux::ActionType::kRecharge:
+      return EncodingLoss::kRecharge;
+    case lux::ActionType::kMove:
+      return wanted->direction == 0 ? EncodingLoss::kMoveCentre
+                                    : EncodingLoss::kOther;
+    case lux::ActionType::kTransfer:
+      return wanted->resource == 2 || wanted->resource == 3
+                 ? EncodingLoss::kTransferResource
+                 : EncodingLoss::kTransferAmount;
+    case lux::ActionType::kPickup:
+      return EncodingLoss::kPickup;
+    default:
+      return EncodingLoss::kOther;
+  }
+}
+
+}  // namespace
+
+void CheckEncoding(const Spec& spec, const lux::Game& game, int player,
+                   const lux::PlayerAction& action, const RobotChoice* robot,
+                   EncodingLoss* loss) {
+  const lux::State& s = game.state();
+  LUXRL_CHECK(spec.map_size() == s.board.size);
+  LUXRL_CHECK(player >= 0 && player < lux::kNumPlayers);
+  std::fill(loss, loss + spec.num_cells(), EncodingLoss::kNone);
+  const std::vector<lux::Unit>& units = s.units[player];
+  auto front = [](const lux::Unit& u) -> std::optional<lux::UnitAction> {
+    if (u.action_queue.empty()) return std::nullopt;
+    return u.action_queue.front();
+  };
+  std::vector<std::optional<lux::UnitAction>> wanted(units.size());
+  for (size_t i = 0; i < units.size(); ++i) wanted[i] = front(units[i]);
+  if (action.main.kind == lux::MainAction::Kind::kObject) {
+    // As EncodeActions reads them: the last entry of a unit counts.
+    for (const lux::ActionEntry& e : action.main.entries) {
+      if (e.target != lux::ActionEntry::Target::kUnit ||
+          !e.unit_value_is_list || e.unit_format_raises) {
+        continue;
+      }
+      const lux::Unit* u = game.FindUnit(player, e.id);
+      if (u == nullptr) continue;
+      const size_t i = static_cast<size_t>(u - units.data());
+      if (e.queue.empty()) {
+        wanted[i] = std::nullopt;
+      } else {
+        wanted[i] = e.queue.front();
+      }
+    }
+  }
+  for (size_t i = 0; i < units.size(); ++i) {
+    const lux::Unit& u = units[i];
+    const int cell = spec.Cell(u.pos.x, u.pos.y);
+    std::optional<lux::UnitAction> done =
+        DecodeRobotChoice(spec, game, u, robot[cell]);
+    if (!done.has_value()) done = front(u);
+    if (!SameThisTurn(done, wanted[i])) loss[cell] = ClassifyLoss(wanted[i]);
   }
 }
 

@@ -68,7 +68,8 @@ lux::PlayerAction DecodeActions(const Spec& spec, const lux::Game& game,
 
 // The Lux action a robot choice decodes to for `unit` (nullopt for NOOP).
 // Exposed for tests.
-std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
+std::optional<lux::UnitAction> DecodeRobotChoice(const Spec& spec,
+                                                 const lux::Game& game,
                                                  const lux::Unit& unit,
                                                  const RobotChoice& choice);
 
@@ -88,7 +89,8 @@ std::optional<lux::UnitAction> DecodeRobotChoice(const lux::Game& game,
 // queue is re-sent, and its queue cost paid, every turn it stays the plan);
 // an empty queue (cancel) becomes NOOP, which keeps the current queue;
 // transfer amounts snap to a 25/50/75/95 % bucket (never all of the cargo:
-// the last unit of ice or ore cannot be handed over); pickups other than
+// the last unit of ice or ore cannot be handed over, unless the spec's
+// whole_cargo_transfers makes the largest bucket 100 %); pickups other than
 // power, transfers of water or metal, recharge and move-centre become NOOP;
 // a power pickup fills the battery (as much as the factory has) whatever
 // amount was asked for; the queue-update power check is not modelled.
@@ -103,8 +105,37 @@ void EncodeActions(const Spec& spec, const lux::Game& game, int player,
 // is at least the requested amount, else the largest; water / metal: NOOP;
 // pickup of power -> pickup, others NOOP; dig; self-destruct; recharge and
 // anything else -> NOOP. Components the type does not use are 0.
-RobotChoice EncodeRobotAction(const lux::Game& game, const lux::Unit& unit,
+RobotChoice EncodeRobotAction(const Spec& spec, const lux::Game& game,
+                              const lux::Unit& unit,
                               const lux::UnitAction& action);
+
+// Why a robot's choice from EncodeActions does not make it do what the
+// engine action would (the encoding is lossy, see EncodeActions).
+enum class EncodingLoss : uint8_t {
+  kNone = 0,          // reproduced (or no own robot on the cell)
+  kQueueCancel,       // the action stops the robot; a NOOP keeps its queue
+  kRecharge,          // recharge has no choice
+  kMoveCentre,        // a move to the centre has no choice
+  kTransferAmount,    // an amount no bucket decodes to (e.g. the last unit)
+  kTransferResource,  // water or metal
+  kPickup,            // a pickup other than filling the battery with power
+  kOther,             // anything else (a malformed or out-of-space action)
+};
+inline constexpr int kNumEncodingLosses = 8;
+const char* EncodingLossName(EncodingLoss loss);
+
+// For `player`'s robots: whether the choices `robot` (EncodeActions of
+// `action`) make each do this turn exactly what `action` makes it do:
+// the same type, direction, resource and amount (n and repeat aside, since
+// choices decode to one-action queues). `action` makes a robot run its new
+// queue's first action when it has an entry (an empty queue: nothing), else
+// its current queue's front (none: nothing); a choice makes it run what
+// DecodeRobotChoice gives, or for NOOP its current queue's front. Writes
+// spec.num_cells() values to `loss`: kNone where reproduced and on cells
+// without an own robot, else why not.
+void CheckEncoding(const Spec& spec, const lux::Game& game, int player,
+                   const lux::PlayerAction& action, const RobotChoice* robot,
+                   EncodingLoss* loss);
 
 }  // namespace luxrl::rl
 

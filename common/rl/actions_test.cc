@@ -449,8 +449,8 @@ TEST_P(PointlessMaskTest, NoAmountThatMovesNothing) {
         const RobotChoice choice{kRobotTransfer, 0, kTDown,
                                  static_cast<int8_t>(k),
                                  static_cast<int8_t>(r)};
-        const std::optional<lux::UnitAction> a =
-            DecodeRobotChoice(g, *g.UnitAt(5, 5), choice);
+        const std::optional<lux::UnitAction> a = DecodeRobotChoice(
+            MakeSpec(g.state().board.size), g, *g.UnitAt(5, 5), choice);
         ASSERT_TRUE(a.has_value());
         EXPECT_GT(a->amount, 0) << "amount " << k << " resource " << r;
       }
@@ -785,7 +785,8 @@ TEST(DecodeTest, EveryChoiceDecodesToTheDocumentedVectorAndBack) {
             for (int8_t am = 0; am < kTransferAmounts; ++am) {
               for (int8_t r = 0; r < kTransferResources; ++r) {
                 const RobotChoice c{t, md, td, am, r};
-                const std::optional<UnitAction> a = DecodeRobotChoice(g, u, c);
+                const std::optional<UnitAction> a =
+                    DecodeRobotChoice(MakeSpec(g.state().board.size), g, u, c);
                 const auto expected = Documented(c, u, g.config());
                 ASSERT_EQ(a.has_value(), expected.has_value());
                 if (!a) continue;
@@ -801,7 +802,8 @@ TEST(DecodeTest, EveryChoiceDecodesToTheDocumentedVectorAndBack) {
                 // Amount indices are ambiguous when two fractions floor to the
                 // same amount.
                 if (c.type == kRobotTransfer) {
-                  const auto again = DecodeRobotChoice(g, u, *back);
+                  const auto again = DecodeRobotChoice(
+                      MakeSpec(g.state().board.size), g, u, *back);
                   ASSERT_TRUE(again.has_value());
                   EXPECT_EQ(*again, *a);
                 } else {
@@ -826,7 +828,7 @@ TEST(DecodeTest, DocumentedExamples) {
   const Unit& l = *g.FindUnit(0, light);
   const Unit& h = *g.FindUnit(0, heavy);
   auto dec = [&](const Unit& u, RobotChoice c) {
-    return Vec(*DecodeRobotChoice(g, u, c));
+    return Vec(*DecodeRobotChoice(MakeSpec(g.state().board.size), g, u, c));
   };
   using V = std::array<int64_t, 6>;
   EXPECT_EQ(dec(l, {kRobotMove, 0, 0, 0, 0}), (V{0, 1, 0, 0, 0, 1}));
@@ -842,7 +844,9 @@ TEST(DecodeTest, DocumentedExamples) {
   EXPECT_EQ(dec(h, {kRobotPickup, 0, 0, 0, 0}), (V{2, 0, 4, 2960, 0, 1}));
   EXPECT_EQ(dec(h, {kRobotDig, 2, 3, 1, 1}), (V{3, 0, 0, 0, 0, 1}));
   EXPECT_EQ(dec(h, {kRobotSelfDestruct, 2, 3, 1, 1}), (V{4, 0, 0, 0, 0, 1}));
-  EXPECT_FALSE(DecodeRobotChoice(g, l, {kRobotNoop, 1, 1, 1, 1}).has_value());
+  EXPECT_FALSE(DecodeRobotChoice(MakeSpec(g.state().board.size), g, l,
+                                 {kRobotNoop, 1, 1, 1, 1})
+                   .has_value());
 }
 
 TEST(DecodeTest, OutOfRangeChoicesAreNoop) {
@@ -859,7 +863,9 @@ TEST(DecodeTest, OutOfRangeChoicesAreNoop) {
                                 {kRobotTransfer, 0, 0, 4, 0},
                                 {kRobotTransfer, 0, 0, 0, 3},
                                 {kRobotTransfer, 0, -1, 0, 0}}) {
-    EXPECT_FALSE(DecodeRobotChoice(g, u, c).has_value()) << int{c.type};
+    EXPECT_FALSE(
+        DecodeRobotChoice(MakeSpec(g.state().board.size), g, u, c).has_value())
+        << int{c.type};
   }
 }
 
@@ -987,7 +993,9 @@ TEST(EncodeTest, EveryEngineActionMapsToTheNearestChoice) {
   const int one = w.AddUnit(0, kHeavy, 7, 7, 1000, {}, MakeCargo(1, 0, 0, 0));
   const Game g = w.Build();
   const Unit& u = *g.FindUnit(0, id);
-  auto enc = [&](const UnitAction& a) { return EncodeRobotAction(g, u, a); };
+  auto enc = [&](const UnitAction& a) {
+    return EncodeRobotAction(MakeSpec(g.state().board.size), g, u, a);
+  };
   const RobotChoice noop;
 
   EXPECT_EQ(enc(lux::MakeMove(0)), noop);  // move centre: stays
@@ -1043,9 +1051,139 @@ TEST(EncodeTest, EveryEngineActionMapsToTheNearestChoice) {
 
   // Lossy: the last unit of ice cannot be handed over (95 % of 1 is 0).
   const Unit& h = *g.FindUnit(0, one);
-  const RobotChoice last = EncodeRobotAction(g, h, lux::MakeTransfer(0, 0, 1));
+  const RobotChoice last = EncodeRobotAction(MakeSpec(g.state().board.size), g,
+                                             h, lux::MakeTransfer(0, 0, 1));
   EXPECT_EQ(last, TransferChoice(kTCenter, 3, kRIce));
-  EXPECT_EQ(DecodeRobotChoice(g, h, last), lux::MakeTransfer(0, 0, 0));
+  EXPECT_EQ(DecodeRobotChoice(MakeSpec(g.state().board.size), g, h, last),
+            lux::MakeTransfer(0, 0, 0));
+}
+
+// With whole_cargo_transfers the largest ice / ore bucket is 100 %: "all of
+// it" round-trips, the last unit can be handed over (and is not masked as
+// pointless); power keeps 95 %.
+TEST(EncodeTest, WholeCargoTransfersMoveTheLastUnit) {
+  ActionSpaceOptions actions;
+  actions.whole_cargo_transfers = true;
+  ASSERT_OK_AND_ASSIGN(Spec spec,
+                       Spec::Create(kSize, DefaultFeatureNames(), actions));
+  EXPECT_EQ(spec.TransferPercent(kRIce, 3), 100);
+  EXPECT_EQ(spec.TransferPercent(kROre, 3), 100);
+  EXPECT_EQ(spec.TransferPercent(kRPower, 3), 95);
+  EXPECT_EQ(spec.TransferPercent(kRIce, 1), 50);
+  EXPECT_EQ(MakeSpec(kSize).TransferPercent(kRIce, 3), 95);
+
+  StateBuilder w(kSize, kNight);
+  const int one = w.AddUnit(0, kHeavy, 7, 7, 1000, {}, MakeCargo(1, 0, 0, 0));
+  const int many = w.AddUnit(0, kHeavy, 7, 8, 1000, {}, MakeCargo(0, 37, 0, 0));
+  w.AddFactory(0, 3, 3);
+  const Game g = w.Build();
+  const Unit& h = *g.FindUnit(0, one);
+  const RobotChoice last =
+      EncodeRobotAction(spec, g, h, lux::MakeTransfer(1, 0, 1));
+  EXPECT_EQ(last, TransferChoice(kTUp, 3, kRIce));
+  EXPECT_EQ(DecodeRobotChoice(spec, g, h, last), lux::MakeTransfer(1, 0, 1));
+  const Unit& m = *g.FindUnit(0, many);
+  const RobotChoice all_ore =
+      EncodeRobotAction(spec, g, m, lux::MakeTransfer(2, 1, 37));
+  EXPECT_EQ(DecodeRobotChoice(spec, g, m, all_ore),
+            lux::MakeTransfer(2, 1, 37));
+  // 36 of 37 still takes the 100 % bucket (75 % moves 27), and decodes to
+  // the whole cargo: the smallest bucket that moves at least what is asked.
+  EXPECT_EQ(EncodeRobotAction(spec, g, m, lux::MakeTransfer(2, 1, 36)).amount,
+            3);
+
+  // The pointless-action mask lets the single unit of ice go.
+  ActionMasks masks;
+  ComputeMasks(spec, g, 0, masks);
+  const uint32_t robot = masks.robot[spec.Cell(7, 7)];
+  EXPECT_NE(robot & (1u << (kRobotComponentOffset[static_cast<int>(
+                                RobotComponent::kResource)] +
+                            kRIce)),
+            0u);
+  ComputeMasks(MakeSpec(kSize), g, 0, masks);
+  EXPECT_EQ(masks.robot[spec.Cell(7, 7)] &
+                (1u << (kRobotComponentOffset[static_cast<int>(
+                            RobotComponent::kResource)] +
+                        kRIce)),
+            0u);
+}
+
+// CheckEncoding names what the choices lose, robot by robot.
+TEST(CheckEncodingTest, NamesEveryLossAndNothingElse) {
+  for (const bool whole_cargo : {false, true}) {
+    SCOPED_TRACE(whole_cargo);
+    ActionSpaceOptions actions;
+    actions.whole_cargo_transfers = whole_cargo;
+    ASSERT_OK_AND_ASSIGN(Spec spec,
+                         Spec::Create(kSize, DefaultFeatureNames(), actions));
+    StateBuilder w(kSize, kNight);
+    w.AddFactory(0, 3, 3, MakeCargo(0, 0, 100, 100), 1000);
+    // On the factory: transfers of ice, pickups.
+    const int all_ice =
+        w.AddUnit(0, kHeavy, 3, 3, 1000, {}, MakeCargo(1, 0, 0, 0));
+    const int half_ore =
+        w.AddUnit(0, kHeavy, 2, 3, 1000, {}, MakeCargo(0, 40, 0, 0));
+    const int odd_ore =
+        w.AddUnit(0, kHeavy, 4, 3, 1000, {}, MakeCargo(0, 40, 0, 0));
+    const int water = w.AddUnit(0, kLight, 3, 2, 100);
+    const int pickup_ice = w.AddUnit(0, kLight, 3, 4, 100);
+    const int fill = w.AddUnit(0, kLight, 2, 2, 100);
+    // Off the factory.
+    const int recharge = w.AddUnit(0, kLight, 8, 8, 100);
+    const int centre = w.AddUnit(0, kLight, 8, 9, 100);
+    const int cancel =
+        w.AddUnit(0, kLight, 8, 10, 100, Queue{lux::MakeMove(1)});
+    const int keeps = w.AddUnit(0, kLight, 9, 8, 100, Queue{lux::MakeDig()});
+    const int moves = w.AddUnit(0, kLight, 9, 9, 100);
+    const int idle = w.AddUnit(0, kLight, 9, 10, 100);
+    const int theirs = w.AddUnit(1, kLight, 10, 10, 100);
+    const Game g = w.Build();
+    const int battery =
+        g.config().Robot(lux::UnitType::kLight).battery_capacity;
+
+    lux::PlayerAction action;
+    action.main.kind = lux::MainAction::Kind::kObject;
+    auto unit = [&](int id, Queue queue) {
+      action.main.entries.push_back(lux::MakeQueueEntry(id, std::move(queue)));
+    };
+    unit(all_ice, {lux::MakeTransfer(0, 0, 1)});
+    unit(half_ore, {lux::MakeTransfer(2, 1, 20)});  // 50 % exactly
+    unit(odd_ore, {lux::MakeTransfer(4, 1, 21)});
+    unit(water, {lux::MakeTransfer(3, 2, 5)});
+    unit(pickup_ice, {lux::MakePickup(0, 10)});
+    unit(fill, {lux::MakePickup(4, battery - 100)});
+    unit(recharge, {lux::MakeRecharge(50)});
+    unit(centre, {lux::MakeMove(0)});
+    unit(cancel, {});
+    unit(moves, {lux::MakeMove(2), lux::MakeMove(2)});
+    unit(theirs, {lux::MakeDig()});  // not this player's: ignored
+    std::vector<RobotChoice> robot(spec.num_cells());
+    std::vector<int8_t> factory(spec.num_cells());
+    EncodeActions(spec, g, 0, action, robot.data(), factory.data());
+    std::vector<EncodingLoss> loss(spec.num_cells(), EncodingLoss::kOther);
+    CheckEncoding(spec, g, 0, action, robot.data(), loss.data());
+    auto at = [&](int id) {
+      const Unit& u = *g.FindUnit(0, id);
+      return loss[spec.Cell(u.pos.x, u.pos.y)];
+    };
+    EXPECT_EQ(at(all_ice), whole_cargo ? EncodingLoss::kNone
+                                       : EncodingLoss::kTransferAmount);
+    EXPECT_EQ(at(half_ore), EncodingLoss::kNone);
+    EXPECT_EQ(at(odd_ore), EncodingLoss::kTransferAmount);
+    EXPECT_EQ(at(water), EncodingLoss::kTransferResource);
+    EXPECT_EQ(at(pickup_ice), EncodingLoss::kPickup);
+    EXPECT_EQ(at(fill), EncodingLoss::kNone);
+    EXPECT_EQ(at(recharge), EncodingLoss::kRecharge);
+    EXPECT_EQ(at(centre), EncodingLoss::kMoveCentre);
+    EXPECT_EQ(at(cancel), EncodingLoss::kQueueCancel);
+    EXPECT_EQ(at(keeps), EncodingLoss::kNone);  // runs its queue either way
+    EXPECT_EQ(at(moves), EncodingLoss::kNone);  // n and repeat aside
+    EXPECT_EQ(at(idle), EncodingLoss::kNone);
+    int lossy = 0;
+    for (EncodingLoss l : loss) lossy += l != EncodingLoss::kNone;
+    EXPECT_EQ(lossy, whole_cargo ? 6 : 7);  // nothing on other cells
+    EXPECT_STREQ(EncodingLossName(EncodingLoss::kQueueCancel), "queue_cancel");
+  }
 }
 
 TEST(EncodeActionsTest, EntriesOverrideQueueFrontsPerCell) {
@@ -1322,7 +1460,8 @@ void CheckAllowedTurn(const Game& before, const Game& after,
     if (c.type == kRobotNoop) continue;
     const int t = c.type;
     ++st.chosen[t];
-    const std::optional<UnitAction> act = DecodeRobotChoice(before, u, c);
+    const std::optional<UnitAction> act =
+        DecodeRobotChoice(MakeSpec(b.board.size), before, u, c);
     ASSERT_TRUE(act.has_value());
     const bool was_sent = sent.count(u.id) > 0;
     if (was_sent) {
@@ -1754,7 +1893,8 @@ void CheckForbiddenOnState(const Spec& spec, const Game& game,
   std::set<int32_t> loose_units, loose_factories;
   for (const Probe& pr : probes) {
     const Unit& u = *iso.FindUnit(pr.team, pr.id);
-    const std::optional<UnitAction> a = DecodeRobotChoice(iso, u, pr.choice);
+    const std::optional<UnitAction> a =
+        DecodeRobotChoice(spec, iso, u, pr.choice);
     ASSERT_TRUE(a.has_value());
     forbidden[pr.team].main.entries.push_back(lux::MakeQueueEntry(u.id, {*a}));
     baseline[pr.team].main.entries.push_back(lux::MakeQueueEntry(u.id, {idle}));
@@ -1959,7 +2099,8 @@ TEST(ActionsPropertyTest, EncodeInvertsDecodeOfAllowedChoices) {
           if (c.type == kRobotNoop) {
             if (!u.action_queue.empty()) {
               ++fronts;
-              want[cell] = EncodeRobotAction(game, u, u.action_queue.front());
+              want[cell] =
+                  EncodeRobotAction(spec, game, u, u.action_queue.front());
             }
             continue;
           }

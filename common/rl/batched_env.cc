@@ -265,8 +265,7 @@ struct BatchedEnv::Impl {
       const int64_t row = static_cast<int64_t>(e) * 2 + p;
       slot.stepper->WriteView(p, out.obs.data() + row * spec.obs_floats(),
                               out.robot_mask.data() + row * HW(),
-                              out.factory_mask.data() + row * HW(),
-                              slot.masks);
+                              out.factory_mask.data() + row * HW(), slot.masks);
     }
   }
 
@@ -318,7 +317,7 @@ absl::StatusOr<std::unique_ptr<BatchedEnv>> BatchedEnv::Create(
         absl::StrCat("num_threads ", config.num_threads, " < 1"));
   }
   absl::StatusOr<Spec> spec =
-      Spec::Create(config.env.map_size, config.features);
+      Spec::Create(config.env.map_size, config.features, config.actions);
   if (!spec.ok()) return spec.status();
   auto impl = std::make_unique<Impl>(config, *std::move(spec));
   impl->envs.resize(config.num_envs);

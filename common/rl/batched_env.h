@@ -33,6 +33,7 @@ struct BatchedEnvConfig {
   CurriculumConfig curriculum;
   DecodeOptions decode;
   MaskOptions masks;
+  ActionSpaceOptions actions;
   // Env k's i-th game (i counts every game it started: Reset and auto-resets)
   // gets a map seed derived from (seed, k, i) when no seed is given.
   uint64_t seed = 0;

@@ -74,8 +74,8 @@ const std::vector<PlaneInfo>& PlaneTable() {
        "/6"},
       {Plane::kQueueHeadDirection, "queue_head_direction",
        "robot's queue front direction (0..4), signed by owner", "/4"},
-      {Plane::kOwnFactoryCount, "own_factories",
-       "own factory count, broadcast", "/5"},
+      {Plane::kOwnFactoryCount, "own_factories", "own factory count, broadcast",
+       "/5"},
       {Plane::kOpponentFactoryCount, "opponent_factories",
        "minus the opponent's factory count, broadcast", "/5"},
   };
@@ -107,8 +107,9 @@ std::vector<std::string> PaperPlusGlobalFeatureNames() {
   return names;
 }
 
-absl::StatusOr<Spec> Spec::Create(
-    int map_size, const std::vector<std::string>& feature_names) {
+absl::StatusOr<Spec> Spec::Create(int map_size,
+                                  const std::vector<std::string>& feature_names,
+                                  const ActionSpaceOptions& actions) {
   if (map_size < 5 || map_size > 1024) {
     return absl::InvalidArgumentError(
         absl::StrCat("map size ", map_size, " is not in 5..1024"));
@@ -133,7 +134,7 @@ absl::StatusOr<Spec> Spec::Create(
     }
     planes.push_back(it->plane);
   }
-  return Spec(map_size, std::move(planes));
+  return Spec(map_size, std::move(planes), actions);
 }
 
 int Spec::PlaneIndex(Plane plane) const {

@@ -57,8 +57,8 @@ enum class Plane : uint8_t {
   kTeamUnitCount,  // own minus opponent robots, broadcast, /50
   kQueueHeadType,  // robot's queue front: (type + 1) / 6, 0 when empty, sign by
                    // owner
-  kQueueHeadDirection,  // queue front direction / 4
-  kOwnFactoryCount,      // own factories, broadcast, /5
+  kQueueHeadDirection,    // queue front direction / 4
+  kOwnFactoryCount,       // own factories, broadcast, /5
   kOpponentFactoryCount,  // minus the opponent's factories, broadcast, /5
   kCount,
 };
@@ -132,12 +132,22 @@ enum FactoryActionChoice : int8_t {
   kFactoryWater = 3,
 };
 
+// Choices of the action space beyond the paper's (config: env.*).
+struct ActionSpaceOptions {
+  // The largest transfer amount of ice and ore moves the whole cargo
+  // (100 %) instead of the paper's 95 %, so that a robot can empty itself:
+  // with 95 % the last unit (95 % of 1 is 0) never leaves, and a scripted
+  // agent's "transfer everything" cannot be expressed. Power keeps 95 %.
+  bool whole_cargo_transfers = false;
+};
+
 class Spec {
  public:
   // Validates the names (unknown or repeated names are errors) and the map
   // size.
   static absl::StatusOr<Spec> Create(
-      int map_size, const std::vector<std::string>& feature_names);
+      int map_size, const std::vector<std::string>& feature_names,
+      const ActionSpaceOptions& actions = {});
 
   int map_size() const { return map_size_; }
   int height() const { return map_size_; }
@@ -162,11 +172,22 @@ class Spec {
     return static_cast<int64_t>(kFactoryLogits) * num_cells();
   }
 
+  const ActionSpaceOptions& actions() const { return actions_; }
+  // Percent of what a robot holds that transfer amount choice `amount`
+  // (0..kTransferAmounts-1) moves of transfer resource `resource` (0 ice,
+  // 1 ore, 2 power): 25, 50, 75, then 95 (100 for ice and ore with
+  // whole_cargo_transfers).
+  int TransferPercent(int resource, int amount) const {
+    if (amount < kTransferAmounts - 1) return 25 * (amount + 1);
+    return actions_.whole_cargo_transfers && resource != 2 ? 100 : 95;
+  }
+
  private:
-  Spec(int map_size, std::vector<Plane> planes)
-      : map_size_(map_size), planes_(std::move(planes)) {}
+  Spec(int map_size, std::vector<Plane> planes, ActionSpaceOptions actions)
+      : map_size_(map_size), planes_(std::move(planes)), actions_(actions) {}
   int map_size_;
   std::vector<Plane> planes_;
+  ActionSpaceOptions actions_;
 };
 
 }  // namespace luxrl::rl
