@@ -5,6 +5,15 @@ luxrl_cc_library(
   DEPS nn_policy luxrl_config_proto luxrl_check absl::status absl::statusor
 )
 
+# Behaviour cloning from the scripted agents: recorded games, loss steps.
+luxrl_cc_library(
+  NAME learner_bc
+  SRCS bc.cc
+  HDRS bc.h
+  DEPS nn_policy rl_actions rl_features rl_batched_env agents_scripted lux_mapgen
+       luxrl_status torch absl::status absl::statusor absl::strings
+)
+
 # Learner ranks' collectives (c10d: TCPStore + ProcessGroupGloo).
 luxrl_cc_library(
   NAME learner_collectives
@@ -88,9 +97,9 @@ luxrl_cc_binary(
 
 luxrl_cc_test(
   NAME learner_test
-  SRCS checkpoint_test.cc collectives_test.cc distributed_learner_test.cc ppo_test.cc
-       segment_batch_test.cc trainer_test.cc testing/on_ranks.h
-  DEPS learner_trainer learner_collectives learner_distributed learner_segment_batch
+  SRCS bc_test.cc checkpoint_test.cc collectives_test.cc distributed_learner_test.cc
+       ppo_test.cc segment_batch_test.cc trainer_test.cc testing/on_ranks.h
+  DEPS learner_bc learner_trainer learner_collectives learner_distributed learner_segment_batch
        rollout_segment_sink league_test_util luxrl_status_matchers
        luxrl_file_system_testing luxrl_event_file_reader_testing
   TIMEOUT 600

@@ -1,0 +1,196 @@
+#include "learner/bc.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
+#include "common/agents/scripted_agent.h"
+#include "common/lux/mapgen.h"
+#include "common/nn/distributions.h"
+#include "common/util/status_macros.h"
+
+namespace luxrl::learner {
+namespace {
+
+constexpr uint32_t Bit(rl::RobotComponent c, int i) {
+  return 1u << (rl::kRobotComponentOffset[static_cast<int>(c)] + i);
+}
+
+// Whether every component the choice's type uses is allowed by `mask`.
+bool RobotChoiceAllowed(const rl::RobotChoice& c, uint32_t mask) {
+  using rl::RobotComponent;
+  if ((mask & Bit(RobotComponent::kType, c.type)) == 0) return false;
+  if (c.type == rl::kRobotMove) {
+    return (mask & Bit(RobotComponent::kMoveDirection, c.move_direction)) != 0;
+  }
+  if (c.type == rl::kRobotTransfer) {
+    return (mask & Bit(RobotComponent::kTransferDirection,
+                       c.transfer_direction)) != 0 &&
+           (mask & Bit(RobotComponent::kAmount, c.amount)) != 0 &&
+           (mask & Bit(RobotComponent::kResource, c.resource)) != 0;
+  }
+  return true;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
+    const rl::BatchedEnvConfig& env, const BcRecordOptions& options,
+    BcReport* report) {
+  if (options.games < 1 || options.max_turns < 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "behaviour cloning: games ", options.games, " (at least 1), max_turns ",
+        options.max_turns, " (0 or more)"));
+  }
+  ASSIGN_OR_RETURN(rl::Spec spec, rl::Spec::Create(env.env.map_size,
+                                                   env.features, env.actions));
+  BcReport local;
+  BcReport& r = report != nullptr ? *report : local;
+  std::vector<BcExample> examples;
+  const int cells = spec.num_cells();
+  std::vector<rl::EncodingLoss> loss(cells);
+  rl::ActionMasks masks;
+  for (int g = 0; g < options.games; ++g) {
+    const int64_t seed = options.first_seed + g;
+    const int teacher_side = g % 2;
+    ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> teacher,
+                     agents::MakeScriptedAgent(options.teacher, seed));
+    ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> opponent,
+                     agents::MakeScriptedAgent(options.opponent, seed + 1));
+    ASSIGN_OR_RETURN(lux::Game game, lux::ResetGame(env.env, seed));
+    int turns = 0;
+    lux::StepResult last;
+    while (!game.done() &&
+           (options.max_turns == 0 || turns < options.max_turns)) {
+      lux::JointAction joint;
+      joint[teacher_side] = teacher->Act(game, teacher_side);
+      joint[1 - teacher_side] = opponent->Act(game, 1 - teacher_side);
+      if (game.phase() == lux::Phase::kMain) {
+        ++turns;
+        BcExample e;
+        e.planes = rl::EncodePlanes(spec, game, teacher_side);
+        rl::ComputeMasks(spec, game, teacher_side, masks, env.masks);
+        e.robot_mask = masks.robot;
+        e.factory_mask = masks.factory;
+        e.robot.assign(cells, rl::RobotChoice{});
+        e.factory.assign(cells, rl::kFactoryNoop);
+        rl::EncodeActions(spec, game, teacher_side, joint[teacher_side],
+                          e.robot.data(), e.factory.data());
+        rl::CheckEncoding(spec, game, teacher_side, joint[teacher_side],
+                          e.robot.data(), loss.data());
+        for (int c = 0; c < cells; ++c) {
+          if (e.robot_mask[c] != 0) {
+            if (loss[c] != rl::EncodingLoss::kNone) {
+              ++r.lost[static_cast<int>(loss[c])];
+              e.robot_mask[c] = 0;
+            } else if (!RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
+              ++r.masked;
+              e.robot_mask[c] = 0;
+            } else {
+              ++r.robot_cells;
+            }
+          }
+          if (e.factory_mask[c] != 0) {
+            if ((e.factory_mask[c] & (1u << e.factory[c])) == 0) {
+              ++r.masked;
+              e.factory_mask[c] = 0;
+            } else {
+              ++r.factory_cells;
+            }
+          }
+        }
+        examples.push_back(std::move(e));
+      }
+      last = game.Step(joint);
+    }
+    ++r.games;
+    r.turns += turns;
+    if (last.done &&
+        last.rewards[teacher_side] > last.rewards[1 - teacher_side]) {
+      ++r.teacher_wins;
+    }
+  }
+  return examples;
+}
+
+absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
+                               torch::optim::Optimizer* optimizer,
+                               const rl::Spec& spec,
+                               const std::vector<BcExample>& examples,
+                               const std::vector<int64_t>& indices) {
+  if (indices.empty()) return absl::InvalidArgumentError("no examples");
+  const int64_t b = static_cast<int64_t>(indices.size());
+  const int64_t n = spec.num_cells();
+  torch::Tensor obs =
+      torch::empty({b, spec.num_planes(), spec.height(), spec.width()});
+  torch::Tensor robot_mask = torch::empty({b, n}, torch::kLong);
+  torch::Tensor factory_mask = torch::empty({b, n}, torch::kLong);
+  torch::Tensor robot = torch::empty({b, n, 5}, torch::kLong);
+  torch::Tensor factory = torch::empty({b, n}, torch::kLong);
+  auto rm = robot_mask.accessor<int64_t, 2>();
+  auto fm = factory_mask.accessor<int64_t, 2>();
+  auto ra = robot.accessor<int64_t, 3>();
+  auto fa = factory.accessor<int64_t, 2>();
+  for (int64_t i = 0; i < b; ++i) {
+    const int64_t index = indices[static_cast<size_t>(i)];
+    if (index < 0 || index >= static_cast<int64_t>(examples.size())) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("example ", index, " of ", examples.size()));
+    }
+    const BcExample& e = examples[static_cast<size_t>(index)];
+    RETURN_IF_ERROR(rl::DecodePlanes(spec, e.planes, obs[i].data_ptr<float>()));
+    for (int64_t c = 0; c < n; ++c) {
+      rm[i][c] = e.robot_mask[c];
+      fm[i][c] = e.factory_mask[c];
+      const rl::RobotChoice& r = e.robot[c];
+      ra[i][c][0] = r.type;
+      ra[i][c][1] = r.move_direction;
+      ra[i][c][2] = r.transfer_direction;
+      ra[i][c][3] = r.amount;
+      ra[i][c][4] = r.resource;
+      fa[i][c] = e.factory[c];
+    }
+  }
+  const torch::Device device = net->parameters().front().device();
+  const bool train = optimizer != nullptr;
+  torch::AutoGradMode grad(train);
+  const nn::PolicyOutput out = net->forward(obs.to(device));
+  nn::SampledActions actions{robot, factory};
+  const nn::ActionEvaluation evaluation = nn::EvaluateActions(
+      out.robot_logits, out.factory_logits, robot_mask, factory_mask, actions);
+  const int64_t cells = (robot_mask != 0).sum().item<int64_t>() +
+                        (factory_mask != 0).sum().item<int64_t>();
+  const torch::Tensor loss = -evaluation.log_prob.sum() /
+                             static_cast<double>(std::max<int64_t>(1, cells));
+  if (train) {
+    optimizer->zero_grad();
+    loss.backward();
+    optimizer->step();
+  }
+  BcStats stats;
+  stats.loss = loss.item<double>();
+  stats.cells = cells;
+  {
+    torch::NoGradGuard no_grad;
+    const nn::SampledActions best = nn::SampleActions(
+        out.robot_logits.detach(), out.factory_logits.detach(), robot_mask,
+        factory_mask, /*deterministic=*/true);
+    const torch::Tensor used = (robot_mask != 0).to(device);
+    const int64_t robots = used.sum().item<int64_t>();
+    const torch::Tensor same =
+        best.robot.select(2, 0).eq(robot.select(2, 0).to(device)) & used;
+    stats.type_accuracy =
+        robots == 0 ? 0.0
+                    : static_cast<double>(same.sum().item<int64_t>()) /
+                          static_cast<double>(robots);
+  }
+  return stats;
+}
+
+}  // namespace luxrl::learner

@@ -1,0 +1,83 @@
+// Behaviour cloning from the scripted agents (issue 17's warm start): games
+// of a scripted teacher recorded as the learner's per-cell choices
+// (rl::EncodeActions), and cross-entropy steps of the policy on them under
+// the invalid-action masks (nn::EvaluateActions: the same log-probability
+// as PPO's).
+//
+// What the per-cell space cannot express is reported, not hidden: a robot
+// whose choice does not reproduce the teacher's action this turn
+// (rl::CheckEncoding) or whose choice the masks forbid is left out of the
+// loss (its mask is cleared in the example) and counted in BcReport.
+//
+// Thread-safety: none; one thread per net.
+#ifndef LUXRL_LEARNER_BC_H_
+#define LUXRL_LEARNER_BC_H_
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/nn/policy_net.h"
+#include "common/rl/actions.h"
+#include "common/rl/batched_env.h"
+#include "common/rl/features.h"
+#include "common/rl/spec.h"
+#include "torch/torch.h"
+
+namespace luxrl::learner {
+
+// One main-phase turn of the teacher's side.
+struct BcExample {
+  rl::EncodedPlanes planes;
+  std::vector<uint32_t> robot_mask;  // 0 on cells left out
+  std::vector<uint8_t> factory_mask;
+  std::vector<rl::RobotChoice> robot;
+  std::vector<int8_t> factory;
+};
+
+struct BcReport {
+  int64_t games = 0;
+  int64_t turns = 0;
+  int64_t robot_cells = 0;    // robot-turns in the loss
+  int64_t factory_cells = 0;  // factory-turns in the loss
+  // Robot-turns left out, by rl::EncodingLoss (index 0 unused).
+  std::array<int64_t, rl::kNumEncodingLosses> lost = {};
+  int64_t masked = 0;  // robot and factory turns whose choice is masked
+  int64_t teacher_wins = 0;
+};
+
+struct BcRecordOptions {
+  std::string teacher = "ice_miner";
+  std::string opponent = "ice_miner";
+  int64_t first_seed = 0;  // map seeds first_seed, first_seed + 1, ...
+  int games = 1;           // the teacher plays player g % 2 in game g
+  int max_turns = 0;       // main-phase turns recorded per game; 0 = all
+};
+
+// Plays and records the games. InvalidArgument for unknown agent names or
+// bad options.
+absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
+    const rl::BatchedEnvConfig& env, const BcRecordOptions& options,
+    BcReport* report);
+
+struct BcStats {
+  double loss = 0;  // -log-probability per cell in the loss
+  double type_accuracy =
+      0;  // robot cells whose most likely type is the teacher's
+  int64_t cells = 0;
+};
+
+// One step on examples[indices] (all on the net's device): the mean
+// negative log-probability per cell; with `optimizer` also its gradient
+// step (null: evaluation only, no gradient).
+absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
+                               torch::optim::Optimizer* optimizer,
+                               const rl::Spec& spec,
+                               const std::vector<BcExample>& examples,
+                               const std::vector<int64_t>& indices);
+
+}  // namespace luxrl::learner
+
+#endif  // LUXRL_LEARNER_BC_H_

@@ -1,0 +1,134 @@
+#include "learner/bc.h"
+
+#include <cstdint>
+#include <cstdio>
+#include <numeric>
+#include <vector>
+
+#include "common/config/run_config.h"
+#include "common/rl/actions.h"
+#include "common/util/status_matchers.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "torch/torch.h"
+
+namespace luxrl::learner {
+namespace {
+
+proto::RunConfig TinyBcConfig() {
+  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
+      "", {"env.whole_cargo_transfers=true", "model.stage_channels=4",
+           "model.blocks_per_stage=1", "model.head_hidden=8",
+           "model.critic_hidden=8", "torch_threads=1"});
+  EXPECT_OK(config.status());
+  return config.value_or(proto::RunConfig());
+}
+
+// The examples hold the teacher's choices where they are exact and allowed,
+// and leave out (mask 0) and count the rest.
+TEST(BcTest, RecordedTurnsKeepExactChoicesAndCountTheRest) {
+  ASSERT_OK_AND_ASSIGN(rl::BatchedEnvConfig env,
+                       config::BatchedEnvConfigOf(TinyBcConfig()));
+  BcRecordOptions options;
+  options.teacher = "ice_miner";
+  options.opponent = "lichen_grower";
+  options.games = 2;
+  options.max_turns = 120;
+  BcReport report;
+  ASSERT_OK_AND_ASSIGN(std::vector<BcExample> examples,
+                       RecordScriptedGames(env, options, &report));
+  EXPECT_EQ(report.games, 2);
+  EXPECT_EQ(report.turns, 240);
+  ASSERT_EQ(examples.size(), 240u);
+  EXPECT_GT(report.robot_cells, 240);  // robots are built early
+  EXPECT_GT(report.factory_cells, 240);
+  ASSERT_OK_AND_ASSIGN(
+      rl::Spec spec,
+      rl::Spec::Create(env.env.map_size, env.features, env.actions));
+  int64_t robot_cells = 0, factory_cells = 0, non_noop = 0;
+  for (const BcExample& e : examples) {
+    for (int c = 0; c < spec.num_cells(); ++c) {
+      if (e.robot_mask[c] != 0) {
+        ++robot_cells;
+        const uint32_t type_bit = 1u << e.robot[c].type;
+        EXPECT_NE(e.robot_mask[c] & type_bit, 0u);
+        non_noop += e.robot[c].type != rl::kRobotNoop;
+      }
+      if (e.factory_mask[c] != 0) {
+        ++factory_cells;
+        EXPECT_NE(e.factory_mask[c] & (1u << e.factory[c]), 0u);
+      }
+    }
+  }
+  std::printf(
+      "recorded %lld turns: %lld robot and %lld factory cells in the "
+      "loss, %lld pickups and %lld masked choices left out\n",
+      static_cast<long long>(report.turns),
+      static_cast<long long>(report.robot_cells),
+      static_cast<long long>(report.factory_cells),
+      static_cast<long long>(
+          report.lost[static_cast<int>(rl::EncodingLoss::kPickup)]),
+      static_cast<long long>(report.masked));
+  EXPECT_EQ(robot_cells, report.robot_cells);
+  EXPECT_EQ(factory_cells, report.factory_cells);
+  EXPECT_GT(non_noop, robot_cells / 4);  // the teacher acts, not just waits
+  // With whole-cargo transfers the losses are pickups only (the engine-level
+  // check is EncodedAgentTest.ChoicesWithoutLossDoWhatTheScriptedActionsDo).
+  for (int l = 1; l < rl::kNumEncodingLosses; ++l) {
+    if (static_cast<rl::EncodingLoss>(l) == rl::EncodingLoss::kPickup) continue;
+    EXPECT_EQ(report.lost[l], 0)
+        << rl::EncodingLossName(static_cast<rl::EncodingLoss>(l));
+  }
+
+  options.games = 0;
+  EXPECT_FALSE(RecordScriptedGames(env, options, nullptr).ok());
+  options.games = 1;
+  options.teacher = "nobody";
+  EXPECT_FALSE(RecordScriptedGames(env, options, nullptr).ok());
+}
+
+// Cross-entropy steps on a fixed set lower its loss and raise the share of
+// robot cells whose most likely type is the teacher's.
+TEST(BcTest, LossDecreasesOnAFixedSet) {
+  torch::manual_seed(7);
+  at::set_num_threads(1);
+  const proto::RunConfig config = TinyBcConfig();
+  ASSERT_OK_AND_ASSIGN(rl::BatchedEnvConfig env,
+                       config::BatchedEnvConfigOf(config));
+  BcRecordOptions options;
+  options.games = 1;
+  options.max_turns = 60;
+  ASSERT_OK_AND_ASSIGN(std::vector<BcExample> examples,
+                       RecordScriptedGames(env, options, nullptr));
+  ASSERT_OK_AND_ASSIGN(
+      rl::Spec spec,
+      rl::Spec::Create(env.env.map_size, env.features, env.actions));
+  ASSERT_OK_AND_ASSIGN(nn::ModelShape shape, config::ModelShapeOf(config));
+  nn::PolicyNet net(shape);
+  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(3e-3));
+  // Every 4th turn from the 20th: robots exist and act.
+  std::vector<int64_t> batch;
+  for (int64_t i = 20; i < 60; i += 4) batch.push_back(i);
+  ASSERT_OK_AND_ASSIGN(BcStats before,
+                       BcStep(net, nullptr, spec, examples, batch));
+  ASSERT_GT(before.cells, 0);
+  for (int step = 0; step < 40; ++step) {
+    ASSERT_OK(BcStep(net, &adam, spec, examples, batch).status());
+  }
+  ASSERT_OK_AND_ASSIGN(BcStats after,
+                       BcStep(net, nullptr, spec, examples, batch));
+  std::printf("bc loss %.3f -> %.3f, type accuracy %.2f -> %.2f (%lld cells)\n",
+              before.loss, after.loss, before.type_accuracy,
+              after.type_accuracy, static_cast<long long>(before.cells));
+  EXPECT_EQ(after.cells, before.cells);
+  EXPECT_LT(after.loss, 0.6 * before.loss)
+      << before.loss << " -> " << after.loss;
+  EXPECT_GT(after.type_accuracy, before.type_accuracy);
+  EXPECT_GT(after.type_accuracy, 0.6);
+
+  EXPECT_FALSE(BcStep(net, nullptr, spec, examples, {}).ok());
+  EXPECT_FALSE(BcStep(net, nullptr, spec, examples, {1000}).ok());
+}
+
+}  // namespace
+}  // namespace luxrl::learner
