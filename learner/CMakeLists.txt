@@ -11,7 +11,9 @@ luxrl_cc_library(
   SRCS bc.cc
   HDRS bc.h
   DEPS nn_policy rl_actions rl_features rl_batched_env agents_scripted lux_mapgen
-       luxrl_status torch absl::status absl::statusor absl::strings
+       config_run config_text learner_checkpoint luxrl_metrics_log luxrl_clock
+       luxrl_file_system luxrl_status torch absl::status absl::statusor
+       absl::strings absl::str_format
 )
 
 # Learner ranks' collectives (c10d: TCPStore + ProcessGroupGloo).
@@ -83,7 +85,7 @@ luxrl_cc_binary(
 luxrl_cc_binary(
   NAME train_local
   SRCS train_local_main.cc
-  DEPS learner_trainer config_run_args
+  DEPS learner_trainer learner_bc config_run_args
 )
 
 # Critic diagnostics: explained variance next to its ceiling (README

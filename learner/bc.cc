@@ -1,8 +1,12 @@
 #include "learner/bc.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <numeric>
+#include <random>
 #include <string>
 #include <utility>
 #include <vector>
@@ -10,10 +14,17 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/agents/scripted_agent.h"
+#include "common/config/run_config.h"
+#include "common/config/text_config.h"
 #include "common/lux/mapgen.h"
+#include "common/metrics/metrics_log.h"
 #include "common/nn/distributions.h"
+#include "common/util/clock.h"
+#include "common/util/file_system.h"
 #include "common/util/status_macros.h"
+#include "learner/checkpoint.h"
 
 namespace luxrl::learner {
 namespace {
@@ -191,6 +202,154 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
                           static_cast<double>(robots);
   }
   return stats;
+}
+
+absl::Status RunBehaviourCloning(const proto::RunConfig& config,
+                                 std::ostream* console) {
+  RETURN_IF_ERROR(config::ValidateRunConfig(config));
+  const proto::BehaviourCloningConfig& bc = config.bc();
+  const std::string run_dir = config.logging().run_dir();
+  util::FileSystem* files = util::PosixFileSystem();
+  RETURN_IF_ERROR(files->CreateDir(run_dir));
+  const std::string checkpoints = run_dir + "/checkpoints";
+  if (HasCheckpoint(checkpoints, files)) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(run_dir,
+                     " already holds a checkpoint: behaviour cloning starts a "
+                     "run (use a new logging.run_dir)"));
+  }
+  if (config.torch_threads() > 0) at::set_num_threads(config.torch_threads());
+  auto say = [console](const std::string& line) {
+    if (console != nullptr) *console << "bc: " << line << "\n" << std::flush;
+  };
+  ASSIGN_OR_RETURN(rl::BatchedEnvConfig env,
+                   config::BatchedEnvConfigOf(config));
+  ASSIGN_OR_RETURN(rl::Spec spec, rl::Spec::Create(env.env.map_size,
+                                                   env.features, env.actions));
+  BcRecordOptions record;
+  record.teacher = bc.teacher();
+  record.opponent = bc.opponent();
+  record.first_seed = bc.first_seed();
+  record.games = bc.games();
+  record.max_turns = bc.max_turns();
+  const double t0 = util::MonotonicSeconds();
+  BcReport report;
+  ASSIGN_OR_RETURN(std::vector<BcExample> train,
+                   RecordScriptedGames(env, record, &report));
+  std::vector<BcExample> held_out;
+  BcReport held_out_report;
+  if (bc.held_out_games() > 0) {
+    record.first_seed = bc.first_seed() + bc.games();
+    record.games = bc.held_out_games();
+    ASSIGN_OR_RETURN(held_out,
+                     RecordScriptedGames(env, record, &held_out_report));
+  }
+  std::string lost;
+  for (int l = 1; l < rl::kNumEncodingLosses; ++l) {
+    if (report.lost[l] == 0) continue;
+    absl::StrAppend(&lost, lost.empty() ? "" : ", ",
+                    rl::EncodingLossName(static_cast<rl::EncodingLoss>(l)), " ",
+                    report.lost[l]);
+  }
+  say(absl::StrFormat(
+      "%s (teacher) vs %s: %d games, %d turns (teacher won %d) in %.1f s; in "
+      "the loss %d robot and %d factory turns; left out: %s%s%d masked; "
+      "held out: %d games, %d turns",
+      bc.teacher(), bc.opponent(), report.games, report.turns,
+      report.teacher_wins, util::MonotonicSeconds() - t0, report.robot_cells,
+      report.factory_cells, lost, lost.empty() ? "" : ", ", report.masked,
+      held_out_report.games, held_out_report.turns));
+
+  ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(config));
+  torch::manual_seed(static_cast<uint64_t>(config.env().seed()));
+  nn::PolicyNet net(shape);
+  torch::optim::Adam adam(net->parameters(),
+                          torch::optim::AdamOptions(bc.learning_rate()));
+
+  metrics::MetricsLogOptions log_options;
+  log_options.csv_path = run_dir + "/metrics_bc.csv";
+  log_options.columns = {"epoch", "bc_train_loss", "bc_heldout_loss",
+                         "bc_heldout_type_accuracy", "bc_seconds"};
+  log_options.step_column = "epoch";
+  if (config.logging().tensorboard()) {
+    log_options.tensorboard_dir = run_dir + "/tb_bc";
+  }
+  log_options.files = files;
+  ASSIGN_OR_RETURN(std::unique_ptr<metrics::MetricsLog> log,
+                   metrics::MetricsLog::Open(log_options, nullptr));
+
+  auto evaluate = [&]() -> absl::StatusOr<BcStats> {
+    BcStats total;
+    double loss_sum = 0, accuracy_sum = 0;
+    for (size_t i = 0; i < held_out.size();
+         i += static_cast<size_t>(bc.minibatch_size())) {
+      std::vector<int64_t> chunk;
+      for (size_t j = i;
+           j < std::min(held_out.size(),
+                        i + static_cast<size_t>(bc.minibatch_size()));
+           ++j) {
+        chunk.push_back(static_cast<int64_t>(j));
+      }
+      ASSIGN_OR_RETURN(BcStats s, BcStep(net, nullptr, spec, held_out, chunk));
+      loss_sum += s.loss * static_cast<double>(s.cells);
+      accuracy_sum += s.type_accuracy * static_cast<double>(s.cells);
+      total.cells += s.cells;
+    }
+    const double cells = static_cast<double>(std::max<int64_t>(1, total.cells));
+    total.loss = held_out.empty() ? std::nan("") : loss_sum / cells;
+    total.type_accuracy =
+        held_out.empty() ? std::nan("") : accuracy_sum / cells;
+    return total;
+  };
+
+  std::mt19937_64 rng(config.env().seed());
+  std::vector<int64_t> order(train.size());
+  std::iota(order.begin(), order.end(), 0);
+  ASSIGN_OR_RETURN(BcStats start, evaluate());
+  say(absl::StrFormat("epoch 0: held-out loss %.4f, type accuracy %.3f",
+                      start.loss, start.type_accuracy));
+  RETURN_IF_ERROR(log->Append({0, std::nan(""), start.loss, start.type_accuracy,
+                               util::MonotonicSeconds() - t0}));
+  for (int epoch = 1; epoch <= bc.epochs(); ++epoch) {
+    std::shuffle(order.begin(), order.end(), rng);
+    double loss_sum = 0;
+    int64_t cells = 0;
+    for (size_t i = 0; i < order.size();
+         i += static_cast<size_t>(bc.minibatch_size())) {
+      const std::vector<int64_t> batch(
+          order.begin() + static_cast<std::ptrdiff_t>(i),
+          order.begin() +
+              static_cast<std::ptrdiff_t>(std::min(
+                  order.size(), i + static_cast<size_t>(bc.minibatch_size()))));
+      ASSIGN_OR_RETURN(BcStats s, BcStep(net, &adam, spec, train, batch));
+      loss_sum += s.loss * static_cast<double>(s.cells);
+      cells += s.cells;
+    }
+    const double train_loss =
+        loss_sum / static_cast<double>(std::max<int64_t>(1, cells));
+    ASSIGN_OR_RETURN(BcStats held, evaluate());
+    say(absl::StrFormat(
+        "epoch %d: train loss %.4f | held-out loss %.4f, type accuracy %.3f | "
+        "%.0f s",
+        epoch, train_loss, held.loss, held.type_accuracy,
+        util::MonotonicSeconds() - t0));
+    RETURN_IF_ERROR(
+        log->Append({static_cast<double>(epoch), train_loss, held.loss,
+                     held.type_accuracy, util::MonotonicSeconds() - t0}));
+  }
+
+  TrainerState state;
+  state.model_fingerprint = config::ModelFingerprint(config);
+  state.config_hash = config::ConfigHash(config);
+  RETURN_IF_ERROR(
+      WriteCheckpoint(checkpoints, net, adam, state, /*keep=*/3, files));
+  RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
+                                         config::ToTextConfig(config)));
+  say(absl::StrCat(
+      "wrote ", checkpoints,
+      "/ckpt-00000000; continue with PPO: train_local (or "
+      "deploy/launch.sh local) with the same config and --resume"));
+  return absl::OkStatus();
 }
 
 }  // namespace luxrl::learner

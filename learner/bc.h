@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,7 @@
 #include "common/rl/batched_env.h"
 #include "common/rl/features.h"
 #include "common/rl/spec.h"
+#include "proto/config.pb.h"
 #include "torch/torch.h"
 
 namespace luxrl::learner {
@@ -77,6 +79,18 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
                                const rl::Spec& spec,
                                const std::vector<BcExample>& examples,
                                const std::vector<int64_t>& indices);
+
+// `train_local --bc`: records config.bc()'s games (training and held-out),
+// runs bc.epochs epochs of BcStep in shuffled minibatches (seeded by
+// env.seed), logs one row per epoch to run_dir/metrics_bc.csv (and tb_bc/
+// with logging.tensorboard: bc/train_loss, heldout_loss,
+// heldout_type_accuracy, seconds), then writes the update-0 checkpoint
+// that PPO continues with --resume (train_local or the learner). Only the
+// policy heads learn; the critic stays as initialised. FailedPrecondition
+// when run_dir already holds a checkpoint. Progress lines go to `console`
+// (may be null).
+absl::Status RunBehaviourCloning(const proto::RunConfig& config,
+                                 std::ostream* console);
 
 }  // namespace luxrl::learner
 

@@ -1,19 +1,31 @@
 #include "learner/bc.h"
 
+#include <unistd.h>
+
 #include <cstdint>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
 #include <numeric>
+#include <sstream>
+#include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "common/config/run_config.h"
+#include "common/metrics/testing/event_file_reader.h"
 #include "common/rl/actions.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "learner/trainer.h"
 #include "torch/torch.h"
 
 namespace luxrl::learner {
 namespace {
+
+using ::testing::HasSubstr;
 
 proto::RunConfig TinyBcConfig() {
   absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
@@ -128,6 +140,53 @@ TEST(BcTest, LossDecreasesOnAFixedSet) {
 
   EXPECT_FALSE(BcStep(net, nullptr, spec, examples, {}).ok());
   EXPECT_FALSE(BcStep(net, nullptr, spec, examples, {1000}).ok());
+}
+
+// train_local --bc's run: epochs logged (csv and TensorBoard), an update-0
+// checkpoint that PPO resumes, and a second --bc into the same folder is
+// refused.
+TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
+  const std::string run_dir =
+      absl::StrCat(::testing::TempDir(), "/bc_run_", getpid());
+  std::filesystem::remove_all(run_dir);
+  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
+      "", {"env.whole_cargo_transfers=true", "env.num_envs=2",
+           "ppo.num_steps=4", "ppo.minibatch_size=4", "ppo.update_epochs=1",
+           "model.stage_channels=4", "model.blocks_per_stage=1",
+           "model.head_hidden=8", "model.critic_hidden=8", "torch_threads=1",
+           "bc.games=1", "bc.held_out_games=1", "bc.max_turns=20",
+           "bc.epochs=2", "bc.minibatch_size=8", "logging.run_dir=" + run_dir});
+  ASSERT_OK(config.status());
+  std::ostringstream console;
+  ASSERT_OK(RunBehaviourCloning(*config, &console));
+  EXPECT_THAT(console.str(), HasSubstr("bc: ice_miner (teacher) vs ice_miner"));
+  EXPECT_THAT(console.str(), HasSubstr("epoch 2: train loss"));
+  std::ifstream csv(run_dir + "/metrics_bc.csv");
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(csv, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 4u);  // header, epochs 0..2
+  EXPECT_EQ(lines[0],
+            "epoch,bc_train_loss,bc_heldout_loss,bc_heldout_type_accuracy,"
+            "bc_seconds");
+  const auto scalars = metrics::testing::ScalarsInFolder(run_dir + "/tb_bc");
+  ASSERT_EQ(scalars.count("bc/heldout_loss"), 1u);
+  EXPECT_EQ(scalars.at("bc/heldout_loss").size(), 3u);
+  EXPECT_EQ(scalars.count("bc/train_loss"), 1u);
+  EXPECT_TRUE(
+      std::filesystem::exists(run_dir + "/checkpoints/ckpt-00000000/model.pt"));
+
+  TrainerOptions options;
+  options.config = *config;
+  options.resume = true;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  EXPECT_EQ(trainer->state().update, 0);
+  ASSERT_OK(trainer->RunUpdates(1));
+  EXPECT_EQ(trainer->state().update, 1);
+
+  const absl::Status again = RunBehaviourCloning(*config, nullptr);
+  EXPECT_TRUE(absl::IsFailedPrecondition(again)) << again;
+  std::filesystem::remove_all(run_dir);
 }
 
 }  // namespace

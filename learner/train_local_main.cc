@@ -1,12 +1,14 @@
 // train_local: self-play PPO in one process (learner/trainer.h).
 //
 //   train_local [--config FILE.textproto] [--set FIELD=VALUE]... [--resume]
-//               [--baseline uniform|untrained] [--print_config]
+//               [--baseline uniform|untrained] [--bc] [--print_config]
 //
 // --set overrides one field of the run config (proto/config.proto), e.g.
 // --set ppo.learning_rate=3e-4 --set model.stage_channels=32,64
 // --set logging.run_dir=runs/try2 --set max_minutes=10. Ctrl-C stops after
 // the update in progress and writes a checkpoint; --resume continues.
+// --bc clones config.bc's scripted teacher into a fresh run (learner/bc.h)
+// and writes the update-0 checkpoint that --resume then trains with PPO.
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -17,6 +19,7 @@
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
 #include "common/nn/policy_net.h"
+#include "learner/bc.h"
 #include "learner/trainer.h"
 
 namespace {
@@ -44,6 +47,10 @@ void Usage(std::FILE* out) {
       "network;\n"
       "                    both against themselves, metrics_NAME.csv\n"
       "  --random_policy   the same as --baseline uniform\n"
+      "  --bc              behaviour cloning of the scripted bc.teacher into "
+      "a\n"
+      "                    new run (metrics_bc.csv, an update-0 checkpoint);\n"
+      "                    then --resume continues it with PPO\n"
       "  --print_config    print the resolved config and exit\n",
       out);
 }
@@ -54,6 +61,7 @@ int main(int argc, char** argv) {
   luxrl::config::RunArgs args;
   luxrl::learner::TrainerOptions options;
   bool print_config = false;
+  bool bc = false;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto value = [&](const char* name) -> std::string {
@@ -86,6 +94,8 @@ int main(int argc, char** argv) {
         return 2;
       }
       options.baseline = *baseline;
+    } else if (arg == "--bc") {
+      bc = true;
     } else if (arg == "--print_config") {
       print_config = true;
     } else if (arg == "-h" || arg == "--help") {
@@ -98,6 +108,14 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  if (bc &&
+      (options.resume || options.baseline != luxrl::learner::Baseline::kNone)) {
+    std::fprintf(stderr,
+                 "train_local: --bc starts a new run; it takes neither "
+                 "--resume nor --baseline\n");
+    Usage(stderr);
+    return 2;
+  }
   absl::StatusOr<luxrl::proto::RunConfig> config =
       luxrl::config::LoadRunConfig(args.config_path, args.overrides);
   if (!config.ok()) {
@@ -107,6 +125,17 @@ int main(int argc, char** argv) {
   }
   if (print_config) {
     std::cout << luxrl::config::ToTextConfig(*config);
+    return 0;
+  }
+  if (bc) {
+    luxrl::nn::RetainFreedCpuMemory();
+    const absl::Status cloned =
+        luxrl::learner::RunBehaviourCloning(*config, &std::cout);
+    if (!cloned.ok()) {
+      std::fprintf(stderr, "train_local: --bc: %s\n",
+                   cloned.ToString().c_str());
+      return 1;
+    }
     return 0;
   }
   options.config = *config;

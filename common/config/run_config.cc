@@ -195,6 +195,26 @@ void CheckActor(const proto::ActorConfig& a, Errors& errors) {
                     std::max(1, a.retry_initial_ms()));
 }
 
+void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
+                           Errors& errors) {
+  const std::vector<std::string>& known = agents::ScriptedAgentNames();
+  for (const auto& [field, name] :
+       {std::pair<const char*, std::string>{"bc.teacher", b.teacher()},
+        {"bc.opponent", b.opponent()}}) {
+    if (std::find(known.begin(), known.end(), name) == known.end()) {
+      errors.Add(absl::StrCat(field, ": \"", name, "\" is no scripted agent (",
+                              absl::StrJoin(known, ", "), ")"));
+    }
+  }
+  errors.IntRange("bc.games", b.games(), 1, 100000);
+  errors.IntRange("bc.held_out_games", b.held_out_games(), 0, 100000);
+  errors.IntRange("bc.first_seed", b.first_seed(), 0, int64_t{1} << 40);
+  errors.IntAtLeast("bc.max_turns", b.max_turns(), 0);
+  errors.IntRange("bc.epochs", b.epochs(), 0, 100000);
+  errors.IntRange("bc.minibatch_size", b.minibatch_size(), 1, 100000);
+  errors.Positive("bc.learning_rate", b.learning_rate());
+}
+
 void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
   errors.IntAtLeast("evaluation.every_updates", e.every_updates(), 0);
   errors.IntAtLeast("evaluation.games_per_actor", e.games_per_actor(), 1);
@@ -308,6 +328,7 @@ absl::Status ValidateRunConfig(const proto::RunConfig& config) {
   CheckLogging(config.logging(), errors);
   CheckActor(config.actor(), errors);
   CheckEvaluation(config.evaluation(), errors);
+  CheckBehaviourCloning(config.bc(), errors);
   CheckLearner(config.learner(), errors);
   CheckCluster(config.cluster(), errors);
   CheckLimits(config, errors);
@@ -426,6 +447,7 @@ std::string ConfigHash(const proto::RunConfig& config) {
   effective.clear_max_minutes();
   effective.clear_torch_threads();
   effective.clear_device();
+  effective.clear_bc();  // how the warm start was made, not how the run plays
   config::MaterializeDefaults(effective);
   return Fnv1a64Hex(config::ToTextConfig(effective));
 }

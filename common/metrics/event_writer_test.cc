@@ -150,6 +150,8 @@ TEST(TensorBoardTagTest, GroupsTheMetricsColumns) {
   EXPECT_EQ(TensorBoardTag("league_top_expose"), "league/top_expose");
   EXPECT_EQ(TensorBoardTag("env_steps"), "progress/env_steps");
   EXPECT_EQ(TensorBoardTag("something_new"), "metrics/something_new");
+  EXPECT_EQ(TensorBoardTag("bc_heldout_loss"), "bc/heldout_loss");
+  EXPECT_EQ(TensorBoardTag("epoch"), "progress/epoch");
   EXPECT_EQ(TensorBoardTag("eval_"), "metrics/eval_");
 }
 

@@ -37,7 +37,8 @@ std::string TensorBoardTag(std::string_view column) {
   };
   for (const Prefix& p :
        {Prefix{"eval_", "eval"}, Prefix{"dropped_", "dropped"},
-        Prefix{"league_", "league"}, Prefix{"lag_", "actors"}}) {
+        Prefix{"league_", "league"}, Prefix{"lag_", "actors"},
+        Prefix{"bc_", "bc"}}) {
     if (absl::StartsWith(name, std::string(p.prefix)) &&
         name.size() > p.prefix.size()) {
       const std::string_view rest = column.substr(p.prefix.size());
@@ -63,7 +64,8 @@ std::string TensorBoardTag(std::string_view column) {
     group = "actors";
   } else if (OneOf(column, {"pool_size", "learner_entry"})) {
     group = "league";
-  } else if (OneOf(column, {"update", "env_steps", "sparse", "game"})) {
+  } else if (OneOf(column,
+                   {"update", "env_steps", "sparse", "game", "epoch"})) {
     group = "progress";
   }
   return absl::StrCat(group, "/", name);

@@ -26,7 +26,8 @@ namespace luxrl::metrics {
 // ice/water), eval/ (win rates vs each scripted anchor), ppo/ (losses,
 // entropy, KL, clipping), throughput/ (steps/s, seconds per phase),
 // actors/ (policy lag, queue, live actors), dropped/ (segments dropped, per
-// reason), league/ (pool size, ratings), progress/ (update, env steps);
+// reason), league/ (pool size, ratings), bc/ (behaviour cloning's
+// bc_* columns), progress/ (update, env steps, epoch);
 // anything else metrics/<column>.
 std::string TensorBoardTag(std::string_view column);
 
