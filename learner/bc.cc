@@ -97,7 +97,13 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
                           e.robot.data(), loss.data());
         for (int c = 0; c < cells; ++c) {
           if (e.robot_mask[c] != 0) {
-            if (loss[c] != rl::EncodingLoss::kNone) {
+            if (loss[c] == rl::EncodingLoss::kPickup &&
+                options.approximate_pickups &&
+                e.robot[c].type == rl::kRobotPickup &&
+                RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
+              ++r.approximate_pickups;
+              ++r.robot_cells;
+            } else if (loss[c] != rl::EncodingLoss::kNone) {
               ++r.lost[static_cast<int>(loss[c])];
               e.robot_mask[c] = 0;
             } else if (!RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
@@ -253,12 +259,13 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   }
   say(absl::StrFormat(
       "%s (teacher) vs %s: %d games, %d turns (teacher won %d) in %.1f s; in "
-      "the loss %d robot and %d factory turns; left out: %s%s%d masked; "
-      "held out: %d games, %d turns",
+      "the loss %d robot (%d approximate pickups) and %d factory turns; left "
+      "out: %s%s%d masked; held out: %d games, %d turns",
       bc.teacher(), bc.opponent(), report.games, report.turns,
       report.teacher_wins, util::MonotonicSeconds() - t0, report.robot_cells,
-      report.factory_cells, lost, lost.empty() ? "" : ", ", report.masked,
-      held_out_report.games, held_out_report.turns));
+      report.approximate_pickups, report.factory_cells, lost,
+      lost.empty() ? "" : ", ", report.masked, held_out_report.games,
+      held_out_report.turns));
 
   ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(config));
   torch::manual_seed(static_cast<uint64_t>(config.env().seed()));

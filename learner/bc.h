@@ -47,6 +47,9 @@ struct BcReport {
   // Robot-turns left out, by rl::EncodingLoss (index 0 unused).
   std::array<int64_t, rl::kNumEncodingLosses> lost = {};
   int64_t masked = 0;  // robot and factory turns whose choice is masked
+  // Power pickups of less than a full battery kept in the loss as the
+  // pickup choice (which fills it; BcRecordOptions.approximate_pickups).
+  int64_t approximate_pickups = 0;
   int64_t teacher_wins = 0;
 };
 
@@ -56,6 +59,11 @@ struct BcRecordOptions {
   int64_t first_seed = 0;  // map seeds first_seed, first_seed + 1, ...
   int games = 1;           // the teacher plays player g % 2 in game g
   int max_turns = 0;       // main-phase turns recorded per game; 0 = all
+  // A power pickup of another amount than a full battery is learnt as the
+  // pickup choice (the nearest the space has) instead of left out: the
+  // scripted agents pick up power on most trips, and without it the cloned
+  // policy would never learn to.
+  bool approximate_pickups = true;
 };
 
 // Plays and records the games. InvalidArgument for unknown agent names or

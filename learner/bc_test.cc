@@ -46,9 +46,22 @@ TEST(BcTest, RecordedTurnsKeepExactChoicesAndCountTheRest) {
   options.opponent = "lichen_grower";
   options.games = 2;
   options.max_turns = 120;
+  BcReport exact;
+  options.approximate_pickups = false;
+  ASSERT_OK(RecordScriptedGames(env, options, &exact).status());
+  options.approximate_pickups = true;
   BcReport report;
   ASSERT_OK_AND_ASSIGN(std::vector<BcExample> examples,
                        RecordScriptedGames(env, options, &report));
+  // Power pickups of part of a battery: left out, or kept as the pickup
+  // choice and counted.
+  const int kPickup = static_cast<int>(rl::EncodingLoss::kPickup);
+  EXPECT_GT(exact.lost[kPickup], 0);
+  EXPECT_EQ(exact.approximate_pickups, 0);
+  EXPECT_GT(report.approximate_pickups, 0);
+  EXPECT_EQ(report.approximate_pickups + report.lost[kPickup],
+            exact.lost[kPickup]);
+  EXPECT_EQ(report.robot_cells, exact.robot_cells + report.approximate_pickups);
   EXPECT_EQ(report.games, 2);
   EXPECT_EQ(report.turns, 240);
   ASSERT_EQ(examples.size(), 240u);
@@ -73,13 +86,14 @@ TEST(BcTest, RecordedTurnsKeepExactChoicesAndCountTheRest) {
     }
   }
   std::printf(
-      "recorded %lld turns: %lld robot and %lld factory cells in the "
-      "loss, %lld pickups and %lld masked choices left out\n",
+      "recorded %lld turns: %lld robot (%lld approximate pickups) and %lld "
+      "factory cells in the loss, %lld pickups and %lld masked choices left "
+      "out\n",
       static_cast<long long>(report.turns),
       static_cast<long long>(report.robot_cells),
+      static_cast<long long>(report.approximate_pickups),
       static_cast<long long>(report.factory_cells),
-      static_cast<long long>(
-          report.lost[static_cast<int>(rl::EncodingLoss::kPickup)]),
+      static_cast<long long>(report.lost[kPickup]),
       static_cast<long long>(report.masked));
   EXPECT_EQ(robot_cells, report.robot_cells);
   EXPECT_EQ(factory_cells, report.factory_cells);
