@@ -27,29 +27,6 @@
 #include "learner/checkpoint.h"
 
 namespace luxrl::learner {
-namespace {
-
-constexpr uint32_t Bit(rl::RobotComponent c, int i) {
-  return 1u << (rl::kRobotComponentOffset[static_cast<int>(c)] + i);
-}
-
-// Whether every component the choice's type uses is allowed by `mask`.
-bool RobotChoiceAllowed(const rl::RobotChoice& c, uint32_t mask) {
-  using rl::RobotComponent;
-  if ((mask & Bit(RobotComponent::kType, c.type)) == 0) return false;
-  if (c.type == rl::kRobotMove) {
-    return (mask & Bit(RobotComponent::kMoveDirection, c.move_direction)) != 0;
-  }
-  if (c.type == rl::kRobotTransfer) {
-    return (mask & Bit(RobotComponent::kTransferDirection,
-                       c.transfer_direction)) != 0 &&
-           (mask & Bit(RobotComponent::kAmount, c.amount)) != 0 &&
-           (mask & Bit(RobotComponent::kResource, c.resource)) != 0;
-  }
-  return true;
-}
-
-}  // namespace
 
 absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
     const rl::BatchedEnvConfig& env, const BcRecordOptions& options,
@@ -100,13 +77,13 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
             if (loss[c] == rl::EncodingLoss::kPickup &&
                 options.approximate_pickups &&
                 e.robot[c].type == rl::kRobotPickup &&
-                RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
+                rl::RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
               ++r.approximate_pickups;
               ++r.robot_cells;
             } else if (loss[c] != rl::EncodingLoss::kNone) {
               ++r.lost[static_cast<int>(loss[c])];
               e.robot_mask[c] = 0;
-            } else if (!RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
+            } else if (!rl::RobotChoiceAllowed(e.robot[c], e.robot_mask[c])) {
               ++r.masked;
               e.robot_mask[c] = 0;
             } else {

@@ -208,6 +208,23 @@ int64_t TransferAmount(const Spec& spec, const lux::Unit& unit, int r, int k,
 
 }  // namespace
 
+bool RobotChoiceAllowed(const RobotChoice& c, uint32_t mask) {
+  if (c.type < 0 || c.type >= kRobotActionTypes ||
+      (mask & Bit(RobotComponent::kType, c.type)) == 0) {
+    return false;
+  }
+  if (c.type == kRobotMove) {
+    return (mask & Bit(RobotComponent::kMoveDirection, c.move_direction)) != 0;
+  }
+  if (c.type == kRobotTransfer) {
+    return (mask & Bit(RobotComponent::kTransferDirection,
+                       c.transfer_direction)) != 0 &&
+           (mask & Bit(RobotComponent::kAmount, c.amount)) != 0 &&
+           (mask & Bit(RobotComponent::kResource, c.resource)) != 0;
+  }
+  return true;
+}
+
 void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
                   ActionMasks& masks, const MaskOptions& options) {
   const lux::State& s = game.state();

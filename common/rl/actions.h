@@ -58,6 +58,11 @@ struct MaskOptions {
 void ComputeMasks(const Spec& spec, const lux::Game& game, int player,
                   ActionMasks& masks, const MaskOptions& options = {});
 
+// Whether `mask` (a robot cell's bits from ComputeMasks) allows every
+// component that `choice`'s type uses (the components log-probabilities
+// count, nn/distributions.h).
+bool RobotChoiceAllowed(const RobotChoice& choice, uint32_t mask);
+
 // Decodes per-cell choices (arrays of spec.num_cells(), indexed y * W + x) into
 // the player's main-phase action: one single-action queue per acting robot, one
 // action per acting factory.
