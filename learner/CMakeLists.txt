@@ -10,7 +10,8 @@ luxrl_cc_library(
   NAME learner_bc
   SRCS bc.cc
   HDRS bc.h
-  DEPS nn_policy rl_actions rl_features rl_batched_env agents_scripted lux_mapgen
+  DEPS nn_policy rl_actions rl_features rl_batched_env agents_policy
+       agents_scripted lux_mapgen
        config_run config_text learner_checkpoint luxrl_metrics_log luxrl_clock
        luxrl_file_system luxrl_status torch absl::status absl::statusor
        absl::strings absl::str_format

@@ -15,6 +15,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
@@ -57,7 +58,12 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
     while (!game.done() &&
            (options.max_turns == 0 || turns < options.max_turns)) {
       lux::JointAction joint;
-      joint[teacher_side] = teacher->Act(game, teacher_side);
+      // The teacher acts every turn, also when it only labels: the scripted
+      // agents may keep state across the turns of a game.
+      const lux::PlayerAction label = teacher->Act(game, teacher_side);
+      joint[teacher_side] = options.driver == nullptr
+                                ? label
+                                : options.driver->Act(game, teacher_side);
       joint[1 - teacher_side] = opponent->Act(game, 1 - teacher_side);
       if (game.phase() == lux::Phase::kMain) {
         ++turns;
@@ -68,10 +74,10 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
         e.factory_mask = masks.factory;
         e.robot.assign(cells, rl::RobotChoice{});
         e.factory.assign(cells, rl::kFactoryNoop);
-        rl::EncodeActions(spec, game, teacher_side, joint[teacher_side],
-                          e.robot.data(), e.factory.data());
-        rl::CheckEncoding(spec, game, teacher_side, joint[teacher_side],
-                          e.robot.data(), loss.data());
+        rl::EncodeActions(spec, game, teacher_side, label, e.robot.data(),
+                          e.factory.data());
+        rl::CheckEncoding(spec, game, teacher_side, label, e.robot.data(),
+                          loss.data());
         for (int c = 0; c < cells; ++c) {
           if (e.robot_mask[c] != 0) {
             if (loss[c] == rl::EncodingLoss::kPickup &&
@@ -105,6 +111,7 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
     }
     ++r.games;
     r.turns += turns;
+    if (!game.state().factories[teacher_side].empty()) ++r.survived;
     if (last.done &&
         last.rewards[teacher_side] > last.rewards[1 - teacher_side]) {
       ++r.teacher_wins;
@@ -252,8 +259,14 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
 
   metrics::MetricsLogOptions log_options;
   log_options.csv_path = run_dir + "/metrics_bc.csv";
-  log_options.columns = {"epoch", "bc_train_loss", "bc_heldout_loss",
-                         "bc_heldout_type_accuracy", "bc_seconds"};
+  log_options.columns = {"epoch",
+                         "bc_train_loss",
+                         "bc_heldout_loss",
+                         "bc_heldout_type_accuracy",
+                         "bc_seconds",
+                         "bc_train_turns",
+                         "bc_student_turns",
+                         "bc_student_survival"};
   log_options.step_column = "epoch";
   if (config.logging().tensorboard()) {
     log_options.tensorboard_dir = run_dir + "/tb_bc";
@@ -287,14 +300,14 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   };
 
   std::mt19937_64 rng(config.env().seed());
-  std::vector<int64_t> order(train.size());
-  std::iota(order.begin(), order.end(), 0);
-  ASSIGN_OR_RETURN(BcStats start, evaluate());
-  say(absl::StrFormat("epoch 0: held-out loss %.4f, type accuracy %.3f",
-                      start.loss, start.type_accuracy));
-  RETURN_IF_ERROR(log->Append({0, std::nan(""), start.loss, start.type_accuracy,
-                               util::MonotonicSeconds() - t0}));
-  for (int epoch = 1; epoch <= bc.epochs(); ++epoch) {
+  std::vector<int64_t> order;
+  int epoch = 0;
+  // One shuffled pass over `train`, its held-out evaluation and its row;
+  // `student` holds the DAgger round's games (null before the rounds).
+  auto run_epoch = [&](const BcReport* student) -> absl::Status {
+    ++epoch;
+    order.resize(train.size());
+    std::iota(order.begin(), order.end(), 0);
     std::shuffle(order.begin(), order.end(), rng);
     double loss_sum = 0;
     int64_t cells = 0;
@@ -312,14 +325,66 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     const double train_loss =
         loss_sum / static_cast<double>(std::max<int64_t>(1, cells));
     ASSIGN_OR_RETURN(BcStats held, evaluate());
+    const double nan = std::nan("");
+    const double student_turns = student == nullptr
+                                     ? nan
+                                     : static_cast<double>(student->turns) /
+                                           static_cast<double>(student->games);
+    const double student_survival =
+        student == nullptr ? nan
+                           : static_cast<double>(student->survived) /
+                                 static_cast<double>(student->games);
     say(absl::StrFormat(
-        "epoch %d: train loss %.4f | held-out loss %.4f, type accuracy %.3f | "
-        "%.0f s",
-        epoch, train_loss, held.loss, held.type_accuracy,
+        "epoch %d: train loss %.4f on %d turns | held-out loss %.4f, type "
+        "accuracy %.3f | %.0f s",
+        epoch, train_loss, train.size(), held.loss, held.type_accuracy,
         util::MonotonicSeconds() - t0));
-    RETURN_IF_ERROR(
-        log->Append({static_cast<double>(epoch), train_loss, held.loss,
-                     held.type_accuracy, util::MonotonicSeconds() - t0}));
+    return log->Append({static_cast<double>(epoch), train_loss, held.loss,
+                        held.type_accuracy, util::MonotonicSeconds() - t0,
+                        static_cast<double>(train.size()), student_turns,
+                        student_survival});
+  };
+  ASSIGN_OR_RETURN(BcStats start, evaluate());
+  say(absl::StrFormat("epoch 0: held-out loss %.4f, type accuracy %.3f",
+                      start.loss, start.type_accuracy));
+  RETURN_IF_ERROR(log->Append({0, std::nan(""), start.loss, start.type_accuracy,
+                               util::MonotonicSeconds() - t0,
+                               static_cast<double>(train.size()), std::nan(""),
+                               std::nan("")}));
+  for (int e = 0; e < bc.epochs(); ++e) RETURN_IF_ERROR(run_epoch(nullptr));
+
+  // DAgger rounds: the student plays, the teacher labels.
+  int64_t next_seed = bc.first_seed() + bc.games() + bc.held_out_games();
+  for (int round = 1; round <= bc.dagger_rounds(); ++round) {
+    nn::PolicyNet copy(shape);
+    RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
+    agents::PolicyAgentOptions student_options;
+    student_options.config = config;
+    student_options.seed = static_cast<uint64_t>(config.env().seed() + round);
+    student_options.name = "student";
+    ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> student,
+                     agents::MakePolicyAgentOfNet(copy, student_options));
+    record.first_seed = next_seed;
+    record.games = bc.dagger_games();
+    record.driver = student.get();
+    next_seed += bc.dagger_games();
+    BcReport round_report;
+    ASSIGN_OR_RETURN(std::vector<BcExample> more,
+                     RecordScriptedGames(env, record, &round_report));
+    say(absl::StrFormat(
+        "dagger round %d: the student played %d games (seeds %d..%d), "
+        "survived %d, %.0f main-phase turns per game; %d robot turns "
+        "labelled",
+        round, round_report.games, record.first_seed, next_seed - 1,
+        round_report.survived,
+        static_cast<double>(round_report.turns) /
+            static_cast<double>(round_report.games),
+        round_report.robot_cells));
+    train.insert(train.end(), std::make_move_iterator(more.begin()),
+                 std::make_move_iterator(more.end()));
+    for (int e = 0; e < bc.dagger_epochs(); ++e) {
+      RETURN_IF_ERROR(run_epoch(&round_report));
+    }
   }
 
   TrainerState state;

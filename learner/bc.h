@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/agents/scripted_agent.h"
 #include "common/nn/policy_net.h"
 #include "common/rl/actions.h"
 #include "common/rl/batched_env.h"
@@ -51,6 +52,8 @@ struct BcReport {
   // pickup choice (which fills it; BcRecordOptions.approximate_pickups).
   int64_t approximate_pickups = 0;
   int64_t teacher_wins = 0;
+  // Games in which the recorded side still had a factory at the end.
+  int64_t survived = 0;
 };
 
 struct BcRecordOptions {
@@ -64,6 +67,10 @@ struct BcRecordOptions {
   // scripted agents pick up power on most trips, and without it the cloned
   // policy would never learn to.
   bool approximate_pickups = true;
+  // DAgger: when set, `driver` plays the teacher's side and the teacher only
+  // labels the turns it reaches (the states the student visits, where its
+  // mistakes lead). Not owned; null: the teacher plays.
+  agents::Agent* driver = nullptr;
 };
 
 // Plays and records the games. InvalidArgument for unknown agent names or
@@ -93,8 +100,12 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 // env.seed), logs one row per epoch to run_dir/metrics_bc.csv (and tb_bc/
 // with logging.tensorboard: bc/train_loss, heldout_loss,
 // heldout_type_accuracy, seconds), then writes the update-0 checkpoint
-// that PPO continues with --resume (train_local or the learner). Only the
-// policy heads learn; the critic stays as initialised. FailedPrecondition
+// that PPO continues with --resume (train_local or the learner). With
+// bc.dagger_rounds, each round then plays bc.dagger_games games in which the
+// current policy (sampling) drives the teacher's side and the teacher labels
+// the turns, adds them to the training set and runs bc.dagger_epochs more
+// epochs; the round's rows also log the student's survival and turns. Only
+// the policy heads learn; the critic stays as initialised. FailedPrecondition
 // when run_dir already holds a checkpoint. Progress lines go to `console`
 // (may be null).
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,

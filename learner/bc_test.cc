@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "common/agents/scripted_agent.h"
 #include "common/config/run_config.h"
 #include "common/metrics/testing/event_file_reader.h"
 #include "common/rl/actions.h"
@@ -113,6 +115,38 @@ TEST(BcTest, RecordedTurnsKeepExactChoicesAndCountTheRest) {
   EXPECT_FALSE(RecordScriptedGames(env, options, nullptr).ok());
 }
 
+// DAgger: a driver plays the teacher's side and the teacher only labels.
+// Driven by "idle", no robot is ever built, yet the labels hold the
+// teacher's heavy builds on the states idle leaves it.
+TEST(BcTest, ADriverPlaysAndTheTeacherLabels) {
+  ASSERT_OK_AND_ASSIGN(rl::BatchedEnvConfig env,
+                       config::BatchedEnvConfigOf(TinyBcConfig()));
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<agents::Agent> idle,
+                       agents::MakeScriptedAgent("idle", 3));
+  BcRecordOptions options;
+  options.teacher = "ice_miner";
+  options.opponent = "idle";
+  options.games = 2;
+  options.max_turns = 30;
+  options.driver = idle.get();
+  BcReport report;
+  ASSERT_OK_AND_ASSIGN(std::vector<BcExample> examples,
+                       RecordScriptedGames(env, options, &report));
+  ASSERT_EQ(examples.size(), 60u);
+  EXPECT_EQ(report.robot_cells, 0);  // idle builds nothing
+  EXPECT_EQ(report.survived, 2);     // 30 turns: the factories live
+  int64_t heavy_labels = 0;
+  for (const BcExample& e : examples) {
+    for (size_t c = 0; c < e.factory.size(); ++c) {
+      heavy_labels +=
+          e.factory_mask[c] != 0 && e.factory[c] == rl::kFactoryBuildHeavy;
+    }
+  }
+  // ice_miner builds one heavy per factory as soon as it can; with nothing
+  // built it asks again on every turn.
+  EXPECT_GT(heavy_labels, 30);
+}
+
 // Cross-entropy steps on a fixed set lower its loss and raise the share of
 // robot cells whose most likely type is the teacher's.
 TEST(BcTest, LossDecreasesOnAFixedSet) {
@@ -169,22 +203,33 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
            "model.stage_channels=4", "model.blocks_per_stage=1",
            "model.head_hidden=8", "model.critic_hidden=8", "torch_threads=1",
            "bc.games=1", "bc.held_out_games=1", "bc.max_turns=20",
-           "bc.epochs=2", "bc.minibatch_size=8", "logging.run_dir=" + run_dir});
+           "bc.epochs=2", "bc.minibatch_size=8", "bc.dagger_rounds=1",
+           "bc.dagger_games=1", "logging.run_dir=" + run_dir});
   ASSERT_OK(config.status());
   std::ostringstream console;
   ASSERT_OK(RunBehaviourCloning(*config, &console));
   EXPECT_THAT(console.str(), HasSubstr("bc: ice_miner (teacher) vs ice_miner"));
   EXPECT_THAT(console.str(), HasSubstr("epoch 2: train loss"));
+  EXPECT_THAT(console.str(),
+              HasSubstr("dagger round 1: the student played 1 games"));
+  EXPECT_THAT(console.str(), HasSubstr("epoch 3: train loss"));
   std::ifstream csv(run_dir + "/metrics_bc.csv");
   std::vector<std::string> lines;
   for (std::string line; std::getline(csv, line);) lines.push_back(line);
-  ASSERT_EQ(lines.size(), 4u);  // header, epochs 0..2
+  ASSERT_EQ(lines.size(), 5u);  // header, epochs 0..2, the DAgger epoch 3
   EXPECT_EQ(lines[0],
             "epoch,bc_train_loss,bc_heldout_loss,bc_heldout_type_accuracy,"
-            "bc_seconds");
+            "bc_seconds,bc_train_turns,bc_student_turns,bc_student_survival");
+  // The student's game (20 turns at most) joins the training set.
+  const std::vector<std::string> before = absl::StrSplit(lines[3], ',');
+  const std::vector<std::string> after = absl::StrSplit(lines[4], ',');
+  ASSERT_EQ(after.size(), 8u);
+  EXPECT_EQ(before[6], "nan");
+  EXPECT_EQ(std::stod(after[5]), std::stod(before[5]) + 20);
+  EXPECT_EQ(std::stod(after[6]), 20);
   const auto scalars = metrics::testing::ScalarsInFolder(run_dir + "/tb_bc");
   ASSERT_EQ(scalars.count("bc/heldout_loss"), 1u);
-  EXPECT_EQ(scalars.at("bc/heldout_loss").size(), 3u);
+  EXPECT_EQ(scalars.at("bc/heldout_loss").size(), 4u);
   EXPECT_EQ(scalars.count("bc/train_loss"), 1u);
   EXPECT_TRUE(
       std::filesystem::exists(run_dir + "/checkpoints/ckpt-00000000/model.pt"));

@@ -213,6 +213,9 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
   errors.IntRange("bc.epochs", b.epochs(), 0, 100000);
   errors.IntRange("bc.minibatch_size", b.minibatch_size(), 1, 100000);
   errors.Positive("bc.learning_rate", b.learning_rate());
+  errors.IntRange("bc.dagger_rounds", b.dagger_rounds(), 0, 100000);
+  errors.IntRange("bc.dagger_games", b.dagger_games(), 1, 100000);
+  errors.IntRange("bc.dagger_epochs", b.dagger_epochs(), 0, 100000);
 }
 
 void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
