@@ -32,10 +32,12 @@ namespace luxrl::learner {
 absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
     const rl::BatchedEnvConfig& env, const BcRecordOptions& options,
     BcReport* report) {
-  if (options.games < 1 || options.max_turns < 0) {
+  if (options.games < 1 || options.max_turns < 0 ||
+      !(options.turn_fraction > 0 && options.turn_fraction <= 1)) {
     return absl::InvalidArgumentError(absl::StrCat(
         "behaviour cloning: games ", options.games, " (at least 1), max_turns ",
-        options.max_turns, " (0 or more)"));
+        options.max_turns, " (0 or more), turn_fraction ",
+        options.turn_fraction, " (in (0, 1])"));
   }
   ASSIGN_OR_RETURN(rl::Spec spec, rl::Spec::Create(env.env.map_size,
                                                    env.features, env.actions));
@@ -55,6 +57,8 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
     ASSIGN_OR_RETURN(lux::Game game, lux::ResetGame(env.env, seed));
     int turns = 0;
     lux::StepResult last;
+    std::mt19937_64 keep_rng(static_cast<uint64_t>(seed));
+    std::bernoulli_distribution keep(options.turn_fraction);
     while (!game.done() &&
            (options.max_turns == 0 || turns < options.max_turns)) {
       lux::JointAction joint;
@@ -65,8 +69,9 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
                                 ? label
                                 : options.driver->Act(game, teacher_side);
       joint[1 - teacher_side] = opponent->Act(game, 1 - teacher_side);
-      if (game.phase() == lux::Phase::kMain) {
-        ++turns;
+      const bool main_phase = game.phase() == lux::Phase::kMain;
+      if (main_phase) ++turns;
+      if (main_phase && keep(keep_rng)) {
         BcExample e;
         e.planes = rl::EncodePlanes(spec, game, teacher_side);
         rl::ComputeMasks(spec, game, teacher_side, masks, env.masks);
@@ -222,6 +227,7 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   record.first_seed = bc.first_seed();
   record.games = bc.games();
   record.max_turns = bc.max_turns();
+  record.turn_fraction = bc.turn_fraction();
   const double t0 = util::MonotonicSeconds();
   BcReport report;
   ASSIGN_OR_RETURN(std::vector<BcExample> train,

@@ -71,6 +71,11 @@ struct BcRecordOptions {
   // labels the turns it reaches (the states the student visits, where its
   // mistakes lead). Not owned; null: the teacher plays.
   agents::Agent* driver = nullptr;
+  // The share of main-phase turns kept as examples (each turn drawn with
+  // this probability, seeded by the game's seed): consecutive turns are
+  // near copies, and many maps at a fraction of their turns generalise
+  // better than a few maps whole at the same training cost.
+  double turn_fraction = 1.0;
 };
 
 // Plays and records the games. InvalidArgument for unknown agent names or

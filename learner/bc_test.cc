@@ -108,6 +108,22 @@ TEST(BcTest, RecordedTurnsKeepExactChoicesAndCountTheRest) {
         << rl::EncodingLossName(static_cast<rl::EncodingLoss>(l));
   }
 
+  // A quarter of the turns, drawn per turn: the same games, fewer examples,
+  // the same draw each time.
+  options.turn_fraction = 0.25;
+  BcReport sampled;
+  ASSERT_OK_AND_ASSIGN(std::vector<BcExample> some,
+                       RecordScriptedGames(env, options, &sampled));
+  EXPECT_EQ(sampled.turns, 240);
+  EXPECT_GT(some.size(), 30u);
+  EXPECT_LT(some.size(), 90u);
+  ASSERT_OK_AND_ASSIGN(std::vector<BcExample> again,
+                       RecordScriptedGames(env, options, nullptr));
+  EXPECT_EQ(again.size(), some.size());
+  options.turn_fraction = 0;
+  EXPECT_FALSE(RecordScriptedGames(env, options, nullptr).ok());
+  options.turn_fraction = 1;
+
   options.games = 0;
   EXPECT_FALSE(RecordScriptedGames(env, options, nullptr).ok());
   options.games = 1;

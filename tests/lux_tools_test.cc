@@ -123,6 +123,11 @@ TEST(LuxMatchProcessTest, PlaysBothSidesAndCountsTheGames) {
       << r;
   EXPECT_THAT(r.out, HasSubstr("wins 4  draws 0  losses 0")) << r;
   EXPECT_THAT(r.out, HasSubstr("Wilson 95%: 0.510 - 1.000")) << r;
+  // idle's factories die of thirst near turn 150, which ends the games.
+  EXPECT_THAT(r.out, HasSubstr("ice_miner survived 4 of 4 games (1.000, "
+                               "Wilson 95%: 0.510 - 1.000; a factory alive at "
+                               "the end), 0 of them to turn 1000"))
+      << r;
   std::ifstream in(csv);
   std::string line;
   std::vector<std::string> rows;

@@ -390,6 +390,9 @@ int Main(int argc, char** argv) {
   }
   int wins = 0, draws = 0, losses = 0;
   double turns = 0, lichen[2] = {0, 0}, factories[2] = {0, 0};
+  // Games that a ends with a factory alive (the issue-17 survival goal):
+  // all, and those that went the full length.
+  int survived = 0, survived_full_length = 0;
   for (size_t g = 0; g < games.size(); ++g) {
     const Played& p = games[g];
     if (!p.outcome.ok()) {
@@ -420,6 +423,12 @@ int Main(int argc, char** argv) {
     lichen[0] += static_cast<double>(o.lichen[a]);
     lichen[1] += static_cast<double>(o.lichen[b]);
     factories[0] += o.factories[a];
+    if (o.factories[a] > 0 && !o.failed[a]) {
+      ++survived;
+      if (o.turns >= lux::EnvConfig().max_episode_length) {
+        ++survived_full_length;
+      }
+    }
     factories[1] += o.factories[b];
     if (csv.is_open()) {
       csv << g << "," << p.seed << "," << a << "," << winner << "," << o.turns
@@ -465,6 +474,12 @@ int Main(int argc, char** argv) {
       "alive %s %.2f, %s %.2f\n",
       turns / n, flags.a.c_str(), lichen[0] / n, flags.b.c_str(), lichen[1] / n,
       flags.a.c_str(), factories[0] / n, flags.b.c_str(), factories[1] / n);
+  const Interval survival = WilsonInterval(survived, n);
+  std::printf(
+      "  %s survived %d of %d games (%.3f, Wilson 95%%: %.3f - %.3f; a "
+      "factory alive at the end), %d of them to turn %d\n",
+      flags.a.c_str(), survived, flags.games, survived / n, survival.low,
+      survival.high, survived_full_length, lux::EnvConfig().max_episode_length);
   return 0;
 }
 

@@ -216,6 +216,10 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
   errors.IntRange("bc.dagger_rounds", b.dagger_rounds(), 0, 100000);
   errors.IntRange("bc.dagger_games", b.dagger_games(), 1, 100000);
   errors.IntRange("bc.dagger_epochs", b.dagger_epochs(), 0, 100000);
+  if (!(b.turn_fraction() > 0 && b.turn_fraction() <= 1)) {
+    errors.Add(absl::StrCat("bc.turn_fraction must be in (0, 1], got ",
+                            b.turn_fraction()));
+  }
 }
 
 void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
