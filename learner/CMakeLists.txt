@@ -12,7 +12,8 @@ luxrl_cc_library(
   HDRS bc.h
   DEPS nn_policy rl_actions rl_features rl_batched_env agents_policy
        agents_scripted lux_mapgen
-       config_run config_text learner_checkpoint luxrl_metrics_log luxrl_clock
+       config_run config_text learner_checkpoint learner_trainer league_pool
+       luxrl_metrics_log luxrl_clock
        luxrl_file_system luxrl_status torch absl::status absl::statusor
        absl::strings absl::str_format
 )

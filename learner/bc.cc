@@ -25,7 +25,9 @@
 #include "common/util/clock.h"
 #include "common/util/file_system.h"
 #include "common/util/status_macros.h"
+#include "league/league.h"
 #include "learner/checkpoint.h"
+#include "learner/trainer.h"
 
 namespace luxrl::learner {
 
@@ -400,6 +402,25 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
       WriteCheckpoint(checkpoints, net, adam, state, /*keep=*/3, files));
   RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
                                          config::ToTextConfig(config)));
+  // The cloned policy goes into the run's league as the learner's update-0
+  // snapshot (after the checkpoint, as Trainer::Update orders them), where
+  // the resumed PPO run adopts it, plays it as an opponent, and
+  // lux_match --league can name it.
+  ASSIGN_OR_RETURN(league::LeagueConfig league_config,
+                   config::LeagueConfigOf(config));
+  league::OpenOptions open;
+  open.config = league_config;
+  open.fs = files;
+  ASSIGN_OR_RETURN(std::unique_ptr<league::League> league,
+                   league::League::Open(run_dir + "/league", open));
+  league::CheckpointInfo info;
+  info.player_id = std::string(kLearnerPlayerId);
+  info.policy_version = 0;
+  info.config_hash = state.config_hash;
+  ASSIGN_OR_RETURN(const int64_t entry,
+                   league->Register(info, nn::SerializeWeights(net)));
+  say(absl::StrCat("registered the policy in ", run_dir, "/league as entry ",
+                   entry));
   say(absl::StrCat(
       "wrote ", checkpoints,
       "/ckpt-00000000; continue with PPO: train_local (or "

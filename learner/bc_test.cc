@@ -256,6 +256,11 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
                        Trainer::Create(options));
   EXPECT_EQ(trainer->state().update, 0);
+  // The cloned policy is the run's update-0 league snapshot, adopted.
+  EXPECT_THAT(console.str(), HasSubstr("registered the policy in " + run_dir +
+                                       "/league as entry "));
+  EXPECT_EQ(trainer->state().snapshots, 1);
+  EXPECT_GE(trainer->state().latest_snapshot_id, 0);
   ASSERT_OK(trainer->RunUpdates(1));
   EXPECT_EQ(trainer->state().update, 1);
 

@@ -349,6 +349,34 @@ TEST(LuxMatchProcessTest, PlaysLeagueEntries) {
   EXPECT_EQ(server->Wait().exit_code, 0);
 }
 
+// deploy/evaluate.sh plays an agent against each opponent with lux_match
+// and prints one table row per opponent (record, win rate and survival with
+// their intervals), keeping each match's output; bad arguments exit 2.
+TEST(EvaluateScriptTest, PrintsARowPerOpponentAndKeepsTheLogs) {
+  ScopedTestFolder folder;
+  const std::string script = LUXRL_REPO_DIR "/deploy/evaluate.sh";
+  const std::string out = folder.path() + "/eval";
+  const std::string build = "LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR;
+  ProcessResult r = RunProcess({"env", build, "bash", script, "ice_miner",
+                                "--games", "2", "--opponents", "idle,random",
+                                "--threads", "1", "--out", out});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  // 2 of 2 won and survived: Wilson 95% from 0.342.
+  EXPECT_THAT(r.out, HasSubstr("| idle           |     2 | 2-0-0     | 1.000 "
+                               "[0.342, 1.000]  | 1.000 [0.342, 1.000]  |"))
+      << r;
+  EXPECT_THAT(r.out, HasSubstr("| random         |     2 | 2-0-0     |")) << r;
+  for (const char* name : {"vs_idle.txt", "vs_idle.csv", "vs_random.txt"}) {
+    EXPECT_TRUE(std::filesystem::exists(out + "/" + name)) << name;
+  }
+  r = RunProcess({"env", build, "bash", script, "ice_miner", "--games", "x"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  r = RunProcess({"env", build, "bash", script, "nobody", "--games", "1",
+                  "--opponents", "idle", "--out", out});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_THAT(r.err, HasSubstr("lux_match against idle failed")) << r;
+}
+
 // deploy/package_agent.sh packs a checkpoint with lux_agent and every
 // library it loads; the unpacked submission plays as the runner starts it
 // (`python main.py` in its folder) and as Kaggle does (main.agent_fn called

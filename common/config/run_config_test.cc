@@ -131,6 +131,27 @@ TEST(RunConfigDeploy, SmallConfigLoads) {
   EXPECT_LE(c.ppo().minibatch_size(), c.env().num_envs() * c.ppo().num_steps());
 }
 
+// The behaviour-cloning config is the small one with the teacher's placement
+// and transfers and a bc section.
+TEST(RunConfigDeploy, BcConfigLoads) {
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig bc,
+                       LoadRunConfig(ConfigPath("bc.textproto"), {}));
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig small,
+                       LoadRunConfig(ConfigPath("small.textproto"), {}));
+  EXPECT_EQ(bc.env().placement(), "improved");
+  EXPECT_TRUE(bc.env().whole_cargo_transfers());
+  EXPECT_EQ(bc.bc().teacher(), "lichen_grower");
+  EXPECT_EQ(bc.bc().dagger_rounds(), 4);
+  EXPECT_DOUBLE_EQ(bc.bc().turn_fraction(), 0.1);
+  EXPECT_EQ(bc.logging().run_dir(), "runs/bc");
+  bc.clear_bc();
+  bc.mutable_env()->clear_placement();
+  bc.mutable_env()->clear_whole_cargo_transfers();
+  bc.mutable_logging()->clear_run_dir();
+  small.mutable_logging()->clear_run_dir();
+  EXPECT_EQ(bc.DebugString(), small.DebugString());
+}
+
 TEST(RunConfigDeploy, PaperConfigLoads) {
   ASSERT_OK_AND_ASSIGN(proto::RunConfig c,
                        LoadRunConfig(ConfigPath("paper.textproto"), {}));
@@ -174,12 +195,14 @@ TEST(RunConfigDeploy, LoadValidatesAfterTheOverrides) {
 }
 
 TEST(RunConfigDeploy, DeviceAndLearnerRankFieldsAreValidated) {
-  EXPECT_THAT(LoadRunConfig("", {"device=gpu"}),
-              StatusIs(kInvalid, HasSubstr("device must be \"cpu\" or \"cuda\"")));
+  EXPECT_THAT(
+      LoadRunConfig("", {"device=gpu"}),
+      StatusIs(kInvalid, HasSubstr("device must be \"cpu\" or \"cuda\"")));
   EXPECT_THAT(LoadRunConfig("", {"learner.peer_timeout_seconds=0"}),
               StatusIs(kInvalid, HasSubstr("learner.peer_timeout_seconds")));
-  EXPECT_THAT(LoadRunConfig("", {"learner.weight_check_every_updates=-1"}),
-              StatusIs(kInvalid, HasSubstr("learner.weight_check_every_updates")));
+  EXPECT_THAT(
+      LoadRunConfig("", {"learner.weight_check_every_updates=-1"}),
+      StatusIs(kInvalid, HasSubstr("learner.weight_check_every_updates")));
   ASSERT_OK_AND_ASSIGN(proto::RunConfig c, LoadRunConfig("", {"device=cuda"}));
   EXPECT_EQ(c.device(), "cuda");
   EXPECT_EQ(c.learner().weight_check_every_updates(), 10);

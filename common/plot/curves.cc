@@ -330,6 +330,15 @@ std::vector<PanelSpec> ChoosePanels(const MetricsTable& table) {
              Series("league_learner_expose", "learner")}));
   add(Panel("League pool", {Series("league_pool_size", "entries"),
                             Series("pool_size", "entries")}));
+  // Behaviour cloning (metrics_bc.csv, learner/bc.h).
+  add(Panel("BC loss", {Series("bc_train_loss", "train"),
+                        Series("bc_heldout_loss", "held out")}));
+  add(Panel("BC type accuracy",
+            {Series("bc_heldout_type_accuracy", "held out")},
+            /*unit_range=*/true));
+  add(Panel("DAgger student survival", {Series("bc_student_survival")},
+            /*unit_range=*/true));
+  add(Panel("DAgger student turns", {Series("bc_student_turns")}));
   return panels;
 }
 
@@ -396,6 +405,9 @@ absl::StatusOr<XData> ChooseX(const MetricsTable& table, XAxis axis) {
              (axis == XAxis::kAuto && has_values("update"))) {
     column = "update";
     data.name = "update";
+  } else if (axis == XAxis::kAuto && has_values("epoch")) {
+    column = "epoch";  // metrics_bc.csv
+    data.name = "epoch";
   } else {
     data.name = "row";
   }

@@ -82,7 +82,7 @@ struct CurveOptions {
   int width = 1500;
   int height = 1000;
   // kAuto: env_steps when the table has it with some value, else update,
-  // else the row number.
+  // else epoch (metrics_bc.csv), else the row number.
   XAxis x_axis = XAxis::kAuto;
   std::string title;  // the header line's left part
 };

@@ -483,6 +483,18 @@ TEST(PanelsTest, FollowTheColumnsPresent) {
           "update,league_top_expose,league_pool_size,foo\n1,2,3,4\n", "m"));
   EXPECT_THAT(Titles(ChoosePanels(other)),
               ElementsAre("League rating (mu-3sd)", "League pool"));
+  // Behaviour cloning's metrics_bc.csv.
+  ASSERT_OK_AND_ASSIGN(
+      MetricsTable bc,
+      ParseMetricsCsv("epoch,bc_train_loss,bc_heldout_loss,bc_heldout_type_"
+                      "accuracy,bc_seconds,bc_train_turns,bc_student_turns,bc_"
+                      "student_survival\n0,nan,1.7,0.1,8,100,nan,nan\n1,0.8,"
+                      "0.7,0.8,200,100,nan,nan\n2,0.6,0.6,0.85,400,120,353,0."
+                      "1\n",
+                      "m"));
+  EXPECT_THAT(Titles(ChoosePanels(bc)),
+              ElementsAre("BC loss", "BC type accuracy",
+                          "DAgger student survival", "DAgger student turns"));
   ASSERT_OK_AND_ASSIGN(MetricsTable unknown,
                        ParseMetricsCsv("update,foo\n1,2\n", "m"));
   EXPECT_THAT(Titles(ChoosePanels(unknown)), ::testing::IsEmpty());
@@ -528,6 +540,26 @@ TEST(RenderTest, EmptyConstantAndNaNColumnsRender) {
     EXPECT_EQ(image.width, 640) << csv;
     EXPECT_GT(CountDistinctColours(image), 2) << csv;
   }
+}
+
+// metrics_bc.csv has neither env_steps nor update: its epochs are the x axis
+// (the same values under another name are plotted by row, 1, 2, 3, with
+// other tick labels than the epochs 0, 10, 20).
+TEST(RenderTest, BehaviourCloningEpochsAreTheXAxis) {
+  auto render = [](const std::string& x_column) {
+    absl::StatusOr<MetricsTable> table = ParseMetricsCsv(
+        x_column +
+            ",bc_train_loss,bc_heldout_loss\n0,nan,1.7\n10,0.8,0.7\n"
+            "20,0.6,0.6\n",
+        "m");
+    EXPECT_TRUE(table.ok()) << table.status();
+    absl::StatusOr<Canvas> canvas = RenderCurves(*table, CurveOptions());
+    EXPECT_TRUE(canvas.ok()) << canvas.status();
+    return canvas->EncodePng();
+  };
+  const std::string by_epoch = render("epoch");
+  EXPECT_GT(CountDistinctColours(DecodePng(by_epoch)), 2);
+  EXPECT_NE(by_epoch, render("not_an_axis"));
 }
 
 TEST(RenderTest, RejectsBadSizesAndAMissingXColumn) {
