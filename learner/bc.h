@@ -100,19 +100,20 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
                                const std::vector<BcExample>& examples,
                                const std::vector<int64_t>& indices);
 
-// `train_local --bc`: records config.bc()'s games (training and held-out),
-// runs bc.epochs epochs of BcStep in shuffled minibatches (seeded by
-// env.seed), logs one row per epoch to run_dir/metrics_bc.csv (and tb_bc/
-// with logging.tensorboard: bc/train_loss, heldout_loss,
-// heldout_type_accuracy, seconds), then writes the update-0 checkpoint
-// that PPO continues with --resume (train_local or the learner). With
-// bc.dagger_rounds, each round then plays bc.dagger_games games in which the
-// current policy (sampling) drives the teacher's side and the teacher labels
-// the turns, adds them to the training set and runs bc.dagger_epochs more
-// epochs; the round's rows also log the student's survival and turns. Only
-// the policy heads learn; the critic stays as initialised. FailedPrecondition
-// when run_dir already holds a checkpoint. Progress lines go to `console`
-// (may be null).
+// `train_local --bc`: records config.bc()'s games (training and held-out;
+// bc.turn_fraction of their turns), runs bc.epochs epochs of BcStep in
+// shuffled minibatches (seeded by env.seed), then bc.dagger_rounds DAgger
+// rounds: bc.dagger_games games in which the current policy (sampling)
+// drives the teacher's side and the teacher labels the turns, added to the
+// training set, then bc.dagger_epochs more epochs. One row per epoch goes to
+// run_dir/metrics_bc.csv (and tb_bc/ with logging.tensorboard): losses,
+// held-out type accuracy, seconds, training turns, and after a round its
+// student's turns and survival. At the end it writes the update-0
+// checkpoint that PPO continues with --resume (train_local or the learner)
+// and registers the policy in run_dir/league as the learner's update-0
+// snapshot, which the resumed run adopts. Only the policy heads learn; the
+// critic stays as initialised. FailedPrecondition when run_dir already holds
+// a checkpoint. Progress lines go to `console` (may be null).
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                                  std::ostream* console);
 
