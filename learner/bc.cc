@@ -25,7 +25,6 @@
 #include "common/util/clock.h"
 #include "common/util/file_system.h"
 #include "common/util/status_macros.h"
-#include "league/league.h"
 #include "learner/checkpoint.h"
 #include "learner/trainer.h"
 
@@ -406,19 +405,10 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   // snapshot (after the checkpoint, as Trainer::Update orders them), where
   // the resumed PPO run adopts it, plays it as an opponent, and
   // lux_match --league can name it.
-  ASSIGN_OR_RETURN(league::LeagueConfig league_config,
-                   config::LeagueConfigOf(config));
-  league::OpenOptions open;
-  open.config = league_config;
-  open.fs = files;
   ASSIGN_OR_RETURN(std::unique_ptr<league::League> league,
-                   league::League::Open(run_dir + "/league", open));
-  league::CheckpointInfo info;
-  info.player_id = std::string(kLearnerPlayerId);
-  info.policy_version = 0;
-  info.config_hash = state.config_hash;
+                   OpenRunLeague(config, files));
   ASSIGN_OR_RETURN(const int64_t entry,
-                   league->Register(info, nn::SerializeWeights(net)));
+                   RegisterLearnerSnapshot(*league, state, net));
   say(absl::StrCat("registered the policy in ", run_dir, "/league as entry ",
                    entry));
   say(absl::StrCat(

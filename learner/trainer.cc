@@ -148,6 +148,27 @@ util::FileSystem* Trainer::files() const {
                                          : util::PosixFileSystem();
 }
 
+absl::StatusOr<std::unique_ptr<league::League>> OpenRunLeague(
+    const proto::RunConfig& config, util::FileSystem* fs) {
+  ASSIGN_OR_RETURN(league::LeagueConfig league_config,
+                   config::LeagueConfigOf(config));
+  league::OpenOptions open;
+  open.config = league_config;
+  open.fs = fs;
+  return league::League::Open(config.logging().run_dir() + "/league", open);
+}
+
+absl::StatusOr<int64_t> RegisterLearnerSnapshot(league::League& league,
+                                                const TrainerState& state,
+                                                nn::PolicyNet& net) {
+  league::CheckpointInfo info;
+  info.player_id = std::string(kLearnerPlayerId);
+  info.policy_version = state.update;
+  info.env_steps = state.env_steps;
+  info.config_hash = state.config_hash;
+  return league.Register(info, nn::SerializeWeights(net));
+}
+
 bool Trainer::SnapshotUpdate(int64_t update) const {
   return update % options_.config.self_play().snapshot_every_updates() == 0;
 }
@@ -253,12 +274,7 @@ absl::Status Trainer::Init() {
   }
 
   if (learning()) {
-    ASSIGN_OR_RETURN(league::LeagueConfig league_config,
-                     config::LeagueConfigOf(c));
-    league::OpenOptions open;
-    open.config = league_config;
-    open.fs = options_.file_system;
-    ASSIGN_OR_RETURN(league_, league::League::Open(run_dir + "/league", open));
+    ASSIGN_OR_RETURN(league_, OpenRunLeague(c, options_.file_system));
     ASSIGN_OR_RETURN(league::SamplerConfig sampler, config::SamplerConfigOf(c));
     auto pool = std::make_unique<PoolOpponentSource>(
         league_.get(), std::move(sampler), shape, sum_all);
@@ -339,13 +355,7 @@ absl::Status Trainer::ReconcileLeague() {
 }
 
 absl::Status Trainer::RegisterSnapshot() {
-  league::CheckpointInfo info;
-  info.player_id = std::string(kLearnerPlayerId);
-  info.policy_version = state_.update;
-  info.env_steps = state_.env_steps;
-  info.config_hash = state_.config_hash;
-  ASSIGN_OR_RETURN(int64_t id,
-                   league_->Register(info, nn::SerializeWeights(net_)));
+  ASSIGN_OR_RETURN(int64_t id, RegisterLearnerSnapshot(*league_, state_, net_));
   state_.latest_snapshot_id = id;
   ++state_.snapshots;
   if (pool_opponents_ != nullptr) {

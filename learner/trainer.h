@@ -62,6 +62,17 @@ namespace luxrl::learner {
 // The league player id of the learner's snapshots.
 inline constexpr std::string_view kLearnerPlayerId = "main";
 
+// The run's in-process league, <run_dir>/league, with the config's league
+// settings (created when absent).
+absl::StatusOr<std::unique_ptr<league::League>> OpenRunLeague(
+    const proto::RunConfig& config, util::FileSystem* fs);
+
+// Registers `net` as the learner's snapshot of `state`'s update (player
+// kLearnerPlayerId, its env steps and config hash); returns the entry's id.
+absl::StatusOr<int64_t> RegisterLearnerSnapshot(league::League& league,
+                                                const TrainerState& state,
+                                                nn::PolicyNet& net);
+
 enum class Baseline { kNone, kUniform, kUntrained };
 // "uniform" / "untrained" (InvalidArgument listing them otherwise).
 absl::StatusOr<Baseline> ParseBaseline(std::string_view name);

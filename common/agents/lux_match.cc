@@ -393,6 +393,7 @@ int Main(int argc, char** argv) {
   // Games that a ends with a factory alive (the issue-17 survival goal):
   // all, and those that went the full length.
   int survived = 0, survived_full_length = 0;
+  const int full_length = lux::EnvConfig().max_episode_length;
   for (size_t g = 0; g < games.size(); ++g) {
     const Played& p = games[g];
     if (!p.outcome.ok()) {
@@ -425,7 +426,7 @@ int Main(int argc, char** argv) {
     factories[0] += o.factories[a];
     if (o.factories[a] > 0 && !o.failed[a]) {
       ++survived;
-      if (o.turns >= lux::EnvConfig().max_episode_length) {
+      if (o.turns >= full_length) {
         ++survived_full_length;
       }
     }
@@ -479,7 +480,7 @@ int Main(int argc, char** argv) {
       "  %s survived %d of %d games (%.3f, Wilson 95%%: %.3f - %.3f; a "
       "factory alive at the end), %d of them to turn %d\n",
       flags.a.c_str(), survived, flags.games, survived / n, survival.low,
-      survival.high, survived_full_length, lux::EnvConfig().max_episode_length);
+      survival.high, survived_full_length, full_length);
   return 0;
 }
 
