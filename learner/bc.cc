@@ -374,6 +374,9 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     record.first_seed = next_seed;
     record.games = bc.dagger_games();
     record.driver = student.get();
+    if (bc.has_dagger_turn_fraction()) {
+      record.turn_fraction = bc.dagger_turn_fraction();
+    }
     next_seed += bc.dagger_games();
     BcReport round_report;
     ASSIGN_OR_RETURN(std::vector<BcExample> more,

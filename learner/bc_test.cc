@@ -220,7 +220,8 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
            "model.head_hidden=8", "model.critic_hidden=8", "torch_threads=1",
            "bc.games=1", "bc.held_out_games=1", "bc.max_turns=20",
            "bc.epochs=2", "bc.minibatch_size=8", "bc.dagger_rounds=1",
-           "bc.dagger_games=1", "logging.run_dir=" + run_dir});
+           "bc.dagger_games=1", "bc.turn_fraction=0.5",
+           "bc.dagger_turn_fraction=1", "logging.run_dir=" + run_dir});
   ASSERT_OK(config.status());
   std::ostringstream console;
   ASSERT_OK(RunBehaviourCloning(*config, &console));
@@ -236,11 +237,15 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   EXPECT_EQ(lines[0],
             "epoch,bc_train_loss,bc_heldout_loss,bc_heldout_type_accuracy,"
             "bc_seconds,bc_train_turns,bc_student_turns,bc_student_survival");
-  // The student's game (20 turns at most) joins the training set.
+  // The student's game (20 turns at most) joins the training set, all of
+  // its turns (dagger_turn_fraction 1), where the teacher's game kept about
+  // half (turn_fraction 0.5).
   const std::vector<std::string> before = absl::StrSplit(lines[3], ',');
   const std::vector<std::string> after = absl::StrSplit(lines[4], ',');
   ASSERT_EQ(after.size(), 8u);
   EXPECT_EQ(before[6], "nan");
+  EXPECT_GT(std::stod(before[5]), 0);
+  EXPECT_LT(std::stod(before[5]), 20);
   EXPECT_EQ(std::stod(after[5]), std::stod(before[5]) + 20);
   EXPECT_EQ(std::stod(after[6]), 20);
   const auto scalars = metrics::testing::ScalarsInFolder(run_dir + "/tb_bc");

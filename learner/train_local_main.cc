@@ -146,10 +146,13 @@ int main(int argc, char** argv) {
   absl::StatusOr<luxrl::nn::ModelShape> shape =
       luxrl::config::ModelShapeOf(*config);
   if (shape.ok()) {
-    std::printf("train_local: model %s, %lld parameters, %.3f GMAC/forward\n",
-                shape->ToString().c_str(),
-                static_cast<long long>(luxrl::nn::ParameterCount(*shape)),
-                luxrl::nn::MacsPerForward(*shape) / 1e9);
+    std::printf(
+        "train_local: model %s, %lld parameters, %.3f GMAC/forward, "
+        "receptive field %d cells\n",
+        shape->ToString().c_str(),
+        static_cast<long long>(luxrl::nn::ParameterCount(*shape)),
+        luxrl::nn::MacsPerForward(*shape) / 1e9,
+        luxrl::nn::ReceptiveField(*shape));
   }
   absl::StatusOr<std::unique_ptr<luxrl::learner::Trainer>> trainer =
       luxrl::learner::Trainer::Create(options);

@@ -220,6 +220,11 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
     errors.Add(absl::StrCat("bc.turn_fraction must be in (0, 1], got ",
                             b.turn_fraction()));
   }
+  if (b.has_dagger_turn_fraction() &&
+      !(b.dagger_turn_fraction() > 0 && b.dagger_turn_fraction() <= 1)) {
+    errors.Add(absl::StrCat("bc.dagger_turn_fraction must be in (0, 1], got ",
+                            b.dagger_turn_fraction()));
+  }
 }
 
 void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {

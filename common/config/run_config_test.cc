@@ -143,6 +143,7 @@ TEST(RunConfigDeploy, BcConfigLoads) {
   EXPECT_EQ(bc.bc().teacher(), "lichen_grower");
   EXPECT_EQ(bc.bc().dagger_rounds(), 4);
   EXPECT_DOUBLE_EQ(bc.bc().turn_fraction(), 0.1);
+  EXPECT_DOUBLE_EQ(bc.bc().dagger_turn_fraction(), 0.5);
   EXPECT_EQ(bc.logging().run_dir(), "runs/bc");
   bc.clear_bc();
   bc.mutable_env()->clear_placement();
@@ -492,6 +493,9 @@ TEST(RunConfigValidate, RejectsEachBadField) {
       {"model.preset=huge", "model"},
       {"model.stage_channels=0", "model"},
       {"model.head_hidden=0", "model"},
+      {"model.encoder=densenet", "model.encoder"},
+      {"bc.turn_fraction=0", "bc.turn_fraction"},
+      {"bc.dagger_turn_fraction=1.5", "bc.dagger_turn_fraction"},
       {"reward.dense_until_env_steps=-1", "reward.dense_until_env_steps"},
       {"ppo.learning_rate=-1e-3", "ppo.learning_rate"},
       {"ppo.anneal_env_steps=-1", "ppo.anneal_env_steps"},

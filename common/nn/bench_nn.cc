@@ -1,7 +1,7 @@
 // Throughput of PolicyNet (forward, forward + backward) and of the masked
 // action distributions, on CPU and, when torch sees one, on CUDA.
 //
-//   bench_nn [--presets small,paper] [--batches 8,64] [--iters N]
+//   bench_nn [--presets small,unet,paper] [--batches 8,64] [--iters N]
 //            [--warmup N] [--dist_batches 64,256] [--size 48] [--planes 17]
 //            [--devices cpu,cuda] [--threads N] [--retain_memory 0|1]
 //            [--mkldnn 0|1] [--progress auto|bar|lines|off]
@@ -34,7 +34,7 @@ namespace luxrl::nn {
 namespace {
 
 struct Flags {
-  std::vector<std::string> presets = {"small", "paper"};
+  std::vector<std::string> presets = {"small", "unet", "paper"};
   std::vector<int> batches = {8, 64};
   std::vector<int> dist_batches = {64, 256};
   std::vector<std::string> devices = {"cpu", "cuda"};
@@ -50,9 +50,9 @@ struct Flags {
 };
 
 constexpr char kUsage[] =
-    "usage: bench_nn [--presets small,paper] [--batches 8,64] [--iters N]\n"
-    "                [--warmup N] [--dist_batches 64,256] [--size 48] "
-    "[--planes 17]\n"
+    "usage: bench_nn [--presets small,unet,paper] [--batches 8,64]\n"
+    "                [--iters N] [--warmup N] [--dist_batches 64,256]\n"
+    "                [--size 48] [--planes 17]\n"
     "                [--devices cpu,cuda] [--threads N] [--retain_memory 0|1]\n"
     "                [--mkldnn 0|1] [--progress MODE]\n";
 

@@ -40,6 +40,18 @@ ModelShape PaperPreset() {
   return shape;
 }
 
+ModelShape UNetPreset() {
+  ModelShape shape;
+  shape.encoder = EncoderKind::kUNet;
+  shape.stage_channels = {32, 48, 64, 96};
+  shape.blocks_per_stage = 1;
+  shape.up_blocks = 1;
+  shape.se_reduction = 16;
+  shape.head_hidden = 32;
+  shape.critic_hidden = 64;
+  return shape;
+}
+
 absl::Status CheckRange(const char* name, int value, int lo, int hi) {
   if (value < lo || value > hi) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -78,6 +90,10 @@ absl::Status Validate(const ModelShape& shape) {
       !s.ok()) {
     return s;
   }
+  if (absl::Status s = CheckRange("up_blocks", shape.up_blocks, 0, kMaxBlocks);
+      !s.ok()) {
+    return s;
+  }
   if (absl::Status s =
           CheckRange("se_reduction", shape.se_reduction, 1, kMaxChannels);
       !s.ok()) {
@@ -96,6 +112,20 @@ int64_t Conv(int64_t in, int64_t out, int64_t k) {  // weights + bias
 }
 int64_t Linear(int64_t in, int64_t out) { return in * out + out; }
 
+int64_t SeBlockParameters(int64_t c, int se_reduction) {
+  const int64_t se_hidden = std::max<int64_t>(1, c / se_reduction);
+  return 2 * Conv(c, c, 3) + Linear(c, se_hidden) + Linear(se_hidden, c);
+}
+
+// MACs of one SE block on `cells` cells (two 3x3 convs and the SE linears).
+int64_t SeBlockMacs(int64_t c, int se_reduction, int64_t cells) {
+  const int64_t se_hidden = std::max<int64_t>(1, c / se_reduction);
+  return 2 * c * c * 9 * cells + 2 * c * se_hidden;
+}
+
+// Stride-2 3x3 convs with padding 1 give ceil(size / 2).
+int Halved(int size) { return (size + 1) / 2; }
+
 }  // namespace
 
 bool ModelShape::operator==(const ModelShape& other) const {
@@ -105,7 +135,9 @@ bool ModelShape::operator==(const ModelShape& other) const {
          se_reduction == other.se_reduction &&
          head_hidden == other.head_hidden &&
          critic_hidden == other.critic_hidden &&
-         critic_scaled_pool == other.critic_scaled_pool;
+         critic_scaled_pool == other.critic_scaled_pool &&
+         encoder == other.encoder &&
+         (encoder != EncoderKind::kUNet || up_blocks == other.up_blocks);
 }
 
 std::string ModelShape::ToString() const {
@@ -114,10 +146,13 @@ std::string ModelShape::ToString() const {
   for (int c : stage_channels) {
     stages.push_back(absl::StrCat(c, "x", blocks_per_stage));
   }
-  return absl::StrCat("in=", in_channels, " ", height, "x", width, " stages=[",
-                      absl::StrJoin(stages, ","), "] se=", se_reduction,
-                      " head=", head_hidden, " critic=", critic_hidden,
-                      critic_scaled_pool ? " pool=scaled_mean" : "");
+  const bool unet = encoder == EncoderKind::kUNet;
+  return absl::StrCat(
+      "in=", in_channels, " ", height, "x", width, unet ? " unet" : "",
+      " stages=[", absl::StrJoin(stages, ","), "]",
+      unet ? absl::StrCat(" up=", up_blocks) : "", " se=", se_reduction,
+      " head=", head_hidden, " critic=", critic_hidden,
+      critic_scaled_pool ? " pool=scaled_mean" : "");
 }
 
 absl::StatusOr<ModelShape> ResolveModelShape(const proto::ModelConfig& config,
@@ -129,10 +164,24 @@ absl::StatusOr<ModelShape> ResolveModelShape(const proto::ModelConfig& config,
     shape = SmallPreset();
   } else if (preset == "paper") {
     shape = PaperPreset();
+  } else if (preset == "unet") {
+    shape = UNetPreset();
   } else {
     return absl::InvalidArgumentError(absl::StrCat(
-        "unknown model preset \"", preset, "\" (known: small, paper)"));
+        "unknown model preset \"", preset, "\" (known: small, paper, unet)"));
   }
+  if (config.has_encoder()) {
+    if (config.encoder() == "resnet") {
+      shape.encoder = EncoderKind::kResNet;
+    } else if (config.encoder() == "unet") {
+      shape.encoder = EncoderKind::kUNet;
+    } else {
+      return absl::InvalidArgumentError(
+          absl::StrCat("model.encoder: unknown encoder \"", config.encoder(),
+                       "\" (known: resnet, unet)"));
+    }
+  }
+  if (config.has_up_blocks()) shape.up_blocks = config.up_blocks();
   shape.in_channels = in_channels;
   shape.height = height;
   shape.width = width;
@@ -164,37 +213,76 @@ int64_t ParameterCount(const ModelShape& shape) {
   int64_t total = 0;
   int64_t prev = shape.in_channels;
   for (int c : shape.stage_channels) {
-    const int64_t se_hidden = std::max(1, c / shape.se_reduction);
-    total += Conv(prev, c, 3);
-    const int64_t block =
-        2 * Conv(c, c, 3) + Linear(c, se_hidden) + Linear(se_hidden, c);
-    total += shape.blocks_per_stage * block;
+    total += Conv(prev, c, 3) +
+             shape.blocks_per_stage * SeBlockParameters(c, shape.se_reduction);
     prev = c;
   }
-  total += Conv(prev, shape.head_hidden, 1) +
+  if (shape.encoder == EncoderKind::kUNet) {
+    for (size_t s = shape.stage_channels.size() - 1; s-- > 0;) {
+      const int64_t c = shape.stage_channels[s];
+      total += Conv(shape.stage_channels[s + 1], c, 1) +
+               shape.up_blocks * SeBlockParameters(c, shape.se_reduction);
+    }
+  }
+  const int64_t out = shape.output_channels();
+  total += Conv(out, shape.head_hidden, 1) +
            Conv(shape.head_hidden, rl::kRobotLogits, 1);
-  total += Conv(prev, shape.head_hidden, 1) +
+  total += Conv(out, shape.head_hidden, 1) +
            Conv(shape.head_hidden, rl::kFactoryLogits, 1);
-  total += Linear(prev, shape.critic_hidden) + Linear(shape.critic_hidden, 1);
+  total += Linear(out, shape.critic_hidden) + Linear(shape.critic_hidden, 1);
   return total;
 }
 
 int64_t MacsPerForward(const ModelShape& shape) {
-  const int64_t cells = static_cast<int64_t>(shape.height) * shape.width;
-  int64_t conv_per_cell = 0;  // MACs of the convolutions at one cell
-  int64_t dense = 0;          // MACs of the linear layers (once per sample)
+  const bool unet = shape.encoder == EncoderKind::kUNet;
+  std::vector<int64_t> cells;  // per stage
+  int h = shape.height;
+  int w = shape.width;
+  int64_t total = 0;
   int64_t prev = shape.in_channels;
-  for (int c : shape.stage_channels) {
-    const int64_t se_hidden = std::max(1, c / shape.se_reduction);
-    conv_per_cell += prev * c * 9;
-    conv_per_cell += shape.blocks_per_stage * 2 * c * c * 9;
-    dense += shape.blocks_per_stage * 2 * c * se_hidden;
+  for (size_t s = 0; s < shape.stage_channels.size(); ++s) {
+    if (unet && s > 0) {
+      h = Halved(h);
+      w = Halved(w);
+    }
+    cells.push_back(static_cast<int64_t>(h) * w);
+    const int64_t c = shape.stage_channels[s];
+    total += prev * c * 9 * cells.back() +
+             shape.blocks_per_stage *
+                 SeBlockMacs(c, shape.se_reduction, cells.back());
     prev = c;
   }
-  conv_per_cell += 2 * prev * shape.head_hidden +
-                   shape.head_hidden * (rl::kRobotLogits + rl::kFactoryLogits);
-  dense += prev * shape.critic_hidden + shape.critic_hidden;
-  return conv_per_cell * cells + dense;
+  if (unet) {
+    for (size_t s = shape.stage_channels.size() - 1; s-- > 0;) {
+      const int64_t c = shape.stage_channels[s];
+      total += shape.stage_channels[s + 1] * c * cells[s] +
+               shape.up_blocks * SeBlockMacs(c, shape.se_reduction, cells[s]);
+    }
+  }
+  const int64_t out = shape.output_channels();
+  total += (2 * out * shape.head_hidden +
+            shape.head_hidden * (rl::kRobotLogits + rl::kFactoryLogits)) *
+           cells.front();
+  total += out * shape.critic_hidden + shape.critic_hidden;
+  return total;
+}
+
+int ReceptiveField(const ModelShape& shape) {
+  const bool unet = shape.encoder == EncoderKind::kUNet;
+  int field = 1;
+  int step = 1;  // input cells between neighbouring cells of the level
+  for (size_t s = 0; s < shape.stage_channels.size(); ++s) {
+    field += 2 * step;  // the stage's 3x3 conv (stride 2 into a deeper level)
+    if (unet && s > 0) step *= 2;
+    field += 2 * step * 2 * shape.blocks_per_stage;
+  }
+  if (unet) {
+    for (size_t s = shape.stage_channels.size() - 1; s-- > 0;) {
+      step /= 2;
+      field += 2 * step * 2 * shape.up_blocks;
+    }
+  }
+  return field;
 }
 
 }  // namespace luxrl::nn

@@ -156,6 +156,10 @@ TEST(NnShapeTest, RejectsBadConfigs) {
               StatusIs(invalid, HasSubstr("head_hidden")));
   EXPECT_THAT(bad([](auto& c) { c.set_critic_hidden(5000); }),
               StatusIs(invalid, HasSubstr("critic_hidden")));
+  EXPECT_THAT(bad([](auto& c) { c.set_encoder("densenet"); }),
+              StatusIs(invalid, HasSubstr("known: resnet, unet")));
+  EXPECT_THAT(bad([](auto& c) { c.set_up_blocks(65); }),
+              StatusIs(invalid, HasSubstr("up_blocks")));
   EXPECT_THAT(bad([](auto&) {}, 0),
               StatusIs(invalid, HasSubstr("in_channels")));
   EXPECT_THAT(bad([](auto&) {}, 17, 0), StatusIs(invalid, HasSubstr("height")));
@@ -177,6 +181,54 @@ TEST(NnShapeTest, PaperPresetCounts) {
 
   PolicyNet net(paper);
   EXPECT_EQ(net->NumParameters(), ParameterCount(paper));
+}
+
+TEST(NnShapeTest, UNetPresetReachesTheWholeMapAtTheSmallCost) {
+  proto::ModelConfig config;
+  config.set_preset("unet");
+  ASSERT_OK_AND_ASSIGN(ModelShape unet, ResolveModelShape(config, 17));
+  EXPECT_EQ(unet.encoder, EncoderKind::kUNet);
+  EXPECT_EQ(unet.stage_channels, std::vector<int>({32, 48, 64, 96}));
+  EXPECT_EQ(unet.output_channels(), 32);
+  EXPECT_EQ(unet.ToString(),
+            "in=17 48x48 unet stages=[32x1,48x1,64x1,96x1] up=1 se=16 head=32 "
+            "critic=64 pool=scaled_mean");
+  // Hand count at 48/24/12/6 cells: down convs and blocks, up merges and
+  // blocks, heads at 2304 cells, SE and critic linears.
+  const int64_t cells[] = {2304, 576, 144, 36};
+  const int64_t c[] = {32, 48, 64, 96};
+  int64_t macs = 0;
+  int64_t prev = 17;
+  for (int s = 0; s < 4; ++s) {
+    macs += (prev * c[s] * 9 + 2 * c[s] * c[s] * 9) * cells[s] +
+            2 * c[s] * std::max<int64_t>(1, c[s] / 16);
+    prev = c[s];
+  }
+  for (int s = 2; s >= 0; --s) {
+    macs += (c[s + 1] * c[s] + 2 * c[s] * c[s] * 9) * cells[s] +
+            2 * c[s] * std::max<int64_t>(1, c[s] / 16);
+  }
+  macs += (2 * 32 * 32 + 32 * 26) * 2304 + 32 * 64 + 64;
+  EXPECT_EQ(MacsPerForward(unet), macs);
+  const ModelShape small = SmallShape(17, 48);
+  EXPECT_LT(MacsPerForward(unet), MacsPerForward(small) * 11 / 10);
+  // Receptive fields: the small preset's 9 3x3 convs give 19 cells; the
+  // U-Net's deepest level (cells 8 apart) alone spans more than the map.
+  EXPECT_EQ(ReceptiveField(small), 19);
+  EXPECT_EQ(ReceptiveField(unet), 105);
+  // The encoder field switches a preset's layout; up_blocks applies to it.
+  config.set_preset("small");
+  config.set_encoder("unet");
+  config.set_up_blocks(2);
+  ASSERT_OK_AND_ASSIGN(ModelShape small_unet, ResolveModelShape(config, 17));
+  EXPECT_EQ(small_unet.encoder, EncoderKind::kUNet);
+  EXPECT_EQ(small_unet.up_blocks, 2);
+  EXPECT_NE(small_unet, small);
+  // A one-level U-Net is the ResNet's stage 0 (no down or up steps).
+  ModelShape one_level = small;
+  one_level.encoder = EncoderKind::kUNet;
+  EXPECT_EQ(MacsPerForward(one_level), MacsPerForward(small));
+  EXPECT_EQ(ReceptiveField(one_level), ReceptiveField(small));
 }
 
 // ------------------------------------------------------------ policy net
@@ -202,6 +254,63 @@ TEST(NnPolicyNetTest, OutputShapes) {
   EXPECT_EQ(out.robot_logits.sizes(), at::IntArrayRef({2, kRobotLogits, 3, 5}));
 }
 
+TEST(NnPolicyNetTest, UNetOutputShapesNamesAndCounts) {
+  torch::manual_seed(5);
+  ModelShape shape = TinyShape(4, 1);
+  shape.encoder = EncoderKind::kUNet;
+  shape.stage_channels = {6, 8, 10};
+  shape.up_blocks = 2;
+  // Odd sizes: 5x7 -> 3x4 -> 2x2 on the way down, upsampled back to them.
+  shape.height = 5;
+  shape.width = 7;
+  PolicyNet net(shape);
+  EXPECT_EQ(net->NumParameters(), ParameterCount(shape));
+  std::set<std::string> names;
+  for (const auto& item : net->named_parameters()) names.insert(item.key());
+  for (const char* name : {"down.0.conv.weight", "down.2.conv.bias",
+                           "down.1.blocks.0.conv1.weight", "up.0.merge.weight",
+                           "up.1.merge.bias", "up.1.blocks.1.se_fc2.weight",
+                           "robot_head.0.weight", "critic_hidden.weight"}) {
+    EXPECT_EQ(names.count(name), 1u) << name;
+  }
+  EXPECT_EQ(names.count("encoder.0.conv.weight"), 0u);
+  const auto params = net->named_parameters();
+  EXPECT_EQ(params["down.1.conv.weight"].sizes(),
+            at::IntArrayRef({8, 6, 3, 3}));
+  EXPECT_EQ(params["up.0.merge.weight"].sizes(),  // level 2 -> level 1
+            at::IntArrayRef({8, 10, 1, 1}));
+  EXPECT_EQ(params["robot_head.0.weight"].size(1), 6);
+
+  const torch::Tensor obs = torch::randn({2, 4, 5, 7});
+  PolicyOutput out = net->forward(obs);
+  EXPECT_EQ(out.robot_logits.sizes(), at::IntArrayRef({2, kRobotLogits, 5, 7}));
+  EXPECT_EQ(out.factory_logits.sizes(),
+            at::IntArrayRef({2, kFactoryLogits, 5, 7}));
+  EXPECT_EQ(out.value.sizes(), at::IntArrayRef({2}));
+  EXPECT_TRUE(torch::isfinite(out.robot_logits).all().item<bool>());
+  // Every parameter gets a gradient (the deepest level and the up path are
+  // in the output's graph).
+  (out.robot_logits.sum() + out.factory_logits.sum() + out.value.sum())
+      .backward();
+  for (const auto& item : net->named_parameters()) {
+    ASSERT_TRUE(item.value().grad().defined()) << item.key();
+  }
+  EXPECT_GT(params["down.2.conv.weight"].grad().abs().sum().item<float>(), 0);
+
+  // The weights round-trip, and a ResNet refuses them by name.
+  PolicyNet copy(shape);
+  ASSERT_OK(DeserializeWeights(copy, SerializeWeights(net)));
+  torch::NoGradGuard no_grad;
+  EXPECT_TRUE(torch::equal(copy->forward(obs).robot_logits,
+                           net->forward(obs).robot_logits));
+  ModelShape resnet = shape;
+  resnet.encoder = EncoderKind::kResNet;
+  PolicyNet other(resnet);
+  EXPECT_THAT(DeserializeWeights(other, SerializeWeights(net)),
+              StatusIs(absl::StatusCode::kInvalidArgument,
+                       HasSubstr("lack \"encoder.0.conv.weight\"")));
+}
+
 TEST(NnPolicyNetTest, ParameterCountMatchesModule) {
   std::vector<ModelShape> shapes = {SmallShape(17, 8), TinyShape(3, 4)};
   ModelShape multi = TinyShape(22, 6);
@@ -212,6 +321,10 @@ TEST(NnPolicyNetTest, ParameterCountMatchesModule) {
   ModelShape no_blocks = TinyShape(2, 4);
   no_blocks.blocks_per_stage = 0;
   shapes.push_back(no_blocks);
+  ModelShape unet = multi;
+  unet.encoder = EncoderKind::kUNet;
+  unet.up_blocks = 0;
+  shapes.push_back(unet);
   for (const ModelShape& shape : shapes) {
     PolicyNet net(shape);
     EXPECT_EQ(net->NumParameters(), ParameterCount(shape)) << shape.ToString();

@@ -33,10 +33,12 @@ const double kHiddenGain = std::sqrt(2.0);
 constexpr double kPolicyGain = 0.01;
 constexpr double kValueGain = 1.0;
 
-torch::nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel,
-                           double gain) {
-  torch::nn::Conv2d conv(
-      torch::nn::Conv2dOptions(in, out, kernel).padding(kernel / 2).bias(true));
+torch::nn::Conv2d MakeConv(int64_t in, int64_t out, int64_t kernel, double gain,
+                           int64_t stride = 1) {
+  torch::nn::Conv2d conv(torch::nn::Conv2dOptions(in, out, kernel)
+                             .stride(stride)
+                             .padding(kernel / 2)
+                             .bias(true));
   torch::NoGradGuard no_grad;
   torch::nn::init::orthogonal_(conv->weight, gain);
   torch::nn::init::zeros_(conv->bias);
@@ -81,35 +83,76 @@ class SeBlockImpl : public torch::nn::Module {
 };
 TORCH_MODULE(SeBlock);
 
-// 3x3 conv (in -> out channels), then `blocks` SE residual blocks.
+// `count` SE blocks of `channels`, registered as "blocks" in `owner`.
+std::vector<SeBlock> RegisterBlocks(torch::nn::Module& owner, int64_t channels,
+                                    int count, int se_reduction) {
+  const int64_t se_hidden =
+      std::max<int64_t>(1, channels / std::max(1, se_reduction));
+  torch::nn::ModuleList list =
+      owner.register_module("blocks", torch::nn::ModuleList());
+  std::vector<SeBlock> blocks;
+  for (int i = 0; i < count; ++i) {
+    SeBlock block(channels, se_hidden);
+    list->push_back(block);
+    blocks.push_back(block);
+  }
+  return blocks;
+}
+
+// 3x3 conv (in -> out channels, stride 1 or 2), then `blocks` SE residual
+// blocks.
 class StageImpl : public torch::nn::Module {
  public:
-  StageImpl(int64_t in, int64_t out, int blocks, int64_t se_hidden)
-      : conv_(register_module("conv", MakeConv(in, out, 3, kHiddenGain))),
-        blocks_(register_module("blocks", torch::nn::ModuleList())) {
-    for (int i = 0; i < blocks; ++i) {
-      SeBlock block(out, se_hidden);
-      blocks_->push_back(block);
-      block_list_.push_back(block);
-    }
-  }
+  StageImpl(int64_t in, int64_t out, int blocks, int se_reduction,
+            int64_t stride = 1)
+      : conv_(
+            register_module("conv", MakeConv(in, out, 3, kHiddenGain, stride))),
+        blocks_(RegisterBlocks(*this, out, blocks, se_reduction)) {}
 
   torch::Tensor forward(const torch::Tensor& x) {
     torch::Tensor y = conv_->forward(x);
-    for (SeBlock& block : block_list_) y = block->forward(y);
+    for (SeBlock& block : blocks_) y = block->forward(y);
     return y;
   }
 
  private:
   torch::nn::Conv2d conv_;
-  torch::nn::ModuleList blocks_;
-  std::vector<SeBlock> block_list_;  // the same modules, typed
+  std::vector<SeBlock> blocks_;  // the registered modules, typed
 };
 TORCH_MODULE(Stage);
 
+// A U-Net's up level: the deeper level upsampled (nearest) to the skip's
+// size, a 1x1 conv to the skip's channels, plus the skip, then `blocks` SE
+// blocks.
+class UpStageImpl : public torch::nn::Module {
+ public:
+  UpStageImpl(int64_t deeper, int64_t out, int blocks, int se_reduction)
+      : merge_(register_module("merge", MakeConv(deeper, out, 1, kHiddenGain))),
+        blocks_(RegisterBlocks(*this, out, blocks, se_reduction)) {}
+
+  torch::Tensor forward(const torch::Tensor& deeper,
+                        const torch::Tensor& skip) {
+    namespace F = torch::nn::functional;
+    torch::Tensor y = F::interpolate(
+        deeper, F::InterpolateFuncOptions()
+                    .size(std::vector<int64_t>{skip.size(2), skip.size(3)})
+                    .mode(torch::kNearest));
+    y = merge_->forward(y) + skip;
+    for (SeBlock& block : blocks_) y = block->forward(y);
+    return y;
+  }
+
+ private:
+  torch::nn::Conv2d merge_;
+  std::vector<SeBlock> blocks_;
+};
+TORCH_MODULE(UpStage);
+
 bool ShapeIsValid(const ModelShape& s) {
   if (s.in_channels < 1 || s.height < 1 || s.width < 1) return false;
-  if (s.stage_channels.empty() || s.blocks_per_stage < 0) return false;
+  if (s.stage_channels.empty() || s.blocks_per_stage < 0 || s.up_blocks < 0) {
+    return false;
+  }
   for (int c : s.stage_channels) {
     if (c < 1) return false;
   }
@@ -233,13 +276,29 @@ std::string ShapeString(at::IntArrayRef sizes) {
 
 PolicyNetImpl::PolicyNetImpl(const ModelShape& shape) : shape_(shape) {
   LUXRL_CHECK(ShapeIsValid(shape));
-  encoder_ = register_module("encoder", torch::nn::Sequential());
+  const bool unet = shape.encoder == EncoderKind::kUNet;
+  torch::nn::ModuleList down =
+      register_module(unet ? "down" : "encoder", torch::nn::ModuleList());
   int64_t prev = shape.in_channels;
-  for (int c : shape.stage_channels) {
-    const int64_t se_hidden = std::max(1, c / shape.se_reduction);
-    encoder_->push_back(Stage(prev, c, shape.blocks_per_stage, se_hidden));
+  for (size_t s = 0; s < shape.stage_channels.size(); ++s) {
+    const int c = shape.stage_channels[s];
+    Stage stage(prev, c, shape.blocks_per_stage, shape.se_reduction,
+                unet && s > 0 ? 2 : 1);
+    down->push_back(stage);
+    down_.push_back(stage.ptr());
     prev = c;
   }
+  if (unet) {
+    torch::nn::ModuleList up = register_module("up", torch::nn::ModuleList());
+    // up.{k} merges into stage (levels - 2 - k): the deepest first.
+    for (size_t s = shape.stage_channels.size() - 1; s-- > 0;) {
+      UpStage stage(shape.stage_channels[s + 1], shape.stage_channels[s],
+                    shape.up_blocks, shape.se_reduction);
+      up->push_back(stage);
+      up_.push_back(stage.ptr());
+    }
+  }
+  prev = shape.output_channels();
   robot_head_ = register_module(
       "robot_head",
       torch::nn::Sequential(
@@ -258,7 +317,16 @@ PolicyNetImpl::PolicyNetImpl(const ModelShape& shape) : shape_(shape) {
 
 PolicyOutput PolicyNetImpl::forward(const torch::Tensor& obs) {
   LUXRL_CHECK(obs.dim() == 4 && obs.size(1) == shape_.in_channels);
-  torch::Tensor x = encoder_->forward(obs);
+  torch::Tensor x = obs;
+  std::vector<torch::Tensor> skips;
+  for (const auto& stage : down_) {
+    x = std::static_pointer_cast<StageImpl>(stage)->forward(x);
+    if (!up_.empty()) skips.push_back(x);
+  }
+  for (size_t k = 0; k < up_.size(); ++k) {
+    x = std::static_pointer_cast<UpStageImpl>(up_[k])->forward(
+        x, skips[skips.size() - 2 - k]);
+  }
   PolicyOutput out;
   out.robot_logits = robot_head_->forward(x);
   out.factory_logits = factory_head_->forward(x);

@@ -23,6 +23,13 @@
 //   encoder.{s}.blocks.{b}.se_fc{1,2}.{weight,bias}    block b SE linears
 //   robot_head.{0,2}.{weight,bias}, factory_head.{0,2}.{weight,bias}
 //   critic_hidden.{weight,bias}, critic_out.{weight,bias}
+// A U-Net (ModelShape::encoder kUNet) has down.{s}.* in place of
+// encoder.{s}.* (stage s > 0's conv has stride 2) and
+//   up.{k}.merge.{weight,bias}                         1x1 conv, deeper -> s
+//   up.{k}.blocks.{b}.*                                 as in a stage
+// where up.{k} feeds stage levels - 2 - k; forward: x_s = down.s(x_{s-1}),
+// then from y = x_last: y = up.k.blocks(up.k.merge(upsample(y)) + x_s), with
+// nearest upsampling to x_s's size.
 // A Python module with the same attribute names (encoder = nn.Sequential of
 // stages with .conv and .blocks = nn.ModuleList of blocks with .conv1, .conv2,
 // .se_fc1, .se_fc2; robot_head = nn.Sequential(Conv2d(C, hidden, 1), ReLU(),
@@ -40,7 +47,9 @@
 #ifndef LUXRL_COMMON_NN_POLICY_NET_H_
 #define LUXRL_COMMON_NN_POLICY_NET_H_
 
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -73,7 +82,10 @@ class PolicyNetImpl : public torch::nn::Module {
 
  private:
   ModelShape shape_;
-  torch::nn::Sequential encoder_{nullptr};
+  // The encoder's stages, typed in policy_net.cc: the down path (stage s),
+  // and for a U-Net the up path (up_[k] merges into stage levels - 2 - k).
+  std::vector<std::shared_ptr<torch::nn::Module>> down_;
+  std::vector<std::shared_ptr<torch::nn::Module>> up_;
   torch::nn::Sequential robot_head_{nullptr};
   torch::nn::Sequential factory_head_{nullptr};
   torch::nn::Linear critic_hidden_{nullptr};
