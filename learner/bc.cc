@@ -362,6 +362,9 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
 
   // DAgger rounds: the student plays, the teacher labels.
   int64_t next_seed = bc.first_seed() + bc.games() + bc.held_out_games();
+  if (bc.has_dagger_turn_fraction()) {
+    record.turn_fraction = bc.dagger_turn_fraction();
+  }
   for (int round = 1; round <= bc.dagger_rounds(); ++round) {
     nn::PolicyNet copy(shape);
     RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
@@ -374,9 +377,6 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     record.first_seed = next_seed;
     record.games = bc.dagger_games();
     record.driver = student.get();
-    if (bc.has_dagger_turn_fraction()) {
-      record.turn_fraction = bc.dagger_turn_fraction();
-    }
     next_seed += bc.dagger_games();
     BcReport round_report;
     ASSIGN_OR_RETURN(std::vector<BcExample> more,
