@@ -23,7 +23,7 @@ luxrl_cc_library(
   NAME learner_collectives
   SRCS collectives.cc
   HDRS collectives.h
-  DEPS config_rendezvous learner_ppo luxrl_clock torch gloo absl::status
+  DEPS config_rendezvous learner_ppo luxrl_clock luxrl_status torch gloo absl::status
        absl::statusor absl::strings
 )
 

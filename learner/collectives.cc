@@ -1,8 +1,11 @@
 #include "learner/collectives.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -12,6 +15,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "common/util/clock.h"
+#include "common/util/status_macros.h"
 #include "torch/csrc/distributed/c10d/ProcessGroupGloo.hpp"
 #include "torch/csrc/distributed/c10d/TCPStore.hpp"
 
@@ -53,10 +57,49 @@ struct Collectives::Impl {
   bool watchdog_stop = false;
   std::atomic<bool> stop_wanted{false};
 
-  void Watch(double interval, double peer_timeout,
-             const std::function<void(WatchdogEvent, const std::string&)>&
-                 on_event);
+  // The watchdog's verdict on a lost peer; collectives after it fail at once.
+  std::atomic<bool> peer_lost{false};
+  std::mutex verdict_mu;
+  std::string verdict;  // guarded by verdict_mu
+  std::atomic<int> collectives_running{0};
+
+  void Watch(
+      double interval, double peer_timeout,
+      const std::function<void(WatchdogEvent, const std::string&)>& on_event,
+      const std::function<void(const std::string&)>& on_stuck);
+  // Once the peer is lost: waits until no collective runs, or calls
+  // `on_stuck` when one still runs after `grace` seconds.
+  void AwaitCollectives(
+      double grace, const std::string& why,
+      const std::function<void(const std::string&)>& on_stuck);
+  // Unavailable with the verdict when a peer is lost, else OK.
+  absl::Status VerdictStatus(const char* what);
 };
+
+namespace {
+
+// Counts a collective as running while it lives (the watchdog waits for it).
+class RunningCollective {
+ public:
+  explicit RunningCollective(std::atomic<int>& running) : running_(running) {
+    running_.fetch_add(1);
+  }
+  ~RunningCollective() { running_.fetch_sub(1); }
+  RunningCollective(const RunningCollective&) = delete;
+  RunningCollective& operator=(const RunningCollective&) = delete;
+
+ private:
+  std::atomic<int>& running_;
+};
+
+}  // namespace
+
+absl::Status Collectives::Impl::VerdictStatus(const char* what) {
+  if (!peer_lost.load()) return absl::OkStatus();
+  std::lock_guard<std::mutex> lock(verdict_mu);
+  return absl::UnavailableError(
+      absl::StrCat("c10d ", what, " not started: ", verdict));
+}
 
 Collectives::Collectives(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Collectives::~Collectives() { StopWatchdog(); }
@@ -112,6 +155,10 @@ absl::Status Collectives::AllReduceMean(std::vector<torch::Tensor>& tensors) {
     flat_parts.push_back(t.detach().reshape({-1}).to(torch::kCPU));
   }
   std::vector<torch::Tensor> buffer = {torch::cat(flat_parts)};
+  // Counted before the verdict is read: either this call sees the verdict or
+  // the watchdog sees it running.
+  RunningCollective running(impl_->collectives_running);
+  RETURN_IF_ERROR(impl_->VerdictStatus("allreduce"));
   try {
     impl_->group->allreduce(buffer)->wait();
   } catch (const std::exception& e) {
@@ -129,6 +176,10 @@ absl::Status Collectives::AllReduceMean(std::vector<torch::Tensor>& tensors) {
 
 absl::Status Collectives::Broadcast(std::vector<torch::Tensor>& tensors) {
   if (world_size() == 1 || tensors.empty()) return absl::OkStatus();
+  // Counted before the verdict is read: either this call sees the verdict or
+  // the watchdog sees it running.
+  RunningCollective running(impl_->collectives_running);
+  RETURN_IF_ERROR(impl_->VerdictStatus("broadcast"));
   try {
     // One tensor per call: Gloo's broadcast takes a single input per rank.
     for (torch::Tensor& t : tensors) {
@@ -150,6 +201,10 @@ absl::StatusOr<std::vector<int64_t>> Collectives::AllGather(int64_t value) {
   for (int r = 0; r < world_size(); ++r) {
     output[0].push_back(torch::empty({1}, torch::TensorOptions(torch::kLong)));
   }
+  // Counted before the verdict is read: either this call sees the verdict or
+  // the watchdog sees it running.
+  RunningCollective running(impl_->collectives_running);
+  RETURN_IF_ERROR(impl_->VerdictStatus("allgather"));
   try {
     impl_->group->allgather(output, input)->wait();
   } catch (const std::exception& e) {
@@ -189,11 +244,25 @@ void Collectives::RequestStop() { impl_->stop_wanted.store(true); }
 
 void Collectives::StartWatchdog(
     double interval_seconds, double peer_timeout_seconds,
-    std::function<void(WatchdogEvent, const std::string&)> on_event) {
+    std::function<void(WatchdogEvent, const std::string&)> on_event,
+    std::function<void(const std::string&)> on_stuck) {
   if (impl_->watchdog.joinable() || world_size() == 1) return;
+  if (!on_stuck) {
+    on_stuck = [rank = rank(), peer_timeout_seconds](const std::string& why) {
+      std::fprintf(stderr,
+                   "collectives (rank %d): %s; a collective with it did not "
+                   "return within %g s more (Gloo cannot cancel one): exiting "
+                   "with code 1\n",
+                   rank, why.c_str(), peer_timeout_seconds);
+      std::fflush(stdout);
+      std::fflush(stderr);
+      std::_Exit(1);
+    };
+  }
   impl_->watchdog = std::thread([this, interval_seconds, peer_timeout_seconds,
-                                 on_event = std::move(on_event)] {
-    impl_->Watch(interval_seconds, peer_timeout_seconds, on_event);
+                                 on_event = std::move(on_event),
+                                 on_stuck = std::move(on_stuck)] {
+    impl_->Watch(interval_seconds, peer_timeout_seconds, on_event, on_stuck);
   });
 }
 
@@ -206,9 +275,30 @@ void Collectives::StopWatchdog() {
   if (impl_->watchdog.joinable()) impl_->watchdog.join();
 }
 
+void Collectives::Impl::AwaitCollectives(
+    double grace, const std::string& why,
+    const std::function<void(const std::string&)>& on_stuck) {
+  const auto until =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(grace);
+  std::unique_lock<std::mutex> lock(watchdog_mu);
+  while (collectives_running.load() > 0) {
+    if (std::chrono::steady_clock::now() >= until) {
+      lock.unlock();
+      on_stuck(why);
+      return;
+    }
+    // A collective that ends does not signal: poll it.
+    if (watchdog_cv.wait_for(lock, std::chrono::milliseconds(50),
+                             [this] { return watchdog_stop; })) {
+      return;
+    }
+  }
+}
+
 void Collectives::Impl::Watch(
     double interval, double peer_timeout,
-    const std::function<void(WatchdogEvent, const std::string&)>& on_event) {
+    const std::function<void(WatchdogEvent, const std::string&)>& on_event,
+    const std::function<void(const std::string&)>& on_stuck) {
   const int world = rendezvous.world_size;
   const std::string store_address =
       absl::StrCat(rendezvous.master_addr, ":", store->getPort());
@@ -218,7 +308,13 @@ void Collectives::Impl::Watch(
   std::vector<double> last_change(world, util::MonotonicSeconds());
   bool stop_posted = false, stop_seen = false;
   auto lost = [&](const std::string& why) {
+    {
+      std::lock_guard<std::mutex> lock(verdict_mu);
+      verdict = why;
+    }
+    peer_lost.store(true);
     on_event(WatchdogEvent::kPeerLost, why);
+    AwaitCollectives(peer_timeout, why, on_stuck);
   };
   while (true) {
     {
@@ -236,8 +332,10 @@ void Collectives::Impl::Watch(
         options.isServer = false;
         options.numWorkers = world;
         options.waitWorkers = false;
-        options.timeout = std::chrono::milliseconds(
-            static_cast<int64_t>(1000 * std::max(peer_timeout, interval)));
+        // Whole seconds at least: c10d's connect gives up at once on a
+        // timeout under one second ("timed out after 0s").
+        options.timeout = std::chrono::milliseconds(static_cast<int64_t>(
+            1000 * std::max({peer_timeout, interval, 1.0})));
         client = c10::make_intrusive<c10d::TCPStore>(rendezvous.master_addr,
                                                      options);
       }

@@ -71,10 +71,17 @@ class Collectives : public DataParallel {
   // `on_event` once with kStopRequested when some rank called RequestStop,
   // and once with kPeerLost and a message naming the rank when a peer's
   // heartbeat has not moved for `peer_timeout_seconds` or the store is
-  // unreachable. StopWatchdog (or the destructor) joins it.
+  // unreachable. From then on the collectives fail at once with that
+  // message. A collective still running `peer_timeout_seconds` after the
+  // verdict is stuck (a hung peer keeps its connections open, and Gloo
+  // cannot cancel a collective): `on_stuck` gets the message; empty, it
+  // writes it to stderr and ends the process with exit code 1 (what a
+  // launcher restarts from the last checkpoint). StopWatchdog (or the
+  // destructor) joins it.
   void StartWatchdog(
       double interval_seconds, double peer_timeout_seconds,
-      std::function<void(WatchdogEvent, const std::string&)> on_event);
+      std::function<void(WatchdogEvent, const std::string&)> on_event,
+      std::function<void(const std::string&)> on_stuck = {});
   void StopWatchdog();
   // Asks every rank to stop: the watchdog posts the request within one
   // interval (idempotent; needs StartWatchdog).

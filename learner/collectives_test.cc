@@ -107,6 +107,46 @@ TEST(CollectivesTest, WatchdogSeesAStopRequestAndALostPeer) {
   }
 }
 
+// A hung peer keeps its connections open, so a collective with it does not
+// fail: rank 0's watchdog names the quiet rank, reports the collective that
+// still runs after the grace as stuck (the learner's default ends the
+// process), and later collectives fail at once with the verdict.
+TEST(CollectivesTest, ACollectiveStuckWithAHungPeerIsReported) {
+  std::promise<std::string> stuck;
+  std::shared_future<std::string> reported = stuck.get_future().share();
+  for (const absl::StatusOr<bool>& s : OnRanks<bool>(
+           2, [&](int r, Collectives& c) -> absl::StatusOr<bool> {
+             std::vector<torch::Tensor> t = {torch::full({2}, float(r))};
+             if (r == 1) {
+               // Hung: no heartbeat and no collective until rank 0 reported
+               // its stuck one; then it joins that one, so both threads end.
+               EXPECT_EQ(reported.wait_for(std::chrono::seconds(30)),
+                         std::future_status::ready);
+               RETURN_IF_ERROR(c.AllReduceMean(t));
+               return true;
+             }
+             c.StartWatchdog(
+                 0.05, 0.5,
+                 [](Collectives::WatchdogEvent, const std::string&) {},
+                 [&](const std::string& why) { stuck.set_value(why); });
+             RETURN_IF_ERROR(c.AllReduceMean(t));  // returns once rank 1 joins
+             EXPECT_THAT(reported.get(),
+                         ::testing::HasSubstr("rank 1 sent no heartbeat"));
+             EXPECT_THAT(c.AllReduceMean(t),
+                         StatusIs(absl::StatusCode::kUnavailable,
+                                  ::testing::HasSubstr(
+                                      "c10d allreduce not started: rank 1 "
+                                      "sent no heartbeat")));
+             EXPECT_THAT(c.AllGather(1),
+                         StatusIs(absl::StatusCode::kUnavailable,
+                                  ::testing::HasSubstr("allgather not started")));
+             c.StopWatchdog();
+             return true;
+           })) {
+    EXPECT_OK(s.status());
+  }
+}
+
 TEST(CollectivesTest, OneRankNeedsNoPeers) {
   config::Rendezvous rv;
   rv.master_port = 0;

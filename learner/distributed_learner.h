@@ -38,7 +38,9 @@
 // rank's segment endpoint); ranks r > 0 keep their files in
 // <run_dir>/rank<r>/. A stop (signal, time limit) on any rank stops all at
 // the same update; a rank that dies or hangs makes the others fail within
-// learner.peer_timeout_seconds with an error naming it.
+// learner.peer_timeout_seconds (twice that when a collective is stuck with
+// a hung rank: then the process exits with code 1, see
+// Collectives::StartWatchdog) with an error naming it.
 //
 // Thread-safety: Run on one thread; Stop() from any thread or a signal
 // handler (it sets an atomic flag).

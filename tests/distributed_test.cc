@@ -1063,8 +1063,8 @@ std::optional<std::string> FinalChecksum(const Child& rank, int r) {
 // Two ranks train one model: both take every update (rank 1's progress
 // lines), their weights agree at each check and at the end; SIGTERM to rank
 // 0 alone stops both at the same update; --resume on both continues from
-// rank 0's checkpoint; kill -9 of rank 1 makes rank 0 exit 1 within the
-// peer timeout, naming rank 1.
+// rank 0's checkpoint; a hung rank 1 (SIGSTOP) makes rank 0 exit 1 within
+// twice the peer timeout, naming rank 1.
 TEST(DistributedTest, TwoLearnerRanksTrainAsOneStopTogetherAndResume) {
   ScopedTestFolder scoped;
   const std::string dir = scoped.path();
@@ -1150,11 +1150,15 @@ TEST(DistributedTest, TwoLearnerRanksTrainAsOneStopTogetherAndResume) {
                         },
                         0, In(kPhaseSeconds))
                     .has_value());
-    // A lost rank: the survivor stops with an error that names it.
-    ranks->rank[1]->Signal(SIGKILL);
+    // A hung rank (SIGSTOP keeps its connections open, so a collective
+    // with it never fails, unlike one with a dead rank: ssh_launch_test
+    // kills one): the survivor stops with an error that names it, within
+    // the peer timeout twice (the verdict, then the stuck collective).
+    ranks->rank[1]->Signal(SIGSTOP);
     const std::optional<ProcessResult> r0 =
         ranks->rank[0]->Finish(In(kStopSeconds));
-    ASSERT_TRUE(r0.has_value()) << "rank 0 hangs after rank 1 died";
+    ranks->rank[1]->Signal(SIGKILL);
+    ASSERT_TRUE(r0.has_value()) << "rank 0 hangs after rank 1 hung";
     EXPECT_EQ(r0->exit_code, 1) << *r0;
     EXPECT_THAT(r0->err, HasSubstr("rank 1 sent no heartbeat")) << *r0;
     ExpectStopsOnSigterm(*actor);

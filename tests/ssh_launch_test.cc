@@ -29,6 +29,7 @@ namespace {
 
 using ::luxrl::lux::testing::ScopedTestFolder;
 using ::luxrl::testing::CsvRows;
+using ::luxrl::testing::EventsOf;
 using ::luxrl::testing::FinalWeights;
 using ::luxrl::testing::FinalWeightsIn;
 using ::luxrl::testing::FinalWeightsOf;
@@ -385,7 +386,7 @@ TEST(SshLaunchTest, LocalRunWithTwoLearnerRanks) {
       },
       60))
       << "rank 0 did not name the lost rank within 60 s\n"
-      << TailOf(log);
+      << EventsOf(log) << EventsOf(run_dir + "/logs/learner-1.log");
   ASSERT_TRUE(PollUntil([&] { return CsvRows(metrics) >= before_kill + 2; },
                         kStartSeconds + kTrainSeconds))
       << "the run did not continue after the restart\n"

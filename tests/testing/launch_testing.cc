@@ -186,6 +186,17 @@ std::string TailOf(const std::string& path, size_t bytes) {
       text.size() > bytes ? text.substr(text.size() - bytes) : text);
 }
 
+std::string EventsOf(const std::string& path, size_t bytes) {
+  std::string events;
+  for (absl::string_view line : absl::StrSplit(ReadText(path), '\n')) {
+    if (line.empty() || absl::StartsWith(line, "update ")) continue;
+    absl::StrAppend(&events, line, "\n");
+  }
+  return absl::StrCat(
+      "--- ", path, " (without update rows):\n",
+      events.size() > bytes ? events.substr(events.size() - bytes) : events);
+}
+
 int SignalRunProcesses(const std::string& folder, int signal) {
   int live = 0;
   std::error_code ignored;

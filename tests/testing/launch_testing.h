@@ -83,6 +83,11 @@ std::vector<FinalWeights> FinalWeightsOf(const std::string& path,
 // "--- PATH:" and the last `bytes` of the file, for failure messages.
 std::string TailOf(const std::string& path, size_t bytes = 3000);
 
+// "--- PATH (without update rows):" and the last `bytes` of the learner log's
+// other lines (starts, errors, exits), for failure messages about events
+// that the update rows of a long log would push out of TailOf.
+std::string EventsOf(const std::string& path, size_t bytes = 3000);
+
 // The processes named in the pid files `folder`/*.pid that still run the
 // program the file's name says (league_server.pid, learner-1.pid,
 // actor-0.pid: see deploy/launch.sh's live_pid): how many there are, after
