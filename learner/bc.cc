@@ -200,6 +200,19 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
   return stats;
 }
 
+absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
+    const proto::RunConfig& config, const nn::ModelShape& shape,
+    nn::PolicyNet net, int round) {
+  nn::PolicyNet copy(shape);
+  RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
+  agents::PolicyAgentOptions options;
+  options.config = config;
+  options.seed = static_cast<uint64_t>(config.env().seed() + round);
+  options.deterministic = config.bc().dagger_deterministic();
+  options.name = "student";
+  return agents::MakePolicyAgentOfNet(copy, options);
+}
+
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                                  std::ostream* console) {
   RETURN_IF_ERROR(config::ValidateRunConfig(config));
@@ -263,6 +276,14 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   nn::PolicyNet net(shape);
   torch::optim::Adam adam(net->parameters(),
                           torch::optim::AdamOptions(bc.learning_rate()));
+  if (!bc.init_from().empty()) {
+    ASSIGN_OR_RETURN(
+        LoadedCheckpoint loaded,
+        ReadLatestCheckpoint(bc.init_from(), net, adam,
+                             config::ModelFingerprint(config), files));
+    say(absl::StrCat("starting from the policy and optimizer of ",
+                     loaded.path));
+  }
 
   metrics::MetricsLogOptions log_options;
   log_options.csv_path = run_dir + "/metrics_bc.csv";
@@ -366,14 +387,8 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     record.turn_fraction = bc.dagger_turn_fraction();
   }
   for (int round = 1; round <= bc.dagger_rounds(); ++round) {
-    nn::PolicyNet copy(shape);
-    RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
-    agents::PolicyAgentOptions student_options;
-    student_options.config = config;
-    student_options.seed = static_cast<uint64_t>(config.env().seed() + round);
-    student_options.name = "student";
     ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> student,
-                     agents::MakePolicyAgentOfNet(copy, student_options));
+                     MakeDaggerStudent(config, shape, net, round));
     record.first_seed = next_seed;
     record.games = bc.dagger_games();
     record.driver = student.get();

@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -83,6 +84,13 @@ struct BcRecordOptions {
 absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
     const rl::BatchedEnvConfig& env, const BcRecordOptions& options,
     BcReport* report);
+
+// DAgger round `round`'s student: a policy agent of a copy of `net`'s
+// weights (later steps on `net` do not change it) that samples with seed
+// env.seed + round, or plays its argmax with bc.dagger_deterministic.
+absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
+    const proto::RunConfig& config, const nn::ModelShape& shape,
+    nn::PolicyNet net, int round);
 
 struct BcStats {
   double loss = 0;  // -log-probability per cell in the loss

@@ -163,6 +163,63 @@ TEST(BcTest, ADriverPlaysAndTheTeacherLabels) {
   EXPECT_GT(heavy_labels, 30);
 }
 
+// The planes of every recorded turn, in order: what the driver's play
+// made of the games.
+std::vector<std::vector<int16_t>> PlanesOf(
+    const std::vector<BcExample>& examples) {
+  std::vector<std::vector<int16_t>> planes;
+  for (const BcExample& e : examples) planes.push_back(e.planes.values);
+  return planes;
+}
+
+// DAgger students of two rounds (two seeds) play the same games when they
+// play their argmax (bc.dagger_deterministic), other games when they
+// sample; and a student keeps the weights it was made with.
+TEST(BcTest, DeterministicStudentsPlayTheSameGames) {
+  proto::RunConfig config = TinyBcConfig();
+  ASSERT_OK_AND_ASSIGN(nn::ModelShape shape, config::ModelShapeOf(config));
+  ASSERT_OK_AND_ASSIGN(rl::BatchedEnvConfig env,
+                       config::BatchedEnvConfigOf(config));
+  torch::manual_seed(5);
+  nn::PolicyNet net(shape);
+  BcRecordOptions options;
+  options.opponent = "idle";
+  options.games = 2;
+  options.max_turns = 25;
+  const auto games_of_round =
+      [&](int round) -> absl::StatusOr<std::vector<std::vector<int16_t>>> {
+    ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> student,
+                     MakeDaggerStudent(config, shape, net, round));
+    options.driver = student.get();
+    BcReport report;
+    ASSIGN_OR_RETURN(std::vector<BcExample> examples,
+                     RecordScriptedGames(env, options, &report));
+    return PlanesOf(examples);
+  };
+  ASSERT_OK_AND_ASSIGN(auto sampled_1, games_of_round(1));
+  ASSERT_OK_AND_ASSIGN(auto sampled_2, games_of_round(2));
+  EXPECT_EQ(sampled_1.size(), 50u);
+  EXPECT_NE(sampled_1, sampled_2);
+
+  config.mutable_bc()->set_dagger_deterministic(true);
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<agents::Agent> kept,
+                       MakeDaggerStudent(config, shape, net, 1));
+  ASSERT_OK_AND_ASSIGN(auto argmax_1, games_of_round(1));
+  ASSERT_OK_AND_ASSIGN(auto argmax_2, games_of_round(2));
+  EXPECT_EQ(argmax_1, argmax_2);
+  EXPECT_NE(argmax_1, sampled_1);
+
+  {
+    torch::NoGradGuard no_grad;
+    for (torch::Tensor& p : net->parameters()) p.add_(0.5);
+  }
+  options.driver = kept.get();
+  BcReport report;
+  ASSERT_OK_AND_ASSIGN(std::vector<BcExample> examples,
+                       RecordScriptedGames(env, options, &report));
+  EXPECT_EQ(PlanesOf(examples), argmax_1);
+}
+
 // Cross-entropy steps on a fixed set lower its loss and raise the share of
 // robot cells whose most likely type is the teacher's.
 TEST(BcTest, LossDecreasesOnAFixedSet) {
@@ -255,6 +312,37 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   EXPECT_TRUE(
       std::filesystem::exists(run_dir + "/checkpoints/ckpt-00000000/model.pt"));
 
+  // bc.init_from: a new run starts from the clone's checkpoint, so its
+  // epoch 0 evaluates as the clone's last epoch did; another model's
+  // checkpoints are refused.
+  const std::string init_dir = run_dir + "_init";
+  std::filesystem::remove_all(init_dir);
+  proto::RunConfig more = *config;
+  more.mutable_logging()->set_run_dir(init_dir);
+  more.mutable_bc()->set_init_from(run_dir + "/checkpoints");
+  more.mutable_bc()->set_epochs(0);
+  more.mutable_bc()->set_dagger_rounds(0);
+  std::ostringstream init_console;
+  ASSERT_OK(RunBehaviourCloning(more, &init_console));
+  EXPECT_THAT(init_console.str(),
+              HasSubstr("starting from the policy and optimizer of " + run_dir +
+                        "/checkpoints/ckpt-00000000"));
+  std::ifstream init_csv(init_dir + "/metrics_bc.csv");
+  std::vector<std::string> init_lines;
+  for (std::string line; std::getline(init_csv, line);) {
+    init_lines.push_back(line);
+  }
+  ASSERT_EQ(init_lines.size(), 2u);  // header, epoch 0
+  const std::vector<std::string> start = absl::StrSplit(init_lines[1], ',');
+  ASSERT_EQ(start.size(), 8u);
+  EXPECT_EQ(start[2], after[2]);  // held-out loss
+  EXPECT_EQ(start[3], after[3]);  // type accuracy
+  std::filesystem::remove_all(init_dir);
+  more.mutable_model()->set_head_hidden(16);
+  const absl::Status other = RunBehaviourCloning(more, nullptr);
+  EXPECT_TRUE(absl::IsFailedPrecondition(other)) << other;
+  std::filesystem::remove_all(init_dir);
+
   TrainerOptions options;
   options.config = *config;
   options.resume = true;
@@ -271,6 +359,7 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
 
   const absl::Status again = RunBehaviourCloning(*config, nullptr);
   EXPECT_TRUE(absl::IsFailedPrecondition(again)) << again;
+
   std::filesystem::remove_all(run_dir);
 }
 
