@@ -281,8 +281,15 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
         LoadedCheckpoint loaded,
         ReadLatestCheckpoint(bc.init_from(), net, adam,
                              config::ModelFingerprint(config), files));
+    // The loaded state carries the earlier run's learning rate; this run's
+    // config says which one it trains with (a clone is refined gently).
+    for (torch::optim::OptimizerParamGroup& group : adam.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(group.options())
+          .lr(bc.learning_rate());
+    }
     say(absl::StrCat("starting from the policy and optimizer of ",
-                     loaded.path));
+                     loaded.path, " (learning rate ", bc.learning_rate(),
+                     ")"));
   }
 
   metrics::MetricsLogOptions log_options;

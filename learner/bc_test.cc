@@ -313,30 +313,35 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
       std::filesystem::exists(run_dir + "/checkpoints/ckpt-00000000/model.pt"));
 
   // bc.init_from: a new run starts from the clone's checkpoint, so its
-  // epoch 0 evaluates as the clone's last epoch did; another model's
-  // checkpoints are refused.
+  // epoch 0 evaluates as the clone's last epoch did, and trains with its own
+  // learning rate, not the checkpoint's (at 1e-12 an epoch changes nothing
+  // the held-out figures show); another model's checkpoints are refused.
   const std::string init_dir = run_dir + "_init";
   std::filesystem::remove_all(init_dir);
   proto::RunConfig more = *config;
   more.mutable_logging()->set_run_dir(init_dir);
   more.mutable_bc()->set_init_from(run_dir + "/checkpoints");
-  more.mutable_bc()->set_epochs(0);
+  more.mutable_bc()->set_epochs(1);
+  more.mutable_bc()->set_learning_rate(1e-12);
   more.mutable_bc()->set_dagger_rounds(0);
   std::ostringstream init_console;
   ASSERT_OK(RunBehaviourCloning(more, &init_console));
   EXPECT_THAT(init_console.str(),
               HasSubstr("starting from the policy and optimizer of " + run_dir +
-                        "/checkpoints/ckpt-00000000"));
+                        "/checkpoints/ckpt-00000000 (learning rate 1e-12)"));
   std::ifstream init_csv(init_dir + "/metrics_bc.csv");
   std::vector<std::string> init_lines;
   for (std::string line; std::getline(init_csv, line);) {
     init_lines.push_back(line);
   }
-  ASSERT_EQ(init_lines.size(), 2u);  // header, epoch 0
-  const std::vector<std::string> start = absl::StrSplit(init_lines[1], ',');
-  ASSERT_EQ(start.size(), 8u);
-  EXPECT_EQ(start[2], after[2]);  // held-out loss
-  EXPECT_EQ(start[3], after[3]);  // type accuracy
+  ASSERT_EQ(init_lines.size(), 3u);  // header, epochs 0 and 1
+  for (int epoch : {1, 2}) {
+    const std::vector<std::string> row =
+        absl::StrSplit(init_lines[epoch], ',');
+    ASSERT_EQ(row.size(), 8u);
+    EXPECT_EQ(row[2], after[2]) << "held-out loss, epoch " << epoch - 1;
+    EXPECT_EQ(row[3], after[3]) << "type accuracy, epoch " << epoch - 1;
+  }
   std::filesystem::remove_all(init_dir);
   more.mutable_model()->set_head_hidden(16);
   const absl::Status other = RunBehaviourCloning(more, nullptr);
