@@ -201,9 +201,8 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 }
 
 absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
-    const proto::RunConfig& config, const nn::ModelShape& shape,
-    nn::PolicyNet net, int round) {
-  nn::PolicyNet copy(shape);
+    const proto::RunConfig& config, nn::PolicyNet net, int round) {
+  nn::PolicyNet copy(net->shape());
   RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
   agents::PolicyAgentOptions options;
   options.config = config;
@@ -395,7 +394,7 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   }
   for (int round = 1; round <= bc.dagger_rounds(); ++round) {
     ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> student,
-                     MakeDaggerStudent(config, shape, net, round));
+                     MakeDaggerStudent(config, net, round));
     record.first_seed = next_seed;
     record.games = bc.dagger_games();
     record.driver = student.get();

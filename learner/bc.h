@@ -89,8 +89,7 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
 // weights (later steps on `net` do not change it) that samples with seed
 // env.seed + round, or plays its argmax with bc.dagger_deterministic.
 absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
-    const proto::RunConfig& config, const nn::ModelShape& shape,
-    nn::PolicyNet net, int round);
+    const proto::RunConfig& config, nn::PolicyNet net, int round);
 
 struct BcStats {
   double loss = 0;  // -log-probability per cell in the loss

@@ -189,7 +189,7 @@ TEST(BcTest, DeterministicStudentsPlayTheSameGames) {
   const auto games_of_round =
       [&](int round) -> absl::StatusOr<std::vector<std::vector<int16_t>>> {
     ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> student,
-                     MakeDaggerStudent(config, shape, net, round));
+                     MakeDaggerStudent(config, net, round));
     options.driver = student.get();
     BcReport report;
     ASSIGN_OR_RETURN(std::vector<BcExample> examples,
@@ -203,7 +203,7 @@ TEST(BcTest, DeterministicStudentsPlayTheSameGames) {
 
   config.mutable_bc()->set_dagger_deterministic(true);
   ASSERT_OK_AND_ASSIGN(std::unique_ptr<agents::Agent> kept,
-                       MakeDaggerStudent(config, shape, net, 1));
+                       MakeDaggerStudent(config, net, 1));
   ASSERT_OK_AND_ASSIGN(auto argmax_1, games_of_round(1));
   ASSERT_OK_AND_ASSIGN(auto argmax_2, games_of_round(2));
   EXPECT_EQ(argmax_1, argmax_2);

@@ -57,8 +57,8 @@ struct Collectives::Impl {
   bool watchdog_stop = false;
   std::atomic<bool> stop_wanted{false};
 
-  // The watchdog's verdict on a lost peer; collectives after it fail at once.
-  std::atomic<bool> peer_lost{false};
+  // The watchdog's verdict on a lost peer (empty: none yet); collectives
+  // after it fail at once.
   std::mutex verdict_mu;
   std::string verdict;  // guarded by verdict_mu
   std::atomic<int> collectives_running{0};
@@ -72,34 +72,32 @@ struct Collectives::Impl {
   void AwaitCollectives(
       double grace, const std::string& why,
       const std::function<void(const std::string&)>& on_stuck);
-  // Unavailable with the verdict when a peer is lost, else OK.
-  absl::Status VerdictStatus(const char* what);
+
+  // A collective call: counted as running while the scope lives (the watchdog
+  // waits for it), and counted before the verdict is read, so that either the
+  // call sees the verdict or the watchdog sees the call running.
+  class Scope {
+   public:
+    Scope(Impl& impl, const char* what) : running_(impl.collectives_running) {
+      running_.fetch_add(1);
+      std::lock_guard<std::mutex> lock(impl.verdict_mu);
+      if (!impl.verdict.empty()) {
+        verdict_ = absl::UnavailableError(
+            absl::StrCat("c10d ", what, " not started: ", impl.verdict));
+      }
+    }
+    ~Scope() { running_.fetch_sub(1); }
+    Scope(const Scope&) = delete;
+    Scope& operator=(const Scope&) = delete;
+
+    // Unavailable with the verdict when a peer was lost, else OK.
+    const absl::Status& verdict() const { return verdict_; }
+
+   private:
+    std::atomic<int>& running_;
+    absl::Status verdict_;
+  };
 };
-
-namespace {
-
-// Counts a collective as running while it lives (the watchdog waits for it).
-class RunningCollective {
- public:
-  explicit RunningCollective(std::atomic<int>& running) : running_(running) {
-    running_.fetch_add(1);
-  }
-  ~RunningCollective() { running_.fetch_sub(1); }
-  RunningCollective(const RunningCollective&) = delete;
-  RunningCollective& operator=(const RunningCollective&) = delete;
-
- private:
-  std::atomic<int>& running_;
-};
-
-}  // namespace
-
-absl::Status Collectives::Impl::VerdictStatus(const char* what) {
-  if (!peer_lost.load()) return absl::OkStatus();
-  std::lock_guard<std::mutex> lock(verdict_mu);
-  return absl::UnavailableError(
-      absl::StrCat("c10d ", what, " not started: ", verdict));
-}
 
 Collectives::Collectives(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Collectives::~Collectives() { StopWatchdog(); }
@@ -155,10 +153,8 @@ absl::Status Collectives::AllReduceMean(std::vector<torch::Tensor>& tensors) {
     flat_parts.push_back(t.detach().reshape({-1}).to(torch::kCPU));
   }
   std::vector<torch::Tensor> buffer = {torch::cat(flat_parts)};
-  // Counted before the verdict is read: either this call sees the verdict or
-  // the watchdog sees it running.
-  RunningCollective running(impl_->collectives_running);
-  RETURN_IF_ERROR(impl_->VerdictStatus("allreduce"));
+  Impl::Scope scope(*impl_, "allreduce");
+  RETURN_IF_ERROR(scope.verdict());
   try {
     impl_->group->allreduce(buffer)->wait();
   } catch (const std::exception& e) {
@@ -176,10 +172,8 @@ absl::Status Collectives::AllReduceMean(std::vector<torch::Tensor>& tensors) {
 
 absl::Status Collectives::Broadcast(std::vector<torch::Tensor>& tensors) {
   if (world_size() == 1 || tensors.empty()) return absl::OkStatus();
-  // Counted before the verdict is read: either this call sees the verdict or
-  // the watchdog sees it running.
-  RunningCollective running(impl_->collectives_running);
-  RETURN_IF_ERROR(impl_->VerdictStatus("broadcast"));
+  Impl::Scope scope(*impl_, "broadcast");
+  RETURN_IF_ERROR(scope.verdict());
   try {
     // One tensor per call: Gloo's broadcast takes a single input per rank.
     for (torch::Tensor& t : tensors) {
@@ -201,10 +195,8 @@ absl::StatusOr<std::vector<int64_t>> Collectives::AllGather(int64_t value) {
   for (int r = 0; r < world_size(); ++r) {
     output[0].push_back(torch::empty({1}, torch::TensorOptions(torch::kLong)));
   }
-  // Counted before the verdict is read: either this call sees the verdict or
-  // the watchdog sees it running.
-  RunningCollective running(impl_->collectives_running);
-  RETURN_IF_ERROR(impl_->VerdictStatus("allgather"));
+  Impl::Scope scope(*impl_, "allgather");
+  RETURN_IF_ERROR(scope.verdict());
   try {
     impl_->group->allgather(output, input)->wait();
   } catch (const std::exception& e) {
@@ -312,7 +304,6 @@ void Collectives::Impl::Watch(
       std::lock_guard<std::mutex> lock(verdict_mu);
       verdict = why;
     }
-    peer_lost.store(true);
     on_event(WatchdogEvent::kPeerLost, why);
     AwaitCollectives(peer_timeout, why, on_stuck);
   };

@@ -216,14 +216,14 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
   errors.IntRange("bc.dagger_rounds", b.dagger_rounds(), 0, 100000);
   errors.IntRange("bc.dagger_games", b.dagger_games(), 1, 100000);
   errors.IntRange("bc.dagger_epochs", b.dagger_epochs(), 0, 100000);
-  if (!(b.turn_fraction() > 0 && b.turn_fraction() <= 1)) {
-    errors.Add(absl::StrCat("bc.turn_fraction must be in (0, 1], got ",
-                            b.turn_fraction()));
-  }
-  if (b.has_dagger_turn_fraction() &&
-      !(b.dagger_turn_fraction() > 0 && b.dagger_turn_fraction() <= 1)) {
-    errors.Add(absl::StrCat("bc.dagger_turn_fraction must be in (0, 1], got ",
-                            b.dagger_turn_fraction()));
+  const auto share = [&errors](const char* field, double value) {
+    if (!(value > 0 && value <= 1)) {
+      errors.Add(absl::StrCat(field, " must be in (0, 1], got ", value));
+    }
+  };
+  share("bc.turn_fraction", b.turn_fraction());
+  if (b.has_dagger_turn_fraction()) {
+    share("bc.dagger_turn_fraction", b.dagger_turn_fraction());
   }
 }
 

@@ -113,13 +113,13 @@ int64_t Conv(int64_t in, int64_t out, int64_t k) {  // weights + bias
 int64_t Linear(int64_t in, int64_t out) { return in * out + out; }
 
 int64_t SeBlockParameters(int64_t c, int se_reduction) {
-  const int64_t se_hidden = std::max<int64_t>(1, c / se_reduction);
+  const int64_t se_hidden = SeHidden(c, se_reduction);
   return 2 * Conv(c, c, 3) + Linear(c, se_hidden) + Linear(se_hidden, c);
 }
 
 // MACs of one SE block on `cells` cells (two 3x3 convs and the SE linears).
 int64_t SeBlockMacs(int64_t c, int se_reduction, int64_t cells) {
-  const int64_t se_hidden = std::max<int64_t>(1, c / se_reduction);
+  const int64_t se_hidden = SeHidden(c, se_reduction);
   return 2 * c * c * 9 * cells + 2 * c * se_hidden;
 }
 
@@ -283,6 +283,10 @@ int ReceptiveField(const ModelShape& shape) {
     }
   }
   return field;
+}
+
+int64_t SeHidden(int64_t channels, int se_reduction) {
+  return std::max<int64_t>(1, channels / std::max(1, se_reduction));
 }
 
 }  // namespace luxrl::nn

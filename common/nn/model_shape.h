@@ -79,6 +79,9 @@ int64_t MacsPerForward(const ModelShape& shape);
 // whole map but carries no position, aside). The small preset: 19; the unet
 // preset: 105, more than the 48-cell map.
 int ReceptiveField(const ModelShape& shape);
+// The hidden width of an SE block of `channels`: max(1, channels /
+// se_reduction) (a reduction below 1 counts as 1).
+int64_t SeHidden(int64_t channels, int se_reduction);
 
 }  // namespace luxrl::nn
 

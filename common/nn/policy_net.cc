@@ -86,8 +86,7 @@ TORCH_MODULE(SeBlock);
 // `count` SE blocks of `channels`, registered as "blocks" in `owner`.
 std::vector<SeBlock> RegisterBlocks(torch::nn::Module& owner, int64_t channels,
                                     int count, int se_reduction) {
-  const int64_t se_hidden =
-      std::max<int64_t>(1, channels / std::max(1, se_reduction));
+  const int64_t se_hidden = SeHidden(channels, se_reduction);
   torch::nn::ModuleList list =
       owner.register_module("blocks", torch::nn::ModuleList());
   std::vector<SeBlock> blocks;

@@ -179,11 +179,20 @@ std::vector<FinalWeights> FinalWeightsOf(const std::string& path,
   return all;
 }
 
-std::string TailOf(const std::string& path, size_t bytes) {
-  const std::string text = ReadText(path);
+namespace {
+
+// "--- TITLE:" and the last `bytes` of `text`.
+std::string TitledTail(const std::string& title, const std::string& text,
+                       size_t bytes) {
   return absl::StrCat(
-      "--- ", path, ":\n",
+      "--- ", title, ":\n",
       text.size() > bytes ? text.substr(text.size() - bytes) : text);
+}
+
+}  // namespace
+
+std::string TailOf(const std::string& path, size_t bytes) {
+  return TitledTail(path, ReadText(path), bytes);
 }
 
 std::string EventsOf(const std::string& path, size_t bytes) {
@@ -192,9 +201,8 @@ std::string EventsOf(const std::string& path, size_t bytes) {
     if (line.empty() || absl::StartsWith(line, "update ")) continue;
     absl::StrAppend(&events, line, "\n");
   }
-  return absl::StrCat(
-      "--- ", path, " (without update rows):\n",
-      events.size() > bytes ? events.substr(events.size() - bytes) : events);
+  return TitledTail(absl::StrCat(path, " (without update rows)"), events,
+                    bytes);
 }
 
 int SignalRunProcesses(const std::string& folder, int signal) {
