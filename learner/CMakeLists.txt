@@ -11,7 +11,7 @@ luxrl_cc_library(
   SRCS bc.cc
   HDRS bc.h
   DEPS nn_policy rl_actions rl_features rl_batched_env agents_policy
-       agents_scripted lux_mapgen
+       agents_match agents_scripted lux_mapgen
        config_run config_text learner_checkpoint learner_trainer league_pool
        luxrl_metrics_log luxrl_clock
        luxrl_file_system luxrl_status torch absl::status absl::statusor

@@ -1,12 +1,14 @@
 #include "learner/bc.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <numeric>
 #include <random>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -15,6 +17,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
 #include "common/config/run_config.h"
@@ -212,6 +215,49 @@ absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
   return agents::MakePolicyAgentOfNet(copy, options);
 }
 
+double BcValidation::WinRate() const {
+  return games == 0 ? std::nan("")
+                    : (wins + 0.5 * draws) / static_cast<double>(games);
+}
+
+bool BetterValidation(const BcValidation& a, const BcValidation& b) {
+  const double a_rate = a.WinRate(), b_rate = b.WinRate();
+  if (a_rate != b_rate) return a_rate > b_rate;
+  return a.survived > b.survived;
+}
+
+absl::StatusOr<BcValidation> ValidatePolicy(const proto::RunConfig& config,
+                                            nn::PolicyNet net) {
+  const proto::BehaviourCloningConfig& bc = config.bc();
+  ASSIGN_OR_RETURN(rl::BatchedEnvConfig env,
+                   config::BatchedEnvConfigOf(config));
+  nn::PolicyNet copy(net->shape());
+  RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
+  agents::PolicyAgentOptions options;
+  options.config = config;
+  options.deterministic = true;
+  options.name = "validated";
+  ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> policy,
+                   agents::MakePolicyAgentOfNet(copy, options));
+  BcValidation v;
+  for (int g = 0; g < bc.validation_games(); ++g) {
+    const int64_t seed = bc.validation_first_seed() + g / 2;
+    const int side = g % 2;
+    ASSIGN_OR_RETURN(std::unique_ptr<agents::Agent> opponent,
+                     agents::MakeScriptedAgent(bc.opponent(), seed + 1));
+    ASSIGN_OR_RETURN(agents::GameOutcome outcome,
+                     side == 0
+                         ? agents::PlayGame(env.env, seed, *policy, *opponent)
+                         : agents::PlayGame(env.env, seed, *opponent, *policy));
+    ++v.games;
+    if (outcome.winner == side) ++v.wins;
+    if (outcome.winner == -1) ++v.draws;
+    if (outcome.factories[side] > 0) ++v.survived;
+    v.turns += outcome.turns;
+  }
+  return v;
+}
+
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                                  std::ostream* console) {
   RETURN_IF_ERROR(config::ValidateRunConfig(config));
@@ -290,6 +336,31 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                      loaded.path, " (learning rate ", bc.learning_rate(),
                      ")"));
   }
+  // The moving average of the weights (bc.ema_decay), updated after every
+  // step; it starts as the starting weights.
+  const bool averaging = bc.ema_decay() > 0;
+  nn::PolicyNet average(shape);
+  if (averaging) {
+    RETURN_IF_ERROR(nn::DeserializeWeights(average, nn::SerializeWeights(net)));
+  }
+  auto update_average = [&]() {
+    torch::NoGradGuard no_grad;
+    const std::vector<torch::Tensor> from = net->parameters();
+    std::vector<torch::Tensor> to = average->parameters();
+    for (size_t i = 0; i < from.size(); ++i) {
+      to[i].mul_(bc.ema_decay()).add_(from[i], 1 - bc.ema_decay());
+    }
+  };
+  // The best validated candidate so far (bc.validation_games): its weights
+  // and the optimizer state of its epoch, which the checkpoint then holds.
+  struct Candidate {
+    BcValidation validation;
+    int epoch = -1;
+    bool average = false;
+    std::string weights, optimizer;
+  };
+  Candidate best;
+  const bool validating = bc.validation_games() > 0;
 
   metrics::MetricsLogOptions log_options;
   log_options.csv_path = run_dir + "/metrics_bc.csv";
@@ -300,7 +371,11 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                          "bc_seconds",
                          "bc_train_turns",
                          "bc_student_turns",
-                         "bc_student_survival"};
+                         "bc_student_survival",
+                         "bc_validation_win_rate",
+                         "bc_validation_survival",
+                         "bc_average_validation_win_rate",
+                         "bc_average_validation_survival"};
   log_options.step_column = "epoch";
   if (config.logging().tensorboard()) {
     log_options.tensorboard_dir = run_dir + "/tb_bc";
@@ -333,6 +408,42 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     return total;
   };
 
+  // Plays the epoch's candidates (the iterate, and the average) when
+  // validating and keeps the best; the four validation columns of its row.
+  auto validate = [&](int at_epoch) -> absl::StatusOr<std::array<double, 4>> {
+    const double nan = std::nan("");
+    std::array<double, 4> columns = {nan, nan, nan, nan};
+    if (!validating) return columns;
+    for (const bool of_average : {false, true}) {
+      if (of_average && !averaging) continue;
+      nn::PolicyNet& candidate = of_average ? average : net;
+      ASSIGN_OR_RETURN(BcValidation v, ValidatePolicy(config, candidate));
+      const size_t column = of_average ? 2 : 0;
+      columns[column] = v.WinRate();
+      columns[column + 1] =
+          static_cast<double>(v.survived) / static_cast<double>(v.games);
+      say(absl::StrFormat(
+          "epoch %d%s: validation vs %s %d-%d-%d (win rate %.3f), survived %d "
+          "of %d, %.0f turns per game | %.0f s",
+          at_epoch, of_average ? " (average)" : "", bc.opponent(), v.wins,
+          v.draws, v.games - v.wins - v.draws, v.WinRate(), v.survived, v.games,
+          static_cast<double>(v.turns) / v.games,
+          util::MonotonicSeconds() - t0));
+      // A tie goes to the later candidate (trained on more states).
+      if (best.epoch >= 0 && BetterValidation(best.validation, v)) continue;
+      best.validation = v;
+      best.epoch = at_epoch;
+      best.average = of_average;
+      best.weights = nn::SerializeWeights(candidate);
+      torch::serialize::OutputArchive archive;
+      adam.save(archive);
+      std::ostringstream bytes;
+      archive.save_to(bytes);
+      best.optimizer = bytes.str();
+    }
+    return columns;
+  };
+
   std::mt19937_64 rng(config.env().seed());
   std::vector<int64_t> order;
   int epoch = 0;
@@ -353,6 +464,7 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
               static_cast<std::ptrdiff_t>(std::min(
                   order.size(), i + static_cast<size_t>(bc.minibatch_size()))));
       ASSIGN_OR_RETURN(BcStats s, BcStep(net, &adam, spec, train, batch));
+      if (averaging) update_average();
       loss_sum += s.loss * static_cast<double>(s.cells);
       cells += s.cells;
     }
@@ -373,18 +485,27 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
         "accuracy %.3f | %.0f s",
         epoch, train_loss, train.size(), held.loss, held.type_accuracy,
         util::MonotonicSeconds() - t0));
+    ASSIGN_OR_RETURN(const auto validation, validate(epoch));
     return log->Append({static_cast<double>(epoch), train_loss, held.loss,
                         held.type_accuracy, util::MonotonicSeconds() - t0,
                         static_cast<double>(train.size()), student_turns,
-                        student_survival});
+                        student_survival, validation[0], validation[1],
+                        validation[2], validation[3]});
   };
   ASSIGN_OR_RETURN(BcStats start, evaluate());
   say(absl::StrFormat("epoch 0: held-out loss %.4f, type accuracy %.3f",
                       start.loss, start.type_accuracy));
-  RETURN_IF_ERROR(log->Append({0, std::nan(""), start.loss, start.type_accuracy,
-                               util::MonotonicSeconds() - t0,
-                               static_cast<double>(train.size()), std::nan(""),
-                               std::nan("")}));
+  // A loaded policy is a candidate as it is; fresh weights are not.
+  std::array<double, 4> start_validation;
+  start_validation.fill(std::nan(""));
+  if (!bc.init_from().empty()) {
+    ASSIGN_OR_RETURN(start_validation, validate(0));
+  }
+  RETURN_IF_ERROR(log->Append(
+      {0, std::nan(""), start.loss, start.type_accuracy,
+       util::MonotonicSeconds() - t0, static_cast<double>(train.size()),
+       std::nan(""), std::nan(""), start_validation[0], start_validation[1],
+       start_validation[2], start_validation[3]}));
   for (int e = 0; e < bc.epochs(); ++e) RETURN_IF_ERROR(run_epoch(nullptr));
 
   // DAgger rounds: the student plays, the teacher labels.
@@ -416,6 +537,22 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     for (int e = 0; e < bc.dagger_epochs(); ++e) {
       RETURN_IF_ERROR(run_epoch(&round_report));
     }
+  }
+
+  if (validating && best.epoch >= 0) {
+    RETURN_IF_ERROR(nn::DeserializeWeights(net, best.weights));
+    torch::serialize::InputArchive archive;
+    std::istringstream bytes(best.optimizer);
+    archive.load_from(bytes);
+    adam.load(archive);
+    say(absl::StrFormat(
+        "kept epoch %d's %s: validation win rate %.3f, survived %d of %d",
+        best.epoch, best.average ? "average" : "weights",
+        best.validation.WinRate(), best.validation.survived,
+        best.validation.games));
+  } else if (averaging) {
+    RETURN_IF_ERROR(nn::DeserializeWeights(net, nn::SerializeWeights(average)));
+    say("kept the average of the weights");
   }
 
   TrainerState state;

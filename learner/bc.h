@@ -91,6 +91,24 @@ absl::StatusOr<std::vector<BcExample>> RecordScriptedGames(
 absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
     const proto::RunConfig& config, nn::PolicyNet net, int round);
 
+// What a policy scored in deterministic games against a scripted agent.
+struct BcValidation {
+  int games = 0;
+  int wins = 0;
+  int draws = 0;
+  int survived = 0;        // games in which the policy still had a factory
+  int64_t turns = 0;       // main-phase turns, summed over the games
+  double WinRate() const;  // (wins + draws / 2) / games
+};
+
+// bc.validation_games games of a copy of `net`'s weights playing its argmax
+// (config's features and masks) against bc.opponent: game g on the map of
+// bc.validation_first_seed + g / 2, the policy as player g % 2. The order
+// of candidates BetterValidation ranks: win rate, then survival.
+absl::StatusOr<BcValidation> ValidatePolicy(const proto::RunConfig& config,
+                                            nn::PolicyNet net);
+bool BetterValidation(const BcValidation& a, const BcValidation& b);
+
 struct BcStats {
   double loss = 0;  // -log-probability per cell in the loss
   double type_accuracy =
@@ -115,8 +133,12 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 // training set, then bc.dagger_epochs more epochs. One row per epoch goes to
 // run_dir/metrics_bc.csv (and tb_bc/ with logging.tensorboard): losses,
 // held-out type accuracy, seconds, training turns, and after a round its
-// student's turns and survival. At the end it writes the update-0
-// checkpoint that PPO continues with --resume (train_local or the learner)
+// student's turns and survival, and with bc.validation_games the iterate's
+// (and with bc.ema_decay its average's) ValidatePolicy win rate and
+// survival. At the end it writes the update-0
+// checkpoint of the best validated candidate (without validation: the
+// average with bc.ema_decay, else the last iterate), which PPO continues
+// with --resume (train_local or the learner)
 // and registers the policy in run_dir/league as the learner's update-0
 // snapshot, which the resumed run adopts. Only the policy heads learn; the
 // critic stays as initialised. FailedPrecondition when run_dir already holds

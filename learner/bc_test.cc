@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
@@ -18,9 +19,11 @@
 #include "common/config/run_config.h"
 #include "common/metrics/testing/event_file_reader.h"
 #include "common/rl/actions.h"
+#include "common/util/status_macros.h"
 #include "common/util/status_matchers.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "learner/checkpoint.h"
 #include "learner/trainer.h"
 #include "torch/torch.h"
 
@@ -293,13 +296,16 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   ASSERT_EQ(lines.size(), 5u);  // header, epochs 0..2, the DAgger epoch 3
   EXPECT_EQ(lines[0],
             "epoch,bc_train_loss,bc_heldout_loss,bc_heldout_type_accuracy,"
-            "bc_seconds,bc_train_turns,bc_student_turns,bc_student_survival");
+            "bc_seconds,bc_train_turns,bc_student_turns,bc_student_survival,"
+            "bc_validation_win_rate,bc_validation_survival,"
+            "bc_average_validation_win_rate,bc_average_validation_survival");
   // The student's game (20 turns at most) joins the training set, all of
   // its turns (dagger_turn_fraction 1), where the teacher's game kept about
   // half (turn_fraction 0.5).
   const std::vector<std::string> before = absl::StrSplit(lines[3], ',');
   const std::vector<std::string> after = absl::StrSplit(lines[4], ',');
-  ASSERT_EQ(after.size(), 8u);
+  ASSERT_EQ(after.size(), 12u);
+  EXPECT_EQ(after[8], "nan");  // no validation games
   EXPECT_EQ(before[6], "nan");
   EXPECT_GT(std::stod(before[5]), 0);
   EXPECT_LT(std::stod(before[5]), 20);
@@ -338,7 +344,7 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   for (int epoch : {1, 2}) {
     const std::vector<std::string> row =
         absl::StrSplit(init_lines[epoch], ',');
-    ASSERT_EQ(row.size(), 8u);
+    ASSERT_EQ(row.size(), 12u);
     EXPECT_EQ(row[2], after[2]) << "held-out loss, epoch " << epoch - 1;
     EXPECT_EQ(row[3], after[3]) << "type accuracy, epoch " << epoch - 1;
   }
@@ -366,6 +372,129 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   EXPECT_TRUE(absl::IsFailedPrecondition(again)) << again;
 
   std::filesystem::remove_all(run_dir);
+}
+
+// The order of validated candidates: win rate (draws half), then survival.
+TEST(BcTest, ValidationRanksWinRateThenSurvival) {
+  BcValidation a{.games = 4, .wins = 2, .draws = 0, .survived = 1};
+  BcValidation b{.games = 4, .wins = 1, .draws = 2, .survived = 4};
+  EXPECT_DOUBLE_EQ(a.WinRate(), 0.5);
+  EXPECT_DOUBLE_EQ(b.WinRate(), 0.5);
+  EXPECT_TRUE(BetterValidation(b, a));
+  EXPECT_FALSE(BetterValidation(a, b));
+  EXPECT_FALSE(BetterValidation(a, a));
+  a.wins = 3;
+  EXPECT_TRUE(BetterValidation(a, b));
+  EXPECT_TRUE(std::isnan(BcValidation{}.WinRate()));
+}
+
+// The weights of the newest checkpoint in run_dir.
+absl::StatusOr<nn::PolicyNet> CheckpointNet(const proto::RunConfig& config) {
+  ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(config));
+  nn::PolicyNet net(shape);
+  torch::optim::Adam adam(net->parameters());
+  RETURN_IF_ERROR(
+      ReadLatestCheckpoint(config.logging().run_dir() + "/checkpoints", net,
+                           adam, config::ModelFingerprint(config))
+          .status());
+  return net;
+}
+
+bool SameWeights(nn::PolicyNet a, nn::PolicyNet b) {
+  const std::vector<torch::Tensor> x = a->parameters(), y = b->parameters();
+  if (x.size() != y.size()) return false;
+  for (size_t i = 0; i < x.size(); ++i) {
+    if (!torch::equal(x[i], y[i])) return false;
+  }
+  return true;
+}
+
+// bc.validation_games: every epoch's iterate and average play validation
+// games, their figures go to the csv, and the checkpoint holds the best of
+// them (a tie goes to the later candidate, the average after the iterate).
+// Validation only reads the weights: the run trains as one without it, so
+// the kept candidate is bit for bit what that run's checkpoint holds.
+TEST(BcTest, ValidationKeepsTheBestCandidate) {
+  const std::string base =
+      absl::StrCat(::testing::TempDir(), "/bc_validation_", getpid());
+  absl::StatusOr<proto::RunConfig> loaded = config::LoadRunConfig(
+      "", {"env.whole_cargo_transfers=true", "model.stage_channels=4",
+           "model.blocks_per_stage=1", "model.head_hidden=8",
+           "model.critic_hidden=8", "torch_threads=1", "bc.games=2",
+           "bc.held_out_games=1", "bc.max_turns=30", "bc.epochs=2",
+           "bc.minibatch_size=4", "bc.learning_rate=3e-3"});
+  ASSERT_OK(loaded.status());
+  const auto run =
+      [&](const std::string& name, int validation_games, double ema_decay,
+          std::string* console_text) -> absl::StatusOr<proto::RunConfig> {
+    proto::RunConfig config = *loaded;
+    config.mutable_logging()->set_run_dir(base + "_" + name);
+    config.mutable_bc()->set_validation_games(validation_games);
+    config.mutable_bc()->set_ema_decay(ema_decay);
+    std::filesystem::remove_all(config.logging().run_dir());
+    std::ostringstream console;
+    RETURN_IF_ERROR(RunBehaviourCloning(config, &console));
+    if (console_text != nullptr) *console_text = console.str();
+    return config;
+  };
+  std::string console;
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig validated,
+                       run("validated", 2, 0.5, &console));
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig averaged,
+                       run("averaged", 0, 0.5, nullptr));
+  EXPECT_THAT(console, HasSubstr("epoch 1: validation vs ice_miner"));
+  EXPECT_THAT(console, HasSubstr("epoch 2 (average): validation vs ice_miner"));
+
+  // The csv's candidates, ranked as the run ranks them.
+  std::ifstream csv(validated.logging().run_dir() + "/metrics_bc.csv");
+  std::vector<std::vector<std::string>> rows;
+  for (std::string line; std::getline(csv, line);) {
+    rows.push_back(absl::StrSplit(line, ','));
+  }
+  ASSERT_EQ(rows.size(), 4u);    // header, epochs 0..2
+  EXPECT_EQ(rows[1][8], "nan");  // fresh weights are no candidate
+  int best_epoch = -1;
+  bool best_average = false;
+  double best_rate = -1, best_survival = -1;
+  for (int epoch = 1; epoch <= 2; ++epoch) {
+    for (const bool average : {false, true}) {
+      const size_t column = average ? 10 : 8;
+      const double rate = std::stod(rows[epoch + 1][column]);
+      const double survival = std::stod(rows[epoch + 1][column + 1]);
+      ASSERT_GE(rate, 0);
+      ASSERT_LE(rate, 1);
+      if (rate > best_rate ||
+          (rate == best_rate && survival >= best_survival)) {
+        best_epoch = epoch;
+        best_average = average;
+        best_rate = rate;
+        best_survival = survival;
+      }
+    }
+  }
+  EXPECT_THAT(console,
+              HasSubstr(absl::StrCat("kept epoch ", best_epoch, "'s ",
+                                     best_average ? "average" : "weights")));
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet kept, CheckpointNet(validated));
+  validated.mutable_bc()->set_validation_games(2);
+  ASSERT_OK_AND_ASSIGN(BcValidation again, ValidatePolicy(validated, kept));
+  EXPECT_EQ(again.games, 2);
+  EXPECT_DOUBLE_EQ(again.WinRate(), best_rate);
+  EXPECT_DOUBLE_EQ(again.survived / 2.0, best_survival);
+  // This configuration's candidates tie, so the last average is kept: what
+  // the run without validation (the average at the end) writes.
+  EXPECT_EQ(best_epoch, 2);
+  EXPECT_TRUE(best_average);
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet average, CheckpointNet(averaged));
+  EXPECT_TRUE(SameWeights(kept, average));
+
+  // The average is not the last iterate (decay 0.5 mixes in earlier steps).
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig plain, run("plain", 0, 0, nullptr));
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet last, CheckpointNet(plain));
+  EXPECT_FALSE(SameWeights(last, average));
+  for (const std::string name : {"validated", "averaged", "plain"}) {
+    std::filesystem::remove_all(base + "_" + name);
+  }
 }
 
 }  // namespace

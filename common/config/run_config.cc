@@ -225,6 +225,13 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
   if (b.has_dagger_turn_fraction()) {
     share("bc.dagger_turn_fraction", b.dagger_turn_fraction());
   }
+  errors.IntRange("bc.validation_games", b.validation_games(), 0, 100000);
+  errors.IntRange("bc.validation_first_seed", b.validation_first_seed(), 0,
+                  int64_t{1} << 40);
+  if (!(b.ema_decay() >= 0 && b.ema_decay() < 1)) {
+    errors.Add(
+        absl::StrCat("bc.ema_decay must be in [0, 1), got ", b.ema_decay()));
+  }
 }
 
 void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {
