@@ -256,11 +256,12 @@ std::vector<PanelSpec> ChoosePanels(const MetricsTable& table) {
   auto has = [&table](const std::string& column) {
     return table.Column(column) != nullptr;
   };
-  auto any_nonzero = [&table](const std::string& column) {
+  // Whether the column holds a number (other than 0 with `nonzero`).
+  auto any_value = [&table](const std::string& column, bool nonzero) {
     const std::vector<double>* values = table.Column(column);
     if (values == nullptr) return false;
     for (double v : *values) {
-      if (std::isfinite(v) && v != 0) return true;
+      if (std::isfinite(v) && (!nonzero || v != 0)) return true;
     }
     return false;
   };
@@ -316,7 +317,8 @@ std::vector<PanelSpec> ChoosePanels(const MetricsTable& table) {
     // Only the reasons that happened: most runs drop nothing.
     PanelSpec dropped = Panel("Dropped segments");
     for (const std::string& column : table.columns) {
-      if (absl::StartsWith(column, "dropped_") && any_nonzero(column)) {
+      if (absl::StartsWith(column, "dropped_") &&
+          any_value(column, /*nonzero=*/true)) {
         dropped.series.push_back(Series(column, column.substr(8)));
       }
     }
@@ -339,6 +341,19 @@ std::vector<PanelSpec> ChoosePanels(const MetricsTable& table) {
   add(Panel("DAgger student survival", {Series("bc_student_survival")},
             /*unit_range=*/true));
   add(Panel("DAgger student turns", {Series("bc_student_turns")}));
+  // Validation games (bc.validation_games): the iterate's and, with
+  // bc.ema_decay, the average's; columns that are all nan (validation off)
+  // draw nothing.
+  for (const auto& [title, suffix] : {std::pair<const char*, const char*>{
+                                          "BC validation win rate", "win_rate"},
+                                      {"BC validation survival", "survival"}}) {
+    std::vector<SeriesSpec> series;
+    const std::string weights = absl::StrCat("bc_validation_", suffix);
+    const std::string average = absl::StrCat("bc_average_validation_", suffix);
+    if (any_value(weights, false)) series.push_back(Series(weights, "weights"));
+    if (any_value(average, false)) series.push_back(Series(average, "average"));
+    add(Panel(title, std::move(series), /*unit_range=*/true));
+  }
   return panels;
 }
 

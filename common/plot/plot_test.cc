@@ -495,6 +495,27 @@ TEST(PanelsTest, FollowTheColumnsPresent) {
   EXPECT_THAT(Titles(ChoosePanels(bc)),
               ElementsAre("BC loss", "BC type accuracy",
                           "DAgger student survival", "DAgger student turns"));
+  // Validation columns: drawn where they hold numbers (here the iterate's;
+  // the average's are all nan, as without bc.ema_decay).
+  ASSERT_OK_AND_ASSIGN(
+      MetricsTable validated,
+      ParseMetricsCsv("epoch,bc_train_loss,bc_validation_win_rate,bc_"
+                      "validation_survival,bc_average_validation_win_rate,bc_"
+                      "average_validation_survival\n0,nan,nan,nan,nan,nan\n1,"
+                      "0.8,0.5,0.75,nan,nan\n",
+                      "m"));
+  const std::vector<PanelSpec> validated_panels = ChoosePanels(validated);
+  EXPECT_THAT(Titles(validated_panels),
+              ElementsAre("BC loss", "BC validation win rate",
+                          "BC validation survival"));
+  ASSERT_EQ(validated_panels[1].series.size(), 1u);
+  EXPECT_EQ(validated_panels[1].series[0].column, "bc_validation_win_rate");
+  ASSERT_OK_AND_ASSIGN(
+      MetricsTable unvalidated,
+      ParseMetricsCsv("epoch,bc_train_loss,bc_validation_win_rate\n1,0.8,"
+                      "nan\n",
+                      "m"));
+  EXPECT_THAT(Titles(ChoosePanels(unvalidated)), ElementsAre("BC loss"));
   ASSERT_OK_AND_ASSIGN(MetricsTable unknown,
                        ParseMetricsCsv("update,foo\n1,2\n", "m"));
   EXPECT_THAT(Titles(ChoosePanels(unknown)), ::testing::IsEmpty());
