@@ -326,12 +326,8 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
         LoadedCheckpoint loaded,
         ReadLatestCheckpoint(bc.init_from(), net, adam,
                              config::ModelFingerprint(config), files));
-    // The loaded state carries the earlier run's learning rate; this run's
-    // config says which one it trains with (a clone is refined gently).
-    for (torch::optim::OptimizerParamGroup& group : adam.param_groups()) {
-      static_cast<torch::optim::AdamOptions&>(group.options())
-          .lr(bc.learning_rate());
-    }
+    // The loaded state carries the earlier run's learning rate; each epoch
+    // sets this run's (run_epoch), as a clone is refined gently.
     say(absl::StrCat("starting from the policy and optimizer of ",
                      loaded.path, " (learning rate ", bc.learning_rate(),
                      ")"));
@@ -375,7 +371,8 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                          "bc_validation_win_rate",
                          "bc_validation_survival",
                          "bc_average_validation_win_rate",
-                         "bc_average_validation_survival"};
+                         "bc_average_validation_survival",
+                         "bc_learning_rate"};
   log_options.step_column = "epoch";
   if (config.logging().tensorboard()) {
     log_options.tensorboard_dir = run_dir + "/tb_bc";
@@ -449,8 +446,21 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   int epoch = 0;
   // One shuffled pass over `train`, its held-out evaluation and its row;
   // `student` holds the DAgger round's games (null before the rounds).
+  const int total_epochs =
+      bc.epochs() + bc.dagger_rounds() * bc.dagger_epochs();
   auto run_epoch = [&](const BcReport* student) -> absl::Status {
     ++epoch;
+    double learning_rate = bc.learning_rate();
+    if (bc.has_last_learning_rate() && total_epochs > 1) {
+      learning_rate *=
+          std::pow(bc.last_learning_rate() / bc.learning_rate(),
+                   static_cast<double>(epoch - 1) / (total_epochs - 1));
+    }
+    // Also replaces the rate a bc.init_from optimizer state carries.
+    for (torch::optim::OptimizerParamGroup& group : adam.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(group.options())
+          .lr(learning_rate);
+    }
     order.resize(train.size());
     std::iota(order.begin(), order.end(), 0);
     std::shuffle(order.begin(), order.end(), rng);
@@ -490,7 +500,7 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                         held.type_accuracy, util::MonotonicSeconds() - t0,
                         static_cast<double>(train.size()), student_turns,
                         student_survival, validation[0], validation[1],
-                        validation[2], validation[3]});
+                        validation[2], validation[3], learning_rate});
   };
   ASSIGN_OR_RETURN(BcStats start, evaluate());
   say(absl::StrFormat("epoch 0: held-out loss %.4f, type accuracy %.3f",
@@ -505,7 +515,7 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
       {0, std::nan(""), start.loss, start.type_accuracy,
        util::MonotonicSeconds() - t0, static_cast<double>(train.size()),
        std::nan(""), std::nan(""), start_validation[0], start_validation[1],
-       start_validation[2], start_validation[3]}));
+       start_validation[2], start_validation[3], std::nan("")}));
   for (int e = 0; e < bc.epochs(); ++e) RETURN_IF_ERROR(run_epoch(nullptr));
 
   // DAgger rounds: the student plays, the teacher labels.

@@ -298,13 +298,15 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
             "epoch,bc_train_loss,bc_heldout_loss,bc_heldout_type_accuracy,"
             "bc_seconds,bc_train_turns,bc_student_turns,bc_student_survival,"
             "bc_validation_win_rate,bc_validation_survival,"
-            "bc_average_validation_win_rate,bc_average_validation_survival");
+            "bc_average_validation_win_rate,bc_average_validation_survival,"
+            "bc_learning_rate");
   // The student's game (20 turns at most) joins the training set, all of
   // its turns (dagger_turn_fraction 1), where the teacher's game kept about
   // half (turn_fraction 0.5).
   const std::vector<std::string> before = absl::StrSplit(lines[3], ',');
   const std::vector<std::string> after = absl::StrSplit(lines[4], ',');
-  ASSERT_EQ(after.size(), 12u);
+  ASSERT_EQ(after.size(), 13u);
+  EXPECT_DOUBLE_EQ(std::stod(after[12]), 1e-3);  // constant: the default
   EXPECT_EQ(after[8], "nan");  // no validation games
   EXPECT_EQ(before[6], "nan");
   EXPECT_GT(std::stod(before[5]), 0);
@@ -341,10 +343,14 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
     init_lines.push_back(line);
   }
   ASSERT_EQ(init_lines.size(), 3u);  // header, epochs 0 and 1
+  EXPECT_EQ(
+      std::stod(
+          std::vector<std::string>(absl::StrSplit(init_lines[2], ',')).back()),
+      1e-12);
   for (int epoch : {1, 2}) {
     const std::vector<std::string> row =
         absl::StrSplit(init_lines[epoch], ',');
-    ASSERT_EQ(row.size(), 12u);
+    ASSERT_EQ(row.size(), 13u);
     EXPECT_EQ(row[2], after[2]) << "held-out loss, epoch " << epoch - 1;
     EXPECT_EQ(row[3], after[3]) << "type accuracy, epoch " << epoch - 1;
   }
@@ -371,6 +377,36 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   const absl::Status again = RunBehaviourCloning(*config, nullptr);
   EXPECT_TRUE(absl::IsFailedPrecondition(again)) << again;
 
+  std::filesystem::remove_all(run_dir);
+}
+
+// bc.last_learning_rate: the rate falls geometrically from the first epoch's
+// to the last's, across the DAgger epochs too (the csv's bc_learning_rate).
+TEST(BcTest, LearningRateFallsToTheLastEpochs) {
+  const std::string run_dir =
+      absl::StrCat(::testing::TempDir(), "/bc_decay_", getpid());
+  std::filesystem::remove_all(run_dir);
+  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
+      "", {"env.whole_cargo_transfers=true", "model.stage_channels=4",
+           "model.blocks_per_stage=1", "model.head_hidden=8",
+           "model.critic_hidden=8", "torch_threads=1", "bc.games=1",
+           "bc.held_out_games=0", "bc.max_turns=10", "bc.epochs=2",
+           "bc.dagger_rounds=1", "bc.dagger_games=1", "bc.learning_rate=1e-3",
+           "bc.last_learning_rate=1e-5", "logging.run_dir=" + run_dir});
+  ASSERT_OK(config.status());
+  ASSERT_OK(RunBehaviourCloning(*config, nullptr));
+  std::ifstream csv(run_dir + "/metrics_bc.csv");
+  std::vector<double> rates;
+  for (std::string line; std::getline(csv, line);) {
+    rates.push_back(std::strtod(
+        std::vector<std::string>(absl::StrSplit(line, ',')).back().c_str(),
+        nullptr));
+  }
+  ASSERT_EQ(rates.size(), 5u);  // header, epochs 0..3
+  EXPECT_TRUE(std::isnan(rates[1]));
+  EXPECT_NEAR(rates[2], 1e-3, 1e-12);
+  EXPECT_NEAR(rates[3], 1e-4, 1e-12);
+  EXPECT_NEAR(rates[4], 1e-5, 1e-12);
   std::filesystem::remove_all(run_dir);
 }
 

@@ -228,6 +228,9 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
   errors.IntRange("bc.validation_games", b.validation_games(), 0, 100000);
   errors.IntRange("bc.validation_first_seed", b.validation_first_seed(), 0,
                   int64_t{1} << 40);
+  if (b.has_last_learning_rate()) {
+    errors.Positive("bc.last_learning_rate", b.last_learning_rate());
+  }
   if (!(b.ema_decay() >= 0 && b.ema_decay() < 1)) {
     errors.Add(
         absl::StrCat("bc.ema_decay must be in [0, 1), got ", b.ema_decay()));

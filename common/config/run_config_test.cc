@@ -500,6 +500,7 @@ TEST(RunConfigValidate, RejectsEachBadField) {
       {"bc.validation_first_seed=-1", "bc.validation_first_seed"},
       {"bc.ema_decay=1", "bc.ema_decay must be in [0, 1), got 1"},
       {"bc.ema_decay=-0.5", "bc.ema_decay"},
+      {"bc.last_learning_rate=0", "bc.last_learning_rate"},
       {"reward.dense_until_env_steps=-1", "reward.dense_until_env_steps"},
       {"ppo.learning_rate=-1e-3", "ppo.learning_rate"},
       {"ppo.anneal_env_steps=-1", "ppo.anneal_env_steps"},
