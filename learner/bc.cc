@@ -203,10 +203,20 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
   return stats;
 }
 
-absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
-    const proto::RunConfig& config, nn::PolicyNet net, int round) {
+namespace {
+
+// A net of its own with `net`'s weights (a PolicyNet is a handle).
+absl::StatusOr<nn::PolicyNet> CopyOfNet(nn::PolicyNet& net) {
   nn::PolicyNet copy(net->shape());
   RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
+  return copy;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<agents::Agent>> MakeDaggerStudent(
+    const proto::RunConfig& config, nn::PolicyNet net, int round) {
+  ASSIGN_OR_RETURN(nn::PolicyNet copy, CopyOfNet(net));
   agents::PolicyAgentOptions options;
   options.config = config;
   options.seed = static_cast<uint64_t>(config.env().seed() + round);
@@ -231,8 +241,7 @@ absl::StatusOr<BcValidation> ValidatePolicy(const proto::RunConfig& config,
   const proto::BehaviourCloningConfig& bc = config.bc();
   ASSIGN_OR_RETURN(rl::BatchedEnvConfig env,
                    config::BatchedEnvConfigOf(config));
-  nn::PolicyNet copy(net->shape());
-  RETURN_IF_ERROR(nn::DeserializeWeights(copy, nn::SerializeWeights(net)));
+  ASSIGN_OR_RETURN(nn::PolicyNet copy, CopyOfNet(net));
   agents::PolicyAgentOptions options;
   options.config = config;
   options.deterministic = true;
@@ -335,10 +344,7 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   // The moving average of the weights (bc.ema_decay), updated after every
   // step; it starts as the starting weights.
   const bool averaging = bc.ema_decay() > 0;
-  nn::PolicyNet average(shape);
-  if (averaging) {
-    RETURN_IF_ERROR(nn::DeserializeWeights(average, nn::SerializeWeights(net)));
-  }
+  ASSIGN_OR_RETURN(nn::PolicyNet average, CopyOfNet(net));
   auto update_average = [&]() {
     torch::NoGradGuard no_grad;
     const std::vector<torch::Tensor> from = net->parameters();

@@ -32,11 +32,15 @@ namespace {
 
 using ::testing::HasSubstr;
 
-proto::RunConfig TinyBcConfig() {
-  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
-      "", {"env.whole_cargo_transfers=true", "model.stage_channels=4",
-           "model.blocks_per_stage=1", "model.head_hidden=8",
-           "model.critic_hidden=8", "torch_threads=1"});
+// The tiny model's config, with `more` overrides.
+proto::RunConfig TinyBcConfig(const std::vector<std::string>& more = {}) {
+  std::vector<std::string> overrides = {
+      "env.whole_cargo_transfers=true", "model.stage_channels=4",
+      "model.blocks_per_stage=1",       "model.head_hidden=8",
+      "model.critic_hidden=8",          "torch_threads=1"};
+  overrides.insert(overrides.end(), more.begin(), more.end());
+  absl::StatusOr<proto::RunConfig> config =
+      config::LoadRunConfig("", overrides);
   EXPECT_OK(config.status());
   return config.value_or(proto::RunConfig());
 }
@@ -386,15 +390,11 @@ TEST(BcTest, LearningRateFallsToTheLastEpochs) {
   const std::string run_dir =
       absl::StrCat(::testing::TempDir(), "/bc_decay_", getpid());
   std::filesystem::remove_all(run_dir);
-  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(
-      "", {"env.whole_cargo_transfers=true", "model.stage_channels=4",
-           "model.blocks_per_stage=1", "model.head_hidden=8",
-           "model.critic_hidden=8", "torch_threads=1", "bc.games=1",
-           "bc.held_out_games=0", "bc.max_turns=10", "bc.epochs=2",
-           "bc.dagger_rounds=1", "bc.dagger_games=1", "bc.learning_rate=1e-3",
-           "bc.last_learning_rate=1e-5", "logging.run_dir=" + run_dir});
-  ASSERT_OK(config.status());
-  ASSERT_OK(RunBehaviourCloning(*config, nullptr));
+  const proto::RunConfig config = TinyBcConfig(
+      {"bc.games=1", "bc.held_out_games=0", "bc.max_turns=10", "bc.epochs=2",
+       "bc.dagger_rounds=1", "bc.dagger_games=1", "bc.learning_rate=1e-3",
+       "bc.last_learning_rate=1e-5", "logging.run_dir=" + run_dir});
+  ASSERT_OK(RunBehaviourCloning(config, nullptr));
   std::ifstream csv(run_dir + "/metrics_bc.csv");
   std::vector<double> rates;
   for (std::string line; std::getline(csv, line);) {
@@ -453,17 +453,13 @@ bool SameWeights(nn::PolicyNet a, nn::PolicyNet b) {
 TEST(BcTest, ValidationKeepsTheBestCandidate) {
   const std::string base =
       absl::StrCat(::testing::TempDir(), "/bc_validation_", getpid());
-  absl::StatusOr<proto::RunConfig> loaded = config::LoadRunConfig(
-      "", {"env.whole_cargo_transfers=true", "model.stage_channels=4",
-           "model.blocks_per_stage=1", "model.head_hidden=8",
-           "model.critic_hidden=8", "torch_threads=1", "bc.games=2",
-           "bc.held_out_games=1", "bc.max_turns=30", "bc.epochs=2",
-           "bc.minibatch_size=4", "bc.learning_rate=3e-3"});
-  ASSERT_OK(loaded.status());
+  const proto::RunConfig loaded = TinyBcConfig(
+      {"bc.games=2", "bc.held_out_games=1", "bc.max_turns=30", "bc.epochs=2",
+       "bc.minibatch_size=4", "bc.learning_rate=3e-3"});
   const auto run =
       [&](const std::string& name, int validation_games, double ema_decay,
           std::string* console_text) -> absl::StatusOr<proto::RunConfig> {
-    proto::RunConfig config = *loaded;
+    proto::RunConfig config = loaded;
     config.mutable_logging()->set_run_dir(base + "_" + name);
     config.mutable_bc()->set_validation_games(validation_games);
     config.mutable_bc()->set_ema_decay(ema_decay);
