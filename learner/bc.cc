@@ -267,6 +267,10 @@ absl::StatusOr<BcValidation> ValidatePolicy(const proto::RunConfig& config,
   return v;
 }
 
+std::string EpochCheckpointDir(const std::string& run_dir, int epoch) {
+  return absl::StrFormat("%s/epochs/epoch-%02d", run_dir, epoch);
+}
+
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                                  std::ostream* console) {
   RETURN_IF_ERROR(config::ValidateRunConfig(config));
@@ -281,6 +285,13 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                      " already holds a checkpoint: behaviour cloning starts a "
                      "run (use a new logging.run_dir)"));
   }
+  // First, so that the epochs' checkpoints can be evaluated while the run
+  // goes on (a policy's config is found beside or above its checkpoint).
+  RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
+                                         config::ToTextConfig(config)));
+  TrainerState state;
+  state.model_fingerprint = config::ModelFingerprint(config);
+  state.config_hash = config::ConfigHash(config);
   if (config.torch_threads() > 0) at::set_num_threads(config.torch_threads());
   auto say = [console](const std::string& line) {
     if (console != nullptr) *console << "bc: " << line << "\n" << std::flush;
@@ -502,11 +513,16 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
         epoch, train_loss, train.size(), held.loss, held.type_accuracy,
         util::MonotonicSeconds() - t0));
     ASSIGN_OR_RETURN(const auto validation, validate(epoch));
-    return log->Append({static_cast<double>(epoch), train_loss, held.loss,
-                        held.type_accuracy, util::MonotonicSeconds() - t0,
-                        static_cast<double>(train.size()), student_turns,
-                        student_survival, validation[0], validation[1],
-                        validation[2], validation[3], learning_rate});
+    RETURN_IF_ERROR(log->Append(
+        {static_cast<double>(epoch), train_loss, held.loss, held.type_accuracy,
+         util::MonotonicSeconds() - t0, static_cast<double>(train.size()),
+         student_turns, student_survival, validation[0], validation[1],
+         validation[2], validation[3], learning_rate}));
+    // Every epoch's iterate as a checkpoint of its own, so that iterates can
+    // be compared by evaluation after the run (the argmax policy's win rate
+    // swings from epoch to epoch) or continued with bc.init_from.
+    return WriteCheckpoint(EpochCheckpointDir(run_dir, epoch), net, adam, state,
+                           /*keep=*/1, files);
   };
   ASSIGN_OR_RETURN(BcStats start, evaluate());
   say(absl::StrFormat("epoch 0: held-out loss %.4f, type accuracy %.3f",
@@ -571,13 +587,8 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
     say("kept the average of the weights");
   }
 
-  TrainerState state;
-  state.model_fingerprint = config::ModelFingerprint(config);
-  state.config_hash = config::ConfigHash(config);
   RETURN_IF_ERROR(
       WriteCheckpoint(checkpoints, net, adam, state, /*keep=*/3, files));
-  RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
-                                         config::ToTextConfig(config)));
   // The cloned policy goes into the run's league as the learner's update-0
   // snapshot (after the checkpoint, as Trainer::Update orders them), where
   // the resumed PPO run adopts it, plays it as an opponent, and

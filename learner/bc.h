@@ -135,7 +135,9 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 // held-out type accuracy, seconds, training turns, and after a round its
 // student's turns and survival, and with bc.validation_games the iterate's
 // (and with bc.ema_decay its average's) ValidatePolicy win rate and
-// survival. At the end it writes the update-0
+// survival. Every epoch's iterate is also a checkpoint of its own, in
+// EpochCheckpointDir (run_dir/config.textproto is written first, so that
+// lux_match finds its config). At the end it writes the update-0
 // checkpoint of the best validated candidate (without validation: the
 // average with bc.ema_decay, else the last iterate), which PPO continues
 // with --resume (train_local or the learner)
@@ -145,6 +147,11 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 // a checkpoint. Progress lines go to `console` (may be null).
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                                  std::ostream* console);
+
+// The checkpoints folder of epoch `epoch`'s iterate: run_dir/epochs/epoch-NN
+// (its checkpoint is .../ckpt-00000000, which lux_match and
+// deploy/evaluate.sh play and bc.init_from continues).
+std::string EpochCheckpointDir(const std::string& run_dir, int epoch);
 
 }  // namespace luxrl::learner
 

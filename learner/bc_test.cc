@@ -273,6 +273,28 @@ TEST(BcTest, LossDecreasesOnAFixedSet) {
 // train_local --bc's run: epochs logged (csv and TensorBoard), an update-0
 // checkpoint that PPO resumes, and a second --bc into the same folder is
 // refused.
+// The weights of the newest checkpoint in `dir` (default: run_dir's).
+absl::StatusOr<nn::PolicyNet> CheckpointNet(const proto::RunConfig& config,
+                                            std::string dir = "") {
+  if (dir.empty()) dir = config.logging().run_dir() + "/checkpoints";
+  ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(config));
+  nn::PolicyNet net(shape);
+  torch::optim::Adam adam(net->parameters());
+  RETURN_IF_ERROR(
+      ReadLatestCheckpoint(dir, net, adam, config::ModelFingerprint(config))
+          .status());
+  return net;
+}
+
+bool SameWeights(nn::PolicyNet a, nn::PolicyNet b) {
+  const std::vector<torch::Tensor> x = a->parameters(), y = b->parameters();
+  if (x.size() != y.size()) return false;
+  for (size_t i = 0; i < x.size(); ++i) {
+    if (!torch::equal(x[i], y[i])) return false;
+  }
+  return true;
+}
+
 TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   const std::string run_dir =
       absl::StrCat(::testing::TempDir(), "/bc_run_", getpid());
@@ -323,6 +345,18 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   EXPECT_EQ(scalars.count("bc/train_loss"), 1u);
   EXPECT_TRUE(
       std::filesystem::exists(run_dir + "/checkpoints/ckpt-00000000/model.pt"));
+  // Each epoch's iterate has a checkpoint of its own; the last epoch's is
+  // the run's (no validation, no average), and the first differs from it.
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet final_net, CheckpointNet(*config));
+  for (int epoch = 1; epoch <= 3; ++epoch) {
+    ASSERT_OK_AND_ASSIGN(
+        nn::PolicyNet iterate,
+        CheckpointNet(*config, EpochCheckpointDir(run_dir, epoch)));
+    EXPECT_EQ(SameWeights(iterate, final_net), epoch == 3) << epoch;
+  }
+  EXPECT_TRUE(std::filesystem::exists(
+      run_dir + "/epochs/epoch-03/ckpt-00000000/model.pt"));
+  EXPECT_FALSE(std::filesystem::exists(EpochCheckpointDir(run_dir, 4)));
 
   // bc.init_from: a new run starts from the clone's checkpoint, so its
   // epoch 0 evaluates as the clone's last epoch did, and trains with its own
@@ -422,27 +456,6 @@ TEST(BcTest, ValidationRanksWinRateThenSurvival) {
   a.wins = 3;
   EXPECT_TRUE(BetterValidation(a, b));
   EXPECT_TRUE(std::isnan(BcValidation{}.WinRate()));
-}
-
-// The weights of the newest checkpoint in run_dir.
-absl::StatusOr<nn::PolicyNet> CheckpointNet(const proto::RunConfig& config) {
-  ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(config));
-  nn::PolicyNet net(shape);
-  torch::optim::Adam adam(net->parameters());
-  RETURN_IF_ERROR(
-      ReadLatestCheckpoint(config.logging().run_dir() + "/checkpoints", net,
-                           adam, config::ModelFingerprint(config))
-          .status());
-  return net;
-}
-
-bool SameWeights(nn::PolicyNet a, nn::PolicyNet b) {
-  const std::vector<torch::Tensor> x = a->parameters(), y = b->parameters();
-  if (x.size() != y.size()) return false;
-  for (size_t i = 0; i < x.size(); ++i) {
-    if (!torch::equal(x[i], y[i])) return false;
-  }
-  return true;
 }
 
 // bc.validation_games: every epoch's iterate and average play validation
