@@ -140,8 +140,9 @@ absl::StatusOr<std::string> FindRunConfig(const std::string& model_path) {
   std::error_code ignored;
   fs::path p = fs::absolute(model_path, ignored);
   if (!fs::is_directory(p, ignored)) p = p.parent_path();  // model.pt
-  // ckpt-N -> checkpoints -> run dir.
-  for (int up = 0; up < 3 && !p.empty(); ++up) {
+  // ckpt-N -> checkpoints -> run dir, or a BC epoch's
+  // ckpt-N -> epoch-NN -> epochs -> run dir.
+  for (int up = 0; up < 4 && !p.empty(); ++up) {
     const fs::path candidate = p / "config.textproto";
     if (fs::exists(candidate, ignored)) return candidate.string();
     p = p.parent_path();

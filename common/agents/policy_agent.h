@@ -43,7 +43,9 @@ absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
 
 // The run config that belongs to a checkpoint: <run_dir>/config.textproto
 // for <run_dir>/checkpoints/ckpt-N[/model.pt] (the learner and train_local
-// write it there). NotFound when there is none.
+// write it there) and for a BC epoch's <run_dir>/epochs/epoch-NN/ckpt-N; the
+// nearest one up to three folders above the checkpoint folder. NotFound when
+// there is none.
 absl::StatusOr<std::string> FindRunConfig(const std::string& model_path);
 
 }  // namespace luxrl::agents

@@ -49,6 +49,13 @@ TEST(PolicyAgentTest, PlaysAWholeGameValidlyAndReproducibly) {
   EXPECT_EQ(found, folder.path() + "/run/config.textproto");
   ASSERT_OK_AND_ASSIGN(std::string found_dir, FindRunConfig(ckpt));
   EXPECT_EQ(found_dir, found);
+  // A BC epoch's checkpoint, one folder deeper (learner/bc.h).
+  const std::string epoch =
+      folder.path() + "/run/epochs/epoch-07/ckpt-00000000";
+  std::filesystem::create_directories(epoch);
+  ASSERT_OK_AND_ASSIGN(std::string found_epoch, FindRunConfig(epoch));
+  EXPECT_EQ(found_epoch, found);
+  EXPECT_FALSE(FindRunConfig(folder.path() + "/elsewhere/a/b/c/d").ok());
 
   auto play = [&] {
     PolicyAgentOptions o;
