@@ -256,6 +256,52 @@ TEST(LuxAgentProcessTest, GamesThroughTheProtocolEqualGamesInProcess) {
   }
 }
 
+// ensemble:CKPT,... plays the members' averaged logits: a checkpoint with
+// itself plays exactly the games of the checkpoint alone; no members, a
+// missing member and a member of another model are clear errors.
+TEST(LuxMatchProcessTest, PlaysAnEnsembleOfCheckpoints) {
+  ScopedTestFolder folder;
+  const std::string ckpt = TrainTinyCheckpoint(folder.path() + "/run");
+  const auto play = [&](const std::string& spec, const std::string& replays) {
+    return RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", "random", "--games",
+                       "2", "--seeds", "5", "--deterministic", "--replay",
+                       replays});
+  };
+  ProcessResult r = play(ckpt, folder.path() + "/alone");
+  ASSERT_EQ(r.exit_code, 0) << r;
+  r = play("ensemble:" + ckpt + "," + ckpt, folder.path() + "/twice");
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_THAT(r.out, HasSubstr("ensemble:" + ckpt + "," + ckpt + " vs random"))
+      << r;
+  for (const char* name : {"game-0-seed-5.json", "game-1-seed-5.json"}) {
+    const nlohmann::json a = ReadJson(folder.path() + "/alone/" + name);
+    const nlohmann::json b = ReadJson(folder.path() + "/twice/" + name);
+    ASSERT_TRUE(a.contains("actions")) << name;
+    EXPECT_EQ(a["actions"], b["actions"]) << name;
+  }
+
+  r = play("ensemble:", folder.path() + "/none");
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("ensemble: needs checkpoints")) << r;
+  const std::string missing = folder.path() + "/run/checkpoints/ckpt-9";
+  r = play("ensemble:" + ckpt + "," + missing, folder.path() + "/missing");
+  EXPECT_NE(r.exit_code, 0) << r;
+  EXPECT_THAT(r.err, HasSubstr(missing)) << r;
+  // The same weights under a config of another model.
+  const std::string other = folder.path() + "/other";
+  std::filesystem::create_directories(other + "/checkpoints");
+  std::filesystem::copy(ckpt, other + "/checkpoints/ckpt-00000001");
+  std::ifstream in(folder.path() + "/run/config.textproto");
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_THAT(text, HasSubstr("head_hidden: 8"));
+  std::ofstream(other + "/config.textproto")
+      << absl::StrReplaceAll(text, {{"head_hidden: 8", "head_hidden: 16"}});
+  r = play("ensemble:" + ckpt + "," + other + "/checkpoints/ckpt-00000001",
+           folder.path() + "/mixed");
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("is another model")) << r;
+}
+
 // lux_agent on input that is not the protocol: a clear line on stderr and
 // the no-op answer {}, one line per input line, and exit 0 at the end of
 // input; bad arguments exit 2.

@@ -18,6 +18,9 @@
 // league:ID is a league entry (with --league ENDPOINT): a scripted anchor
 // plays as that agent, a checkpoint with the run config given by --a_config
 // / --b_config (the league keeps only the config's hash).
+// ensemble:CKPT,CKPT,... plays the checkpoints' averaged logits (one run's
+// iterates, e.g. a BC run's epochs/epoch-NN/ckpt-N; the config is the first
+// one's, or --a_config / --b_config, and every member must have its model).
 // Networks sample their actions (seeded per game) unless --deterministic.
 // --games N plays N games: seeds FROM, FROM+1, ... (default 0), A as player_0
 // on even games and as player_1 on odd ones. --csv writes one row per game;
@@ -51,6 +54,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
+#include "absl/strings/str_split.h"
 #include "common/agents/kit_protocol.h"
 #include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
@@ -82,7 +86,8 @@ struct Side {
   std::string spec;
   std::string scripted;    // a scripted agent (also a league anchor)
   std::string command;     // cmd:COMMAND
-  std::string model_path;  // a checkpoint
+  std::string model_path;  // a checkpoint (an ensemble's first)
+  std::vector<std::string> more_model_paths;  // an ensemble's others
   std::string weights;     // a league entry's checkpoint bytes
   std::optional<proto::RunConfig> config;
 };
@@ -160,9 +165,17 @@ absl::StatusOr<Side> Resolve(const std::string& spec,
     side.weights = *std::move(blob);
     return side;
   }
+  std::vector<std::string> members = {spec};
+  if (absl::StartsWith(spec, "ensemble:")) {
+    members = absl::StrSplit(spec.substr(9), ',', absl::SkipEmpty());
+    if (members.empty()) {
+      return absl::InvalidArgumentError(
+          "ensemble: needs checkpoints (ensemble:CKPT,CKPT,...)");
+    }
+  }
   std::string path = config_path;
   if (path.empty()) {
-    absl::StatusOr<std::string> found = FindRunConfig(spec);
+    absl::StatusOr<std::string> found = FindRunConfig(members[0]);
     if (!found.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(
           "\"", spec, "\" is no scripted agent (", absl::StrJoin(names, ", "),
@@ -172,8 +185,22 @@ absl::StatusOr<Side> Resolve(const std::string& spec,
   }
   absl::StatusOr<proto::RunConfig> config = LoadConfig(path);
   if (!config.ok()) return config.status();
+  // Members of other models would average logits of unrelated features.
+  const std::string fingerprint = config::ModelFingerprint(*config);
+  for (size_t i = 1; i < members.size(); ++i) {
+    absl::StatusOr<std::string> found = FindRunConfig(members[i]);
+    if (!found.ok()) continue;  // its model is checked when it is loaded
+    absl::StatusOr<proto::RunConfig> other = LoadConfig(*found);
+    if (!other.ok()) return other.status();
+    if (config::ModelFingerprint(*other) != fingerprint) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("\"", spec, "\": ", members[i], " is another model (",
+                       *found, ") than ", members[0]));
+    }
+  }
   side.config = *config;
-  side.model_path = spec;
+  side.model_path = members[0];
+  side.more_model_paths.assign(members.begin() + 1, members.end());
   return side;
 }
 
@@ -192,6 +219,8 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(const Side& side,
   }
   PolicyAgentOptions o;
   o.model_path = side.model_path;
+  o.more_model_paths = side.more_model_paths;
+  o.name = side.spec;
   o.config = *side.config;
   o.deterministic = deterministic;
   o.seed = seed;

@@ -27,15 +27,15 @@ namespace fs = std::filesystem;
 
 class PolicyAgent final : public Agent {
  public:
-  PolicyAgent(std::string name, nn::PolicyNet net, rl::Spec spec,
+  PolicyAgent(std::string name, std::vector<nn::PolicyNet> nets, rl::Spec spec,
               rl::BatchedEnvConfig env, bool deterministic, uint64_t seed)
       : name_(std::move(name)),
-        net_(std::move(net)),
+        nets_(std::move(nets)),
         spec_(std::move(spec)),
         env_(std::move(env)),
         deterministic_(deterministic),
         generator_(at::make_generator<at::CPUGeneratorImpl>(seed)) {
-    net_->eval();
+    for (nn::PolicyNet& net : nets_) net->eval();
   }
 
   const std::string& name() const override { return name_; }
@@ -57,7 +57,19 @@ class PolicyAgent final : public Agent {
       robot_mask[0][c] = static_cast<int64_t>(masks_.robot[c]);
       factory_mask[0][c] = static_cast<int64_t>(masks_.factory[c]);
     }
-    const nn::PolicyOutput out = net_->forward(obs);
+    nn::PolicyOutput out = nets_[0]->forward(obs);
+    if (nets_.size() > 1) {
+      // Averaged logits: per action component, the normalised product of
+      // the members' distributions (the log-softmax constants cancel).
+      for (size_t i = 1; i < nets_.size(); ++i) {
+        const nn::PolicyOutput more = nets_[i]->forward(obs);
+        out.robot_logits = out.robot_logits + more.robot_logits;
+        out.factory_logits = out.factory_logits + more.factory_logits;
+      }
+      const double members = static_cast<double>(nets_.size());
+      out.robot_logits = out.robot_logits / members;
+      out.factory_logits = out.factory_logits / members;
+    }
     const nn::SampledActions a =
         nn::SampleActions(out.robot_logits, out.factory_logits, robot_mask,
                           factory_mask, deterministic_, generator_);
@@ -82,7 +94,7 @@ class PolicyAgent final : public Agent {
 
  private:
   std::string name_;
-  nn::PolicyNet net_;
+  std::vector<nn::PolicyNet> nets_;  // one, or an ensemble's members
   rl::Spec spec_;
   rl::BatchedEnvConfig env_;
   bool deterministic_;
@@ -101,39 +113,58 @@ std::string ModelFile(const std::string& path) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
-    nn::PolicyNet net, const PolicyAgentOptions& options) {
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNets(
+    std::vector<nn::PolicyNet> nets, const PolicyAgentOptions& options) {
+  if (nets.empty()) {
+    return absl::InvalidArgumentError("a policy agent needs a network");
+  }
   absl::StatusOr<rl::BatchedEnvConfig> env =
       config::BatchedEnvConfigOf(options.config);
   if (!env.ok()) return env.status();
   absl::StatusOr<rl::Spec> spec =
       rl::Spec::Create(env->env.map_size, env->features, env->actions);
   if (!spec.ok()) return spec.status();
-  if (net->shape().in_channels != spec->num_planes()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "the network reads ", net->shape().in_channels,
-        " planes but the config's features are ", spec->num_planes()));
+  for (const nn::PolicyNet& net : nets) {
+    if (net->shape().in_channels != spec->num_planes()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "the network reads ", net->shape().in_channels,
+          " planes but the config's features are ", spec->num_planes()));
+    }
   }
   return std::unique_ptr<Agent>(new PolicyAgent(
-      options.name.empty() ? options.model_path : options.name, std::move(net),
+      options.name.empty() ? options.model_path : options.name, std::move(nets),
       *std::move(spec), *std::move(env), options.deterministic, options.seed));
+}
+
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
+    nn::PolicyNet net, const PolicyAgentOptions& options) {
+  std::vector<nn::PolicyNet> nets;
+  nets.push_back(std::move(net));
+  return MakePolicyAgentOfNets(std::move(nets), options);
 }
 
 absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
     const PolicyAgentOptions& options) {
   absl::StatusOr<nn::ModelShape> shape = config::ModelShapeOf(options.config);
   if (!shape.ok()) return shape.status();
-  const std::string file = ModelFile(options.model_path);
-  std::ifstream in(file, std::ios::binary);
-  if (!in) {
-    return absl::NotFoundError(absl::StrCat("cannot read model ", file));
+  std::vector<std::string> paths = {options.model_path};
+  paths.insert(paths.end(), options.more_model_paths.begin(),
+               options.more_model_paths.end());
+  std::vector<nn::PolicyNet> nets;
+  for (const std::string& path : paths) {
+    const std::string file = ModelFile(path);
+    std::ifstream in(file, std::ios::binary);
+    if (!in) {
+      return absl::NotFoundError(absl::StrCat("cannot read model ", file));
+    }
+    const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    nn::PolicyNet net(*shape);
+    if (absl::Status s = nn::DeserializeWeights(net, bytes); !s.ok()) {
+      return absl::DataLossError(absl::StrCat(file, ": ", s.message()));
+    }
+    nets.push_back(std::move(net));
   }
-  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
-  nn::PolicyNet net(*shape);
-  if (absl::Status s = nn::DeserializeWeights(net, bytes); !s.ok()) {
-    return absl::DataLossError(absl::StrCat(file, ": ", s.message()));
-  }
-  return MakePolicyAgentOfNet(std::move(net), options);
+  return MakePolicyAgentOfNets(std::move(nets), options);
 }
 
 absl::StatusOr<std::string> FindRunConfig(const std::string& model_path) {

@@ -2,7 +2,10 @@
 // its run config): observation planes and masks of common/rl, one forward
 // pass per turn, the per-cell choices decoded to engine actions; bid and
 // placement as in training (bid 0, the config's placement heuristic).
-// Sampling (seeded) by default, or the most likely action per cell.
+// Sampling (seeded) by default, or the most likely action per cell. Several
+// networks of one shape make an ensemble: their logits are averaged before
+// the masks (a product of the members' per-component distributions), which
+// evens out the argmax flips of single iterates.
 //
 // Links torch (agents_policy); the scripted agents stay torch-free.
 // Thread-safety: one agent per thread.
@@ -12,16 +15,20 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
-#include "common/nn/policy_net.h"
 #include "common/agents/scripted_agent.h"
+#include "common/nn/policy_net.h"
 #include "proto/config.pb.h"
 
 namespace luxrl::agents {
 
 struct PolicyAgentOptions {
   std::string model_path;     // model.pt (or a checkpoint folder holding it)
+  // More members of an ensemble with model_path's net (same shape and
+  // config); empty: the one net.
+  std::vector<std::string> more_model_paths;
   proto::RunConfig config;    // the run's config (shape, features, masks)
   bool deterministic = false;  // argmax instead of sampling
   uint64_t seed = 0;
@@ -29,7 +36,8 @@ struct PolicyAgentOptions {
 };
 
 // InvalidArgument for a config whose shape or features do not resolve,
-// NotFound / DataLoss for a missing or unreadable model (naming the path).
+// NotFound / DataLoss for a missing or unreadable model (naming the path),
+// also of an ensemble's members.
 absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
     const PolicyAgentOptions& options);
 
@@ -40,6 +48,10 @@ absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgent(
 // config's features.
 absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNet(
     nn::PolicyNet net, const PolicyAgentOptions& options);
+
+// An ensemble of networks in memory (at least one, all of one shape).
+absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNets(
+    std::vector<nn::PolicyNet> nets, const PolicyAgentOptions& options);
 
 // The run config that belongs to a checkpoint: <run_dir>/config.textproto
 // for <run_dir>/checkpoints/ckpt-N[/model.pt] (the learner and train_local

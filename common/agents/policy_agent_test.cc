@@ -3,10 +3,13 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "common/agents/match.h"
 #include "common/config/run_config.h"
 #include "common/config/text_config.h"
+#include "common/lux/action_json.h"
 #include "common/lux/testing/gzip_files.h"
 #include "common/nn/policy_net.h"
 #include "common/util/status_matchers.h"
@@ -72,6 +75,68 @@ TEST(PolicyAgentTest, PlaysAWholeGameValidlyAndReproducibly) {
   ASSERT_OK_AND_ASSIGN(GameOutcome again, play());
   EXPECT_EQ(again.turns, g.turns);
   EXPECT_EQ(again.rewards, g.rewards);
+}
+
+// An agent that writes down what the agent it wraps plays.
+class RecordingAgent final : public Agent {
+ public:
+  RecordingAgent(std::unique_ptr<Agent> agent, std::vector<std::string>* log)
+      : agent_(std::move(agent)), log_(log) {}
+  const std::string& name() const override { return agent_->name(); }
+  lux::PlayerAction Act(const lux::Game& game, int player) override {
+    lux::PlayerAction a = agent_->Act(game, player);
+    log_->push_back(lux::PlayerActionToJson(a, game.phase()).dump());
+    return a;
+  }
+
+ private:
+  std::unique_ptr<Agent> agent_;
+  std::vector<std::string>* log_;
+};
+
+// An ensemble plays its members' averaged logits: a net with itself plays
+// as the net alone, two different nets play otherwise than either (and in
+// either order alike); a missing member is named.
+TEST(PolicyAgentTest, AnEnsembleAveragesItsMembers) {
+  lux::testing::ScopedTestFolder folder;
+  const proto::RunConfig c = TinyConfig();
+  const std::string a = WriteRun(folder.path() + "/run", c);
+  const std::string b = folder.path() + "/run/epochs/epoch-02/ckpt-00000000";
+  std::filesystem::create_directories(b);
+  torch::manual_seed(4);
+  nn::PolicyNet other_net(*config::ModelShapeOf(c));
+  ASSERT_OK(nn::SaveWeights(other_net, b + "/model.pt"));
+  auto play = [&](const std::vector<std::string>& members)
+      -> absl::StatusOr<std::vector<std::string>> {
+    PolicyAgentOptions o;
+    o.model_path = members[0];
+    o.more_model_paths.assign(members.begin() + 1, members.end());
+    o.config = c;
+    o.deterministic = true;
+    absl::StatusOr<std::unique_ptr<Agent>> agent = MakePolicyAgent(o);
+    if (!agent.ok()) return agent.status();
+    std::vector<std::string> log;
+    RecordingAgent recording(*std::move(agent), &log);
+    std::unique_ptr<Agent> idle = *MakeScriptedAgent("idle", 1);
+    absl::StatusOr<GameOutcome> g =
+        PlayGame(lux::EnvConfig(), 4, recording, *idle);
+    if (!g.ok()) return g.status();
+    return log;
+  };
+  ASSERT_OK_AND_ASSIGN(const std::vector<std::string> alone, play({a}));
+  EXPECT_GT(alone.size(), 100u);
+  ASSERT_OK_AND_ASSIGN(const std::vector<std::string> twice, play({a, a}));
+  EXPECT_EQ(twice, alone);
+  ASSERT_OK_AND_ASSIGN(const std::vector<std::string> other, play({b}));
+  ASSERT_OK_AND_ASSIGN(const std::vector<std::string> both, play({a, b}));
+  ASSERT_OK_AND_ASSIGN(const std::vector<std::string> swapped, play({b, a}));
+  EXPECT_NE(other, alone);
+  EXPECT_NE(both, alone);
+  EXPECT_NE(both, other);
+  EXPECT_EQ(swapped, both);
+  EXPECT_THAT(play({a, folder.path() + "/missing"}).status(),
+              StatusIs(absl::StatusCode::kNotFound,
+                       ::testing::HasSubstr(folder.path() + "/missing")));
 }
 
 TEST(PolicyAgentTest, MissingModelOrConfigIsAClearError) {
