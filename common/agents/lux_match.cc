@@ -233,7 +233,6 @@ absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(const Side& side,
         side.spec,
         ": its checkpoint does not fit the config's model: ", s.message()));
   }
-  o.name = side.spec;
   return MakePolicyAgentOfNet(std::move(net), o);
 }
 
