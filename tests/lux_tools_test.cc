@@ -192,14 +192,15 @@ nlohmann::json ReadJson(const std::string& path) {
 }
 
 // A checkpoint as train_local leaves it: one update of a tiny network.
-std::string TrainTinyCheckpoint(const std::string& run_dir) {
+std::string TrainTinyCheckpoint(const std::string& run_dir,
+                                const std::string& seed = "1") {
   std::vector<std::string> args = {TRAIN_LOCAL_BIN, "--config",
                                    LUXRL_REPO_DIR
                                    "/deploy/configs/small.textproto"};
   for (const std::string& setting :
-       {std::string("max_updates=1"), std::string("env.num_envs=2"),
-        std::string("env.num_threads=1"), std::string("ppo.num_steps=8"),
-        std::string("ppo.minibatch_size=16"),
+       {std::string("max_updates=1"), "env.seed=" + seed,
+        std::string("env.num_envs=2"), std::string("env.num_threads=1"),
+        std::string("ppo.num_steps=8"), std::string("ppo.minibatch_size=16"),
         std::string("ppo.update_epochs=1"),
         std::string("model.stage_channels=4"),
         std::string("model.blocks_per_stage=1"),
@@ -217,11 +218,18 @@ std::string TrainTinyCheckpoint(const std::string& run_dir) {
 // lux_agent behind lux_match's cmd: SPEC plays over the kits' protocol (a
 // process per game, JSON lines on its stdin and stdout) exactly the games
 // the same agent plays in process: every observation and every action of
-// the written replays are equal. For a scripted agent and a checkpoint
-// (the same seeds: {seed} passes lux_match's per-game seed).
+// the written replays are equal. For a scripted agent, a checkpoint and an
+// ensemble of two (the same seeds: {seed} passes lux_match's per-game seed).
 TEST(LuxAgentProcessTest, GamesThroughTheProtocolEqualGamesInProcess) {
   ScopedTestFolder folder;
   const std::string ckpt = TrainTinyCheckpoint(folder.path() + "/run");
+  const std::string other = TrainTinyCheckpoint(folder.path() + "/run2", "2");
+  const auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  ASSERT_NE(bytes(ckpt + "/model.pt"), bytes(other + "/model.pt"));
+  const std::string ensemble = "ensemble:" + ckpt + "," + other;
   const std::string agent = LUX_AGENT_BIN;
   struct Pair {
     std::string in_process, external, opponent;
@@ -230,6 +238,9 @@ TEST(LuxAgentProcessTest, GamesThroughTheProtocolEqualGamesInProcess) {
        {Pair{"random", "cmd:" + agent + " --agent random --seed {seed}",
              "ice_miner"},
         Pair{ckpt, "cmd:" + agent + " --model " + ckpt + " --seed {seed}",
+             "random"},
+        Pair{ensemble,
+             "cmd:" + agent + " --model " + ensemble + " --seed {seed}",
              "random"}}) {
     SCOPED_TRACE(pair.in_process);
     const std::string mine = folder.path() + "/in_process";
@@ -325,6 +336,9 @@ TEST(LuxAgentProcessTest, BadInputGetsAnswersAndBadArgumentsExit2) {
   r = RunProcess({agent, "--model", "/nonexistent/ckpt-1"});
   EXPECT_EQ(r.exit_code, 2) << r;
   EXPECT_THAT(r.err, HasSubstr("/nonexistent/ckpt-1")) << r;
+  r = RunProcess({agent, "--model", "ensemble:"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("ensemble: needs checkpoints")) << r;
 }
 
 // lux_match plays league entries (league:ID with --league): a scripted

@@ -8,7 +8,9 @@
 //
 // NAME is a scripted agent (common/agents/scripted_agent.h); CHECKPOINT a
 // checkpoint folder or its model.pt (the run config is found beside it, or
-// given with --config). One JSON line in per engine step, one JSON line out,
+// given with --config), or ensemble:CKPT,CKPT,... to play the checkpoints'
+// averaged logits (one model; the config is the first one's), as lux_match
+// does. One JSON line in per engine step, one JSON line out,
 // flushed; logs go to stderr only, in short lines (the runner's stderr
 // reader dies on a line over 128 KiB). When the agent's recent turns would
 // not fit into the time left (3 s + the overage pool - S), a turn is
@@ -24,7 +26,6 @@
 #include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
 #include "common/config/run_args.h"
-#include "common/config/run_config.h"
 #include "torch/torch.h"
 
 namespace luxrl::agents {
@@ -70,18 +71,9 @@ bool Parse(int argc, char** argv, Flags& f, std::string* error) {
 
 absl::StatusOr<std::unique_ptr<Agent>> MakeAgent(const Flags& flags) {
   if (!flags.agent.empty()) return MakeScriptedAgent(flags.agent, flags.seed);
-  std::string config_path = flags.config;
-  if (config_path.empty()) {
-    absl::StatusOr<std::string> found = FindRunConfig(flags.model);
-    if (!found.ok()) return found.status();
-    config_path = *found;
-  }
-  absl::StatusOr<proto::RunConfig> config =
-      config::LoadRunConfig(config_path, {});
-  if (!config.ok()) return config.status();
   PolicyAgentOptions o;
-  o.model_path = flags.model;
-  o.config = *config;
+  absl::Status resolved = ResolvePolicySpec(flags.model, flags.config, &o);
+  if (!resolved.ok()) return resolved;
   o.deterministic = flags.deterministic;
   o.seed = flags.seed;
   return MakePolicyAgent(o);

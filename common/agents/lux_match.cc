@@ -165,42 +165,17 @@ absl::StatusOr<Side> Resolve(const std::string& spec,
     side.weights = *std::move(blob);
     return side;
   }
-  std::vector<std::string> members = {spec};
-  if (absl::StartsWith(spec, "ensemble:")) {
-    members = absl::StrSplit(spec.substr(9), ',', absl::SkipEmpty());
-    if (members.empty()) {
-      return absl::InvalidArgumentError(
-          "ensemble: needs checkpoints (ensemble:CKPT,CKPT,...)");
-    }
+  PolicyAgentOptions o;
+  absl::Status resolved = ResolvePolicySpec(spec, config_path, &o);
+  if (absl::IsNotFound(resolved) && config_path.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "\"", spec, "\" is no scripted agent (", absl::StrJoin(names, ", "),
+        ") and no checkpoint with a config: ", resolved.message()));
   }
-  std::string path = config_path;
-  if (path.empty()) {
-    absl::StatusOr<std::string> found = FindRunConfig(members[0]);
-    if (!found.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "\"", spec, "\" is no scripted agent (", absl::StrJoin(names, ", "),
-          ") and no checkpoint with a config: ", found.status().message()));
-    }
-    path = *found;
-  }
-  absl::StatusOr<proto::RunConfig> config = LoadConfig(path);
-  if (!config.ok()) return config.status();
-  // Members of other models would average logits of unrelated features.
-  const std::string fingerprint = config::ModelFingerprint(*config);
-  for (size_t i = 1; i < members.size(); ++i) {
-    absl::StatusOr<std::string> found = FindRunConfig(members[i]);
-    if (!found.ok()) continue;  // its model is checked when it is loaded
-    absl::StatusOr<proto::RunConfig> other = LoadConfig(*found);
-    if (!other.ok()) return other.status();
-    if (config::ModelFingerprint(*other) != fingerprint) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("\"", spec, "\": ", members[i], " is another model (",
-                       *found, ") than ", members[0]));
-    }
-  }
-  side.config = *config;
-  side.model_path = members[0];
-  side.more_model_paths.assign(members.begin() + 1, members.end());
+  if (!resolved.ok()) return resolved;
+  side.config = std::move(o.config);
+  side.model_path = std::move(o.model_path);
+  side.more_model_paths = std::move(o.more_model_paths);
   return side;
 }
 

@@ -9,7 +9,9 @@
 #include <utility>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "common/config/run_config.h"
 #include "common/nn/distributions.h"
 #include "common/nn/policy_net.h"
@@ -181,6 +183,44 @@ absl::StatusOr<std::string> FindRunConfig(const std::string& model_path) {
   return absl::NotFoundError(
       absl::StrCat("no config.textproto beside or above ", model_path,
                    " (pass the run's config with --config)"));
+}
+
+absl::Status ResolvePolicySpec(const std::string& spec,
+                               const std::string& config_path,
+                               PolicyAgentOptions* options) {
+  std::vector<std::string> members = {spec};
+  if (absl::StartsWith(spec, "ensemble:")) {
+    members = absl::StrSplit(spec.substr(9), ',', absl::SkipEmpty());
+    if (members.empty()) {
+      return absl::InvalidArgumentError(
+          "ensemble: needs checkpoints (ensemble:CKPT,CKPT,...)");
+    }
+  }
+  std::string path = config_path;
+  if (path.empty()) {
+    absl::StatusOr<std::string> found = FindRunConfig(members[0]);
+    if (!found.ok()) return found.status();
+    path = *found;
+  }
+  absl::StatusOr<proto::RunConfig> config = config::LoadRunConfig(path, {});
+  if (!config.ok()) return config.status();
+  // Members of other models would average logits of unrelated features.
+  const std::string fingerprint = config::ModelFingerprint(*config);
+  for (size_t i = 1; i < members.size(); ++i) {
+    absl::StatusOr<std::string> found = FindRunConfig(members[i]);
+    if (!found.ok()) continue;  // its model is checked when it is loaded
+    absl::StatusOr<proto::RunConfig> other = config::LoadRunConfig(*found, {});
+    if (!other.ok()) return other.status();
+    if (config::ModelFingerprint(*other) != fingerprint) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("\"", spec, "\": ", members[i], " is another model (",
+                       *found, ") than ", members[0]));
+    }
+  }
+  options->config = *std::move(config);
+  options->model_path = members[0];
+  options->more_model_paths.assign(members.begin() + 1, members.end());
+  return absl::OkStatus();
 }
 
 }  // namespace luxrl::agents

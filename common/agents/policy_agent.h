@@ -60,6 +60,18 @@ absl::StatusOr<std::unique_ptr<Agent>> MakePolicyAgentOfNets(
 // there is none.
 absl::StatusOr<std::string> FindRunConfig(const std::string& model_path);
 
+// A checkpoint or an ensemble ("ensemble:CKPT,CKPT,...") as options'
+// model_path, more_model_paths and config: the config read from config_path,
+// or when that is empty the first member's run config (FindRunConfig).
+// Members whose run config is found must have the config's model
+// (config::ModelFingerprint); the others are checked when they are loaded.
+// InvalidArgument for an ensemble without members or a member of another
+// model, NotFound when no config is given or found, and the config reader's
+// errors. Reads only configs, not the models.
+absl::Status ResolvePolicySpec(const std::string& spec,
+                               const std::string& config_path,
+                               PolicyAgentOptions* options);
+
 }  // namespace luxrl::agents
 
 #endif  // LUXRL_COMMON_AGENTS_POLICY_AGENT_H_
