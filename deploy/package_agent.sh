@@ -2,18 +2,21 @@
 # Packs a competition submission: lux_agent with a checkpoint (or a scripted agent), started the
 # way the official runner and Kaggle start agents.
 #
-#   deploy/package_agent.sh CHECKPOINT|AGENT_NAME OUT.tar.gz [--config FILE] [--deterministic]
-#                           [--no-libs]
+#   deploy/package_agent.sh CHECKPOINT|ensemble:CKPT,CKPT,...|AGENT_NAME OUT.tar.gz
+#                           [--config FILE] [--deterministic] [--no-libs]
 #
-# CHECKPOINT is a checkpoint folder or its model.pt (the run config is found beside it, as the
-# learner leaves it, or given with --config); AGENT_NAME a scripted agent (random, idle,
-# ice_miner, ...). The archive holds, at its root:
+# CHECKPOINT is a checkpoint folder or its model.pt (the run config is found beside or above it,
+# as the learner and a BC run's epochs/ leave it, or given with --config); ensemble:... several
+# checkpoints of one model played as one policy (their averaged logits, as lux_match plays them;
+# the config is the first one's); AGENT_NAME a scripted agent (random, idle, ice_miner, ...). The
+# archive holds, at its root:
 #   main.py            `python main.py` (the runner starts .py files so) execs agent.out;
 #                      imported (Kaggle), its agent_fn feeds the same agent process line by line
 #   agent.out          the runner's other way in (.out files are executed): runs lux_agent with
 #                      lib/ on the library path
 #   lux_agent          the binary (from $LUXRL_BUILD_DIR or <repo>/build)
-#   model.pt, config.textproto   the checkpoint's weights and run config (checkpoints only)
+#   model.pt, config.textproto   the checkpoint's weights and run config (checkpoints only; an
+#                      ensemble's members are model.pt, model-1.pt, model-2.pt, ...)
 #   lib/               every shared library lux_agent loads except the C library's own (ldd),
 #                      so the agent runs on a machine without our packages; --no-libs leaves it
 #                      out (the target has the same Debian packages), which is far smaller
@@ -25,7 +28,7 @@ BUILD_DIR="${LUXRL_BUILD_DIR:-${REPO_DIR}/build}"
 LUX_AGENT="${BUILD_DIR}/common/agents/lux_agent"
 
 usage() {
-  echo "usage: deploy/package_agent.sh CHECKPOINT|AGENT_NAME OUT.tar.gz [--config FILE]" \
+  echo "usage: deploy/package_agent.sh CHECKPOINT|ensemble:CKPT,...|AGENT_NAME OUT.tar.gz [--config FILE]" \
        "[--deterministic] [--no-libs]" >&2
   exit 2
 }
@@ -51,18 +54,58 @@ done
 STAGE="$(mktemp -d)"
 trap 'rm -rf "${STAGE}"' EXIT
 
-if [[ -d "${SOURCE}" || "${SOURCE}" == *.pt ]]; then
-  MODEL="${SOURCE}"
-  [[ -d "${MODEL}" ]] && MODEL="${MODEL%/}/model.pt"
-  [[ -f "${MODEL}" ]] || { echo "package_agent: no model at ${MODEL}" >&2; exit 1; }
-  if [[ -z "${CONFIG}" ]]; then
-    # <run_dir>/checkpoints/ckpt-N/model.pt -> <run_dir>/config.textproto
-    CONFIG="$(dirname "$(dirname "$(dirname "${MODEL}")")")/config.textproto"
+# The model.pt of a checkpoint folder or file.
+model_of() {
+  local model="$1"
+  [[ -d "${model}" ]] && model="${model%/}/model.pt"
+  [[ -f "${model}" ]] || { echo "package_agent: no model at ${model}" >&2; exit 1; }
+  echo "${model}"
+}
+
+# The run config of a model.pt, as lux_agent finds it: config.textproto in its checkpoint folder
+# or up to three folders above (<run_dir>/checkpoints/ckpt-N, <run_dir>/epochs/epoch-NN/ckpt-N).
+config_of() {
+  local dir
+  dir="$(dirname "$1")"
+  for _ in 1 2 3 4; do
+    [[ -f "${dir}/config.textproto" ]] && { echo "${dir}/config.textproto"; return; }
+    dir="$(dirname "${dir}")"
+  done
+  echo "package_agent: no run config beside or above $1 (give --config)" >&2
+  exit 1
+}
+
+if [[ "${SOURCE}" == ensemble:* || -d "${SOURCE}" || "${SOURCE}" == *.pt ]]; then
+  MEMBERS=("${SOURCE}")
+  if [[ "${SOURCE}" == ensemble:* ]]; then
+    IFS=',' read -r -a MEMBERS <<< "${SOURCE#ensemble:}"
+    [[ ${#MEMBERS[@]} -ge 1 ]] || { echo "package_agent: ensemble: needs checkpoints" >&2; exit 2; }
   fi
-  [[ -f "${CONFIG}" ]] || { echo "package_agent: no run config at ${CONFIG} (give --config)" >&2; exit 1; }
-  cp "${MODEL}" "${STAGE}/model.pt"
+  MODELS=()
+  for member in "${MEMBERS[@]}"; do MODELS+=("$(model_of "${member}")"); done
+  [[ -n "${CONFIG}" ]] || CONFIG="$(config_of "${MODELS[0]}")"
+  [[ -f "${CONFIG}" ]] || { echo "package_agent: no run config at ${CONFIG}" >&2; exit 1; }
+  # Where they lie, the members' own configs must be the first one's model (lux_agent checks).
+  if [[ ${#MODELS[@]} -gt 1 ]]; then
+    SPEC="ensemble:$(IFS=','; echo "${MODELS[*]}")"
+    if ! "${LUX_AGENT}" --model "${SPEC}" --config "${CONFIG}" < /dev/null > /dev/null \
+        2> "${STAGE}/.check"; then
+      echo "package_agent: lux_agent --model ${SPEC} does not start:" >&2
+      cat "${STAGE}/.check" >&2
+      exit 1
+    fi
+  fi
+  NAMES=()
+  for i in "${!MODELS[@]}"; do
+    name="model.pt"
+    [[ "${i}" == 0 ]] || name="model-${i}.pt"
+    cp "${MODELS[${i}]}" "${STAGE}/${name}"
+    NAMES+=("${name}")
+  done
   cp "${CONFIG}" "${STAGE}/config.textproto"
-  AGENT_ARGS="--model model.pt --config config.textproto${DETERMINISTIC}"
+  MODEL_SPEC="model.pt"
+  [[ ${#NAMES[@]} -eq 1 ]] || MODEL_SPEC="ensemble:$(IFS=','; echo "${NAMES[*]}")"
+  AGENT_ARGS="--model ${MODEL_SPEC} --config config.textproto${DETERMINISTIC}"
 else
   [[ "${SOURCE}" =~ ^[a-z_]+$ ]] || { echo "package_agent: ${SOURCE} is neither a checkpoint nor an agent name" >&2; exit 1; }
   AGENT_ARGS="--agent ${SOURCE}"

@@ -523,5 +523,75 @@ TEST(PackageAgentTest, PackedCheckpointPlaysAsTheRunnerAndKaggleStartIt) {
   EXPECT_EQ(r.exit_code, 2) << r;
 }
 
+// An ensemble packs every member (model.pt, model-1.pt) and plays as
+// lux_match's ensemble: does in process; the config of a BC run's epoch
+// checkpoints (<run>/epochs/epoch-NN/ckpt-N) is found three folders up. An
+// ensemble without members or with a member of another model is refused.
+TEST(PackageAgentTest, PacksAnEnsembleOfEpochCheckpoints) {
+  ScopedTestFolder folder;
+  const std::string a = TrainTinyCheckpoint(folder.path() + "/run");
+  const std::string b = TrainTinyCheckpoint(folder.path() + "/run2", "2");
+  const std::string bc = folder.path() + "/bc";
+  const std::string epoch1 = bc + "/epochs/epoch-01/ckpt-00000000";
+  const std::string epoch2 = bc + "/epochs/epoch-02/ckpt-00000000";
+  std::filesystem::create_directories(epoch1);
+  std::filesystem::create_directories(epoch2);
+  std::filesystem::copy(folder.path() + "/run/config.textproto",
+                        bc + "/config.textproto");
+  std::filesystem::copy(a, epoch1);
+  std::filesystem::copy(b, epoch2);
+
+  const std::string archive = folder.path() + "/ensemble.tar.gz";
+  const std::string script = LUXRL_REPO_DIR "/deploy/package_agent.sh";
+  const std::string env = "LUXRL_BUILD_DIR=" LUXRL_BUILD_DIR;
+  ProcessResult r = RunProcess({"env", env, "bash", script,
+                                "ensemble:" + epoch1 + "," + epoch2, archive,
+                                "--deterministic", "--no-libs"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_THAT(r.out, HasSubstr("--model ensemble:model.pt,model-1.pt")) << r;
+  const std::string unpacked = folder.path() + "/submission";
+  std::filesystem::create_directories(unpacked);
+  r = RunProcess({"tar", "-xzf", archive, "-C", unpacked});
+  ASSERT_EQ(r.exit_code, 0) << r;
+
+  const auto replay_of = [&](const std::string& spec, const std::string& dir) {
+    const ProcessResult m =
+        RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", "random", "--games", "1",
+                    "--seeds", "9", "--deterministic", "--replay", dir});
+    EXPECT_EQ(m.exit_code, 0) << m;
+    EXPECT_THAT(m.err, Not(HasSubstr("lux_match: game"))) << m;
+    return ReadJson(dir + "/game-0-seed-9.json");
+  };
+  const nlohmann::json in_process =
+      replay_of("ensemble:" + a + "," + b, folder.path() + "/r0");
+  const nlohmann::json packed = replay_of(
+      "cmd:cd " + unpacked + " && exec python3 main.py", folder.path() + "/r1");
+  ASSERT_TRUE(in_process.contains("actions") && packed.contains("actions"));
+  EXPECT_EQ(packed["actions"], in_process["actions"]);
+  // Not the game of either member alone.
+  const nlohmann::json alone = replay_of(a, folder.path() + "/r2");
+  ASSERT_TRUE(alone.contains("actions"));
+  EXPECT_NE(alone["actions"], in_process["actions"]);
+
+  r = RunProcess({"env", env, "bash", script,
+                  "ensemble:", folder.path() + "/x.tar.gz", "--no-libs"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_THAT(r.err, HasSubstr("ensemble: needs checkpoints")) << r;
+  const std::string other = folder.path() + "/other";
+  std::filesystem::create_directories(other + "/checkpoints");
+  std::filesystem::copy(b, other + "/checkpoints/ckpt-00000001");
+  std::ifstream in(folder.path() + "/run/config.textproto");
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  std::ofstream(other + "/config.textproto")
+      << absl::StrReplaceAll(text, {{"head_hidden: 8", "head_hidden: 16"}});
+  r = RunProcess(
+      {"env", env, "bash", script,
+       "ensemble:" + epoch1 + "," + other + "/checkpoints/ckpt-00000001",
+       folder.path() + "/y.tar.gz", "--no-libs"});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_THAT(r.err, HasSubstr("is another model")) << r;
+  EXPECT_FALSE(std::filesystem::exists(folder.path() + "/y.tar.gz"));
+}
+
 }  // namespace
 }  // namespace luxrl
