@@ -141,7 +141,10 @@ TEST(RunConfigDeploy, BcConfigLoads) {
   EXPECT_EQ(bc.env().placement(), "improved");
   EXPECT_TRUE(bc.env().whole_cargo_transfers());
   EXPECT_EQ(bc.bc().teacher(), "lichen_grower");
-  EXPECT_EQ(bc.bc().dagger_rounds(), 4);
+  EXPECT_EQ(bc.bc().games(), 1000);
+  EXPECT_EQ(bc.bc().epochs(), 2);
+  EXPECT_EQ(bc.bc().dagger_rounds(), 1);
+  EXPECT_EQ(bc.bc().dagger_games(), 48);
   EXPECT_DOUBLE_EQ(bc.bc().turn_fraction(), 0.1);
   EXPECT_DOUBLE_EQ(bc.bc().dagger_turn_fraction(), 0.5);
   EXPECT_EQ(bc.logging().run_dir(), "runs/bc");
