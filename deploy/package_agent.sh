@@ -54,6 +54,19 @@ done
 STAGE="$(mktemp -d)"
 trap 'rm -rf "${STAGE}"' EXIT
 
+# Exits 1 unless lux_agent starts with these arguments (run in DIR): a model the binary cannot
+# load is refused now, not in the competition.
+must_start() {
+  local dir="$1"
+  shift
+  if ! (cd "${dir}" && "${LUX_AGENT}" "$@" < /dev/null > /dev/null 2> "${STAGE}/.check"); then
+    echo "package_agent: lux_agent $* does not start:" >&2
+    cat "${STAGE}/.check" >&2
+    exit 1
+  fi
+  rm -f "${STAGE}/.check"
+}
+
 # The model.pt of a checkpoint folder or file.
 model_of() {
   local model="$1"
@@ -87,13 +100,7 @@ if [[ "${SOURCE}" == ensemble:* || -d "${SOURCE}" || "${SOURCE}" == *.pt ]]; the
   [[ -f "${CONFIG}" ]] || { echo "package_agent: no run config at ${CONFIG}" >&2; exit 1; }
   # Where they lie, the members' own configs must be the first one's model (lux_agent checks).
   if [[ ${#MODELS[@]} -gt 1 ]]; then
-    SPEC="ensemble:$(IFS=','; echo "${MODELS[*]}")"
-    if ! "${LUX_AGENT}" --model "${SPEC}" --config "${CONFIG}" < /dev/null > /dev/null \
-        2> "${STAGE}/.check"; then
-      echo "package_agent: lux_agent --model ${SPEC} does not start:" >&2
-      cat "${STAGE}/.check" >&2
-      exit 1
-    fi
+    must_start "${PWD}" --model "ensemble:$(IFS=','; echo "${MODELS[*]}")" --config "${CONFIG}"
   fi
   NAMES=()
   for i in "${!MODELS[@]}"; do
@@ -110,14 +117,9 @@ else
   [[ "${SOURCE}" =~ ^[a-z_]+$ ]] || { echo "package_agent: ${SOURCE} is neither a checkpoint nor an agent name" >&2; exit 1; }
   AGENT_ARGS="--agent ${SOURCE}"
 fi
-# The agent must start: refuse an unknown agent name or a model the binary cannot load now, not
-# in the competition.
-if ! (cd "${STAGE}" && "${LUX_AGENT}" ${AGENT_ARGS} < /dev/null > /dev/null 2> "${STAGE}/.check"); then
-  echo "package_agent: lux_agent ${AGENT_ARGS} does not start:" >&2
-  cat "${STAGE}/.check" >&2
-  exit 1
-fi
-rm -f "${STAGE}/.check"
+# The packed agent must start (an unknown agent name is refused here too).
+# shellcheck disable=SC2086  # AGENT_ARGS is a list of words without spaces
+must_start "${STAGE}" ${AGENT_ARGS}
 
 cp "${LUX_AGENT}" "${STAGE}/lux_agent"
 if [[ "${LIBS}" == 1 ]]; then

@@ -191,6 +191,19 @@ nlohmann::json ReadJson(const std::string& path) {
   return j;
 }
 
+// The replay of one deterministic lux_match game of `spec` (as player_0)
+// against `opponent` on map seed 9, written to `dir`.
+nlohmann::json ReplayOfSeed9(const std::string& spec,
+                             const std::string& opponent,
+                             const std::string& dir) {
+  const ProcessResult m =
+      RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", opponent, "--games", "1",
+                  "--seeds", "9", "--deterministic", "--replay", dir});
+  EXPECT_EQ(m.exit_code, 0) << m;
+  EXPECT_THAT(m.err, Not(HasSubstr("lux_match: game"))) << m;
+  return ReadJson(dir + "/game-0-seed-9.json");
+}
+
 // A checkpoint as train_local leaves it: one update of a tiny network.
 std::string TrainTinyCheckpoint(const std::string& run_dir,
                                 const std::string& seed = "1") {
@@ -481,13 +494,8 @@ TEST(PackageAgentTest, PackedCheckpointPlaysAsTheRunnerAndKaggleStartIt) {
   }
   EXPECT_GT(bundled, 10);
 
-  const auto replay_of = [&](const std::string& spec, const std::string& dir) {
-    const ProcessResult m =
-        RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", "ice_miner", "--games",
-                    "1", "--seeds", "9", "--deterministic", "--replay", dir});
-    EXPECT_EQ(m.exit_code, 0) << m;
-    EXPECT_THAT(m.err, Not(HasSubstr("lux_match: game"))) << m;
-    return ReadJson(dir + "/game-0-seed-9.json");
+  const auto replay_of = [](const std::string& spec, const std::string& dir) {
+    return ReplayOfSeed9(spec, "ice_miner", dir);
   };
   const nlohmann::json in_process = replay_of(ckpt, folder.path() + "/r0");
   ASSERT_TRUE(in_process.contains("actions"));
@@ -554,13 +562,8 @@ TEST(PackageAgentTest, PacksAnEnsembleOfEpochCheckpoints) {
   r = RunProcess({"tar", "-xzf", archive, "-C", unpacked});
   ASSERT_EQ(r.exit_code, 0) << r;
 
-  const auto replay_of = [&](const std::string& spec, const std::string& dir) {
-    const ProcessResult m =
-        RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", "random", "--games", "1",
-                    "--seeds", "9", "--deterministic", "--replay", dir});
-    EXPECT_EQ(m.exit_code, 0) << m;
-    EXPECT_THAT(m.err, Not(HasSubstr("lux_match: game"))) << m;
-    return ReadJson(dir + "/game-0-seed-9.json");
+  const auto replay_of = [](const std::string& spec, const std::string& dir) {
+    return ReplayOfSeed9(spec, "random", dir);
   };
   const nlohmann::json in_process =
       replay_of("ensemble:" + a + "," + b, folder.path() + "/r0");

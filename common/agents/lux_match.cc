@@ -54,7 +54,6 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
-#include "absl/strings/str_split.h"
 #include "common/agents/kit_protocol.h"
 #include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
