@@ -90,6 +90,14 @@ luxrl_cc_binary(
   DEPS learner_trainer learner_bc config_run_args
 )
 
+# The mean of several checkpoints' weights as one checkpoint (README
+# "Towards an agent that wins").
+luxrl_cc_binary(
+  NAME average_weights
+  SRCS average_weights_main.cc
+  DEPS learner_bc absl::strings
+)
+
 # Critic diagnostics: explained variance next to its ceiling (README
 # "Training").
 luxrl_cc_binary(

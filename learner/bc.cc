@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <numeric>
 #include <random>
@@ -17,6 +18,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "common/agents/match.h"
 #include "common/agents/policy_agent.h"
 #include "common/agents/scripted_agent.h"
@@ -265,6 +267,111 @@ absl::StatusOr<BcValidation> ValidatePolicy(const proto::RunConfig& config,
     v.turns += outcome.turns;
   }
   return v;
+}
+
+absl::StatusOr<nn::PolicyNet> AverageNets(
+    const std::vector<nn::PolicyNet>& members) {
+  if (members.empty()) {
+    return absl::InvalidArgumentError("averaging weights: no members");
+  }
+  nn::PolicyNet first = members[0];
+  ASSIGN_OR_RETURN(nn::PolicyNet mean, CopyOfNet(first));
+  torch::NoGradGuard no_grad;
+  // Parameters and buffers by name, so that members of another shape are
+  // refused rather than averaged position by position.
+  auto tensors_of = [](const nn::PolicyNet& net) {
+    torch::OrderedDict<std::string, torch::Tensor> all =
+        net->named_parameters();
+    for (const auto& item : net->named_buffers()) {
+      all.insert(item.key(), item.value());
+    }
+    return all;
+  };
+  torch::OrderedDict<std::string, torch::Tensor> out = tensors_of(mean);
+  std::vector<torch::OrderedDict<std::string, torch::Tensor>> in;
+  for (const nn::PolicyNet& member : members) in.push_back(tensors_of(member));
+  for (size_t m = 1; m < in.size(); ++m) {
+    if (in[m].size() != out.size()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "averaging weights: member ", m + 1, " has ", in[m].size(),
+          " tensors, member 1 has ", out.size(), " (another model)"));
+    }
+  }
+  for (auto& item : out) {
+    torch::Tensor& target = item.value();
+    for (size_t m = 1; m < in.size(); ++m) {
+      const torch::Tensor* other = in[m].find(item.key());
+      if (other == nullptr || !other->sizes().equals(target.sizes())) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("averaging weights: member ", m + 1, " has no tensor ",
+                         item.key(), " of member 1's size (another model)"));
+      }
+    }
+    if (!target.is_floating_point()) continue;
+    for (size_t m = 1; m < in.size(); ++m) target.add_(in[m][item.key()]);
+    target.div_(static_cast<double>(in.size()));
+  }
+  return mean;
+}
+
+absl::Status WriteAveragedRun(const std::vector<std::string>& members,
+                              const std::string& config_path,
+                              const std::string& run_dir,
+                              std::ostream* console) {
+  if (members.empty()) {
+    return absl::InvalidArgumentError("averaging weights: no checkpoints");
+  }
+  if (run_dir.empty()) {
+    return absl::InvalidArgumentError("averaging weights: no output run dir");
+  }
+  agents::PolicyAgentOptions resolved;
+  RETURN_IF_ERROR(agents::ResolvePolicySpec(
+      absl::StrCat("ensemble:", absl::StrJoin(members, ",")), config_path,
+      &resolved));
+  proto::RunConfig config = resolved.config;
+  config.mutable_logging()->set_run_dir(run_dir);
+  ASSIGN_OR_RETURN(nn::ModelShape shape, config::ModelShapeOf(config));
+  std::vector<nn::PolicyNet> nets;
+  for (const std::string& member : members) {
+    std::error_code ignored;
+    const std::string file = std::filesystem::is_directory(member, ignored)
+                                 ? member + "/model.pt"
+                                 : member;
+    nn::PolicyNet net(shape);
+    if (absl::Status s = nn::LoadWeights(net, file); !s.ok()) {
+      return absl::Status(s.code(), absl::StrCat(file, ": ", s.message()));
+    }
+    nets.push_back(std::move(net));
+  }
+  ASSIGN_OR_RETURN(nn::PolicyNet mean, AverageNets(nets));
+
+  util::FileSystem* files = util::PosixFileSystem();
+  const std::string checkpoints = run_dir + "/checkpoints";
+  if (HasCheckpoint(checkpoints, files)) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        run_dir, " already holds a checkpoint (name a new folder)"));
+  }
+  RETURN_IF_ERROR(files->CreateDir(run_dir));
+  RETURN_IF_ERROR(files->WriteFileAtomic(run_dir + "/config.textproto",
+                                         config::ToTextConfig(config)));
+  TrainerState state;
+  state.model_fingerprint = config::ModelFingerprint(config);
+  state.config_hash = config::ConfigHash(config);
+  torch::optim::Adam adam(mean->parameters(), torch::optim::AdamOptions(
+                                                  config.bc().learning_rate()));
+  RETURN_IF_ERROR(
+      WriteCheckpoint(checkpoints, mean, adam, state, /*keep=*/1, files));
+  ASSIGN_OR_RETURN(std::unique_ptr<league::League> league,
+                   OpenRunLeague(config, files));
+  ASSIGN_OR_RETURN(const int64_t entry,
+                   RegisterLearnerSnapshot(*league, state, mean));
+  if (console != nullptr) {
+    *console << "average_weights: the mean of " << members.size()
+             << " checkpoints in " << checkpoints
+             << "/ckpt-00000000, registered in " << run_dir
+             << "/league as entry " << entry << "\n";
+  }
+  return absl::OkStatus();
 }
 
 std::string EpochCheckpointDir(const std::string& run_dir, int epoch) {

@@ -148,6 +148,29 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                                  std::ostream* console);
 
+// The mean of `members`' weights (every parameter and floating-point
+// buffer) in a net of its own; other buffers are the first member's. A run's
+// late iterates lie close together, so their mean tends to play like their
+// ensemble (agents' `ensemble:`) at one forward pass per turn, and it is one
+// checkpoint that a league can hold. InvalidArgument for no members or for
+// members of different shapes (parameter names or sizes).
+absl::StatusOr<nn::PolicyNet> AverageNets(
+    const std::vector<nn::PolicyNet>& members);
+
+// `average_weights`: the mean of the checkpoints `members` (folders or their
+// model.pt, of one model: agents::ResolvePolicySpec, config from
+// `config_path` or the first member's run) as a run of its own in
+// `run_dir`: run_dir/config.textproto (the members' config with
+// logging.run_dir = run_dir), the update-0 checkpoint run_dir/checkpoints
+// (fresh optimizer state, as a BC run's, so --resume continues it with PPO)
+// and its entry in run_dir/league. FailedPrecondition when run_dir already
+// holds a checkpoint; the members' errors name the member. Progress lines go
+// to `console` (may be null).
+absl::Status WriteAveragedRun(const std::vector<std::string>& members,
+                              const std::string& config_path,
+                              const std::string& run_dir,
+                              std::ostream* console);
+
 // The checkpoints folder of epoch `epoch`'s iterate: run_dir/epochs/epoch-NN
 // (its checkpoint is .../ckpt-00000000, which lux_match and
 // deploy/evaluate.sh play and bc.init_from continues).

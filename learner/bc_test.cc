@@ -17,6 +17,7 @@
 #include "absl/strings/str_split.h"
 #include "common/agents/scripted_agent.h"
 #include "common/config/run_config.h"
+#include "common/config/text_config.h"
 #include "common/metrics/testing/event_file_reader.h"
 #include "common/rl/actions.h"
 #include "common/util/status_macros.h"
@@ -416,6 +417,89 @@ TEST(BcTest, RunWritesACheckpointThatPpoResumes) {
   EXPECT_TRUE(absl::IsFailedPrecondition(again)) << again;
 
   std::filesystem::remove_all(run_dir);
+}
+
+// A run of its own holding the mean of two checkpoints: every parameter is
+// the members' mean, the checkpoint is the run's update-0 league entry that
+// PPO resumes, and bad members or a used folder are refused.
+TEST(BcTest, AveragedRunHoldsTheMeanOfItsMembers) {
+  const std::string root =
+      absl::StrCat(::testing::TempDir(), "/bc_average_", getpid());
+  std::filesystem::remove_all(root);
+  // Two iterates of one run (a BC run's epoch layout) and one of another
+  // model, each with its run's config.
+  auto write_member = [&](const std::string& run, int epoch, uint64_t seed,
+                          const std::vector<std::string>& more) {
+    proto::RunConfig config = TinyBcConfig(more);
+    config.mutable_logging()->set_run_dir(run);
+    std::filesystem::create_directories(run);
+    std::ofstream(run + "/config.textproto") << config::ToTextConfig(config);
+    torch::manual_seed(seed);
+    nn::PolicyNet net(config::ModelShapeOf(config).value());
+    torch::optim::Adam adam(net->parameters());
+    TrainerState state;
+    state.model_fingerprint = config::ModelFingerprint(config);
+    EXPECT_OK(
+        WriteCheckpoint(EpochCheckpointDir(run, epoch), net, adam, state, 1));
+    return net;
+  };
+  const std::string run = root + "/run";
+  nn::PolicyNet a = write_member(run, 1, 1, {});
+  nn::PolicyNet b = write_member(run, 2, 2, {});
+  nn::PolicyNet other =
+      write_member(root + "/other", 1, 3, {"model.head_hidden=16"});
+  const std::string member_a = EpochCheckpointDir(run, 1) + "/ckpt-00000000";
+  const std::string member_b = EpochCheckpointDir(run, 2) + "/ckpt-00000000";
+
+  const std::string out = root + "/average";
+  std::ostringstream console;
+  ASSERT_OK(
+      WriteAveragedRun({member_a, member_b + "/model.pt"}, "", out, &console));
+  EXPECT_THAT(console.str(),
+              HasSubstr("the mean of 2 checkpoints in " + out +
+                        "/checkpoints/ckpt-00000000, registered in " + out +
+                        "/league as entry 0"));
+  ASSERT_OK_AND_ASSIGN(proto::RunConfig written,
+                       config::LoadRunConfig(out + "/config.textproto", {}));
+  EXPECT_EQ(written.logging().run_dir(), out);
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet mean, CheckpointNet(written));
+  const auto x = a->named_parameters(), y = b->named_parameters();
+  // (Biases start at zero in both members, so only some tensors differ.)
+  int checked = 0, unlike_a = 0;
+  for (const auto& item : mean->named_parameters()) {
+    const torch::Tensor expected = (x[item.key()] + y[item.key()]) / 2;
+    EXPECT_TRUE(torch::allclose(item.value(), expected)) << item.key();
+    unlike_a += !torch::equal(item.value(), x[item.key()]);
+    ++checked;
+  }
+  EXPECT_GT(checked, 10);
+  EXPECT_GT(unlike_a, checked / 3);
+  TrainerOptions options;
+  options.config = written;
+  options.resume = true;
+  ASSERT_OK_AND_ASSIGN(std::unique_ptr<Trainer> trainer,
+                       Trainer::Create(options));
+  EXPECT_EQ(trainer->state().update, 0);
+  EXPECT_EQ(trainer->state().snapshots, 1);
+
+  const absl::Status again =
+      WriteAveragedRun({member_a, member_b}, "", out, nullptr);
+  EXPECT_TRUE(absl::IsFailedPrecondition(again)) << again;
+  const absl::Status mixed = WriteAveragedRun(
+      {member_a, EpochCheckpointDir(root + "/other", 1) + "/ckpt-00000000"}, "",
+      root + "/mixed", nullptr);
+  EXPECT_TRUE(absl::IsInvalidArgument(mixed)) << mixed;
+  const absl::Status missing =
+      WriteAveragedRun({member_a, run + "/epochs/epoch-09/ckpt-00000000"}, "",
+                       root + "/missing", nullptr);
+  EXPECT_FALSE(missing.ok());
+  EXPECT_THAT(missing.message(), HasSubstr("epoch-09"));
+  EXPECT_FALSE(std::filesystem::exists(root + "/missing"));
+  EXPECT_FALSE(std::filesystem::exists(root + "/mixed"));
+
+  EXPECT_TRUE(absl::IsInvalidArgument(AverageNets({}).status()));
+  EXPECT_TRUE(absl::IsInvalidArgument(AverageNets({a, other}).status()));
+  std::filesystem::remove_all(root);
 }
 
 // bc.last_learning_rate: the rate falls geometrically from the first epoch's
