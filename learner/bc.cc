@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <deque>
 #include <filesystem>
 #include <memory>
 #include <numeric>
@@ -572,6 +573,8 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   // `student` holds the DAgger round's games (null before the rounds).
   const int total_epochs =
       bc.epochs() + bc.dagger_rounds() * bc.dagger_epochs();
+  // The last bc.average_last_epochs iterates' weights, oldest first.
+  std::deque<std::string> recent;
   auto run_epoch = [&](const BcReport* student) -> absl::Status {
     ++epoch;
     double learning_rate = bc.learning_rate();
@@ -625,6 +628,12 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
          util::MonotonicSeconds() - t0, static_cast<double>(train.size()),
          student_turns, student_survival, validation[0], validation[1],
          validation[2], validation[3], learning_rate}));
+    if (bc.average_last_epochs() > 1) {
+      recent.push_back(nn::SerializeWeights(net));
+      if (recent.size() > static_cast<size_t>(bc.average_last_epochs())) {
+        recent.pop_front();
+      }
+    }
     // Every epoch's iterate as a checkpoint of its own, so that iterates can
     // be compared by evaluation after the run (the argmax policy's win rate
     // swings from epoch to epoch) or continued with bc.init_from.
@@ -692,6 +701,17 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
   } else if (averaging) {
     RETURN_IF_ERROR(nn::DeserializeWeights(net, nn::SerializeWeights(average)));
     say("kept the average of the weights");
+  } else if (recent.size() > 1) {
+    std::vector<nn::PolicyNet> iterates;
+    for (const std::string& weights : recent) {
+      nn::PolicyNet iterate(net->shape());
+      RETURN_IF_ERROR(nn::DeserializeWeights(iterate, weights));
+      iterates.push_back(std::move(iterate));
+    }
+    ASSIGN_OR_RETURN(nn::PolicyNet mean, AverageNets(iterates));
+    RETURN_IF_ERROR(nn::DeserializeWeights(net, nn::SerializeWeights(mean)));
+    say(absl::StrFormat("kept the mean of epochs %d-%d's weights",
+                        epoch - static_cast<int>(recent.size()) + 1, epoch));
   }
 
   RETURN_IF_ERROR(

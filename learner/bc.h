@@ -139,7 +139,8 @@ absl::StatusOr<BcStats> BcStep(nn::PolicyNet& net,
 // EpochCheckpointDir (run_dir/config.textproto is written first, so that
 // lux_match finds its config). At the end it writes the update-0
 // checkpoint of the best validated candidate (without validation: the
-// average with bc.ema_decay, else the last iterate), which PPO continues
+// average with bc.ema_decay, the mean of the last bc.average_last_epochs
+// iterates with that, else the last iterate), which PPO continues
 // with --resume (train_local or the learner)
 // and registers the policy in run_dir/league as the learner's update-0
 // snapshot, which the resumed run adopts. Only the policy heads learn; the

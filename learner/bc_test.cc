@@ -502,6 +502,35 @@ TEST(BcTest, AveragedRunHoldsTheMeanOfItsMembers) {
   std::filesystem::remove_all(root);
 }
 
+// bc.average_last_epochs: the run's checkpoint is the mean of its last
+// epochs' iterates (each also a checkpoint of its own).
+TEST(BcTest, RunKeepsTheMeanOfItsLastEpochs) {
+  const std::string run_dir =
+      absl::StrCat(::testing::TempDir(), "/bc_mean_", getpid());
+  std::filesystem::remove_all(run_dir);
+  const proto::RunConfig config = TinyBcConfig(
+      {"bc.games=1", "bc.held_out_games=1", "bc.max_turns=20", "bc.epochs=3",
+       "bc.minibatch_size=8", "bc.turn_fraction=0.5",
+       "bc.average_last_epochs=2", "logging.run_dir=" + run_dir});
+  std::ostringstream console;
+  ASSERT_OK(RunBehaviourCloning(config, &console));
+  EXPECT_THAT(console.str(),
+              HasSubstr("kept the mean of epochs 2-3's weights"));
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet kept, CheckpointNet(config));
+  std::vector<nn::PolicyNet> iterates;
+  for (int epoch = 1; epoch <= 3; ++epoch) {
+    ASSERT_OK_AND_ASSIGN(
+        nn::PolicyNet iterate,
+        CheckpointNet(config, EpochCheckpointDir(run_dir, epoch)));
+    EXPECT_FALSE(SameWeights(iterate, kept)) << epoch;
+    iterates.push_back(iterate);
+  }
+  ASSERT_OK_AND_ASSIGN(nn::PolicyNet mean,
+                       AverageNets({iterates[1], iterates[2]}));
+  EXPECT_TRUE(SameWeights(mean, kept));
+  std::filesystem::remove_all(run_dir);
+}
+
 // bc.last_learning_rate: the rate falls geometrically from the first epoch's
 // to the last's, across the DAgger epochs too (the csv's bc_learning_rate).
 TEST(BcTest, LearningRateFallsToTheLastEpochs) {

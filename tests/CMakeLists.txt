@@ -27,10 +27,11 @@ target_compile_definitions(process_test PRIVATE
   "LUX_AGENT_BIN=\"$<TARGET_FILE:lux_agent>\""
   "TRAIN_LOCAL_BIN=\"$<TARGET_FILE:train_local>\""
   "LEAGUE_SERVER_BIN=\"$<TARGET_FILE:league_server>\""
-  "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\"")
+  "LEAGUE_CTL_BIN=\"$<TARGET_FILE:league_ctl>\""
+  "AVERAGE_WEIGHTS_BIN=\"$<TARGET_FILE:average_weights>\"")
 # The programs under test are built with it.
 add_dependencies(process_test lux_map lux_trace_check lux_match lux_agent
-                 train_local league_server league_ctl)
+                 train_local league_server league_ctl average_weights)
 
 # A distributed run (league_server, learner, actors) as processes on
 # loopback, and deploy/launch.sh starting one.

@@ -326,6 +326,58 @@ TEST(LuxMatchProcessTest, PlaysAnEnsembleOfCheckpoints) {
   EXPECT_THAT(r.err, HasSubstr("is another model")) << r;
 }
 
+// average_weights writes a run whose checkpoint lux_match plays: the mean of
+// a checkpoint and itself plays exactly its games. A used folder, a missing
+// member and bad arguments get clear errors.
+TEST(AverageWeightsProcessTest, WritesARunThatPlays) {
+  ScopedTestFolder folder;
+  const std::string ckpt = TrainTinyCheckpoint(folder.path() + "/run");
+  const std::string other = TrainTinyCheckpoint(folder.path() + "/run2", "2");
+  const std::string same = folder.path() + "/same";
+  ProcessResult r = RunProcess(
+      {AVERAGE_WEIGHTS_BIN, "--out", same, ckpt, ckpt + "/model.pt"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_THAT(r.out, HasSubstr("registered in " + same + "/league as entry 0"))
+      << r;
+  const auto play = [&](const std::string& spec, const std::string& replays) {
+    return RunProcess({LUX_MATCH_BIN, "--a", spec, "--b", "random", "--games",
+                       "1", "--seeds", "3", "--deterministic", "--replay",
+                       replays});
+  };
+  ASSERT_EQ(play(ckpt, folder.path() + "/r0").exit_code, 0);
+  r = play(same + "/checkpoints/ckpt-00000000", folder.path() + "/r1");
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_EQ(ReadJson(folder.path() + "/r1/game-0-seed-3.json")["actions"],
+            ReadJson(folder.path() + "/r0/game-0-seed-3.json")["actions"]);
+  const std::string mean = folder.path() + "/mean";
+  r = RunProcess({AVERAGE_WEIGHTS_BIN, "--out", mean, ckpt, other});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_EQ(play(mean + "/checkpoints/ckpt-00000000", folder.path() + "/r2")
+                .exit_code,
+            0);
+
+  r = RunProcess({AVERAGE_WEIGHTS_BIN, "--out", mean, ckpt, other});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_THAT(r.err, HasSubstr("already holds a checkpoint")) << r;
+  const std::string missing = folder.path() + "/run/checkpoints/ckpt-9";
+  r = RunProcess(
+      {AVERAGE_WEIGHTS_BIN, "--out", folder.path() + "/m", ckpt, missing});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_THAT(r.err, HasSubstr(missing)) << r;
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{"--out", folder.path() + "/x", ckpt},
+        std::vector<std::string>{ckpt, other},
+        std::vector<std::string>{"--out", folder.path() + "/x", "--nope", ckpt,
+                                 other}}) {
+    std::vector<std::string> argv = {AVERAGE_WEIGHTS_BIN};
+    argv.insert(argv.end(), bad.begin(), bad.end());
+    r = RunProcess(argv);
+    EXPECT_EQ(r.exit_code, 2) << r;
+    EXPECT_THAT(r.err, HasSubstr("usage: average_weights")) << r;
+  }
+  EXPECT_FALSE(std::filesystem::exists(folder.path() + "/x"));
+}
+
 // lux_agent on input that is not the protocol: a clear line on stderr and
 // the no-op answer {}, one line per input line, and exit 0 at the end of
 // input; bad arguments exit 2.

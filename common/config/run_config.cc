@@ -235,6 +235,16 @@ void CheckBehaviourCloning(const proto::BehaviourCloningConfig& b,
     errors.Add(
         absl::StrCat("bc.ema_decay must be in [0, 1), got ", b.ema_decay()));
   }
+  const int64_t epochs =
+      int64_t{b.epochs()} + int64_t{b.dagger_rounds()} * b.dagger_epochs();
+  errors.IntRange("bc.average_last_epochs", b.average_last_epochs(), 0,
+                  std::max<int64_t>(1, epochs));
+  if (b.average_last_epochs() > 1 &&
+      (b.validation_games() > 0 || b.ema_decay() > 0)) {
+    errors.Add(
+        "bc.average_last_epochs cannot be combined with bc.validation_games "
+        "or bc.ema_decay (each chooses the checkpoint's weights)");
+  }
 }
 
 void CheckEvaluation(const proto::EvaluationConfig& e, Errors& errors) {

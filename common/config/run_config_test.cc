@@ -147,7 +147,17 @@ TEST(RunConfigDeploy, BcConfigLoads) {
   EXPECT_EQ(bc.bc().dagger_games(), 48);
   EXPECT_DOUBLE_EQ(bc.bc().turn_fraction(), 0.1);
   EXPECT_DOUBLE_EQ(bc.bc().dagger_turn_fraction(), 0.5);
+  EXPECT_EQ(bc.bc().average_last_epochs(), 2);
   EXPECT_EQ(bc.logging().run_dir(), "runs/bc");
+  // The mean of the last epochs is one way to choose the weights, so it
+  // cannot go with the others.
+  for (const char* other : {"bc.validation_games=4", "bc.ema_decay=0.9"}) {
+    const absl::Status both =
+        LoadRunConfig(ConfigPath("bc.textproto"), {other}).status();
+    EXPECT_THAT(both.message(),
+                HasSubstr("bc.average_last_epochs cannot be combined"))
+        << other;
+  }
   bc.clear_bc();
   bc.mutable_env()->clear_placement();
   bc.mutable_env()->clear_whole_cargo_transfers();
@@ -504,6 +514,9 @@ TEST(RunConfigValidate, RejectsEachBadField) {
       {"bc.ema_decay=1", "bc.ema_decay must be in [0, 1), got 1"},
       {"bc.ema_decay=-0.5", "bc.ema_decay"},
       {"bc.last_learning_rate=0", "bc.last_learning_rate"},
+      // The defaults train 4 epochs.
+      {"bc.average_last_epochs=5", "bc.average_last_epochs must be in 0..4"},
+      {"bc.average_last_epochs=-1", "bc.average_last_epochs"},
       {"reward.dense_until_env_steps=-1", "reward.dense_until_env_steps"},
       {"ppo.learning_rate=-1e-3", "ppo.learning_rate"},
       {"ppo.anneal_env_steps=-1", "ppo.anneal_env_steps"},
