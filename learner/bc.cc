@@ -270,6 +270,26 @@ absl::StatusOr<BcValidation> ValidatePolicy(const proto::RunConfig& config,
   return v;
 }
 
+namespace {
+
+// The update-0 checkpoint of `net` in run_dir/checkpoints, then its entry in
+// the run's league (after the checkpoint, as Trainer::Update orders them);
+// returns the entry's id.
+absl::StatusOr<int64_t> WriteUpdateZeroPolicy(const proto::RunConfig& config,
+                                              nn::PolicyNet& net,
+                                              torch::optim::Optimizer& adam,
+                                              const TrainerState& state,
+                                              int keep,
+                                              util::FileSystem* files) {
+  RETURN_IF_ERROR(WriteCheckpoint(config.logging().run_dir() + "/checkpoints",
+                                  net, adam, state, keep, files));
+  ASSIGN_OR_RETURN(std::unique_ptr<league::League> league,
+                   OpenRunLeague(config, files));
+  return RegisterLearnerSnapshot(*league, state, net);
+}
+
+}  // namespace
+
 absl::StatusOr<nn::PolicyNet> AverageNets(
     const std::vector<nn::PolicyNet>& members) {
   if (members.empty()) {
@@ -360,12 +380,9 @@ absl::Status WriteAveragedRun(const std::vector<std::string>& members,
   state.config_hash = config::ConfigHash(config);
   torch::optim::Adam adam(mean->parameters(), torch::optim::AdamOptions(
                                                   config.bc().learning_rate()));
-  RETURN_IF_ERROR(
-      WriteCheckpoint(checkpoints, mean, adam, state, /*keep=*/1, files));
-  ASSIGN_OR_RETURN(std::unique_ptr<league::League> league,
-                   OpenRunLeague(config, files));
   ASSIGN_OR_RETURN(const int64_t entry,
-                   RegisterLearnerSnapshot(*league, state, mean));
+                   WriteUpdateZeroPolicy(config, mean, adam, state,
+                                         /*keep=*/1, files));
   if (console != nullptr) {
     *console << "average_weights: the mean of " << members.size()
              << " checkpoints in " << checkpoints
@@ -714,16 +731,12 @@ absl::Status RunBehaviourCloning(const proto::RunConfig& config,
                         epoch - static_cast<int>(recent.size()) + 1, epoch));
   }
 
-  RETURN_IF_ERROR(
-      WriteCheckpoint(checkpoints, net, adam, state, /*keep=*/3, files));
   // The cloned policy goes into the run's league as the learner's update-0
-  // snapshot (after the checkpoint, as Trainer::Update orders them), where
-  // the resumed PPO run adopts it, plays it as an opponent, and
-  // lux_match --league can name it.
-  ASSIGN_OR_RETURN(std::unique_ptr<league::League> league,
-                   OpenRunLeague(config, files));
+  // snapshot, where the resumed PPO run adopts it, plays it as an opponent,
+  // and lux_match --league can name it.
   ASSIGN_OR_RETURN(const int64_t entry,
-                   RegisterLearnerSnapshot(*league, state, net));
+                   WriteUpdateZeroPolicy(config, net, adam, state,
+                                         /*keep=*/3, files));
   say(absl::StrCat("registered the policy in ", run_dir, "/league as entry ",
                    entry));
   say(absl::StrCat(
